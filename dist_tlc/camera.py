@@ -1,0 +1,125 @@
+"""Top-down camera: a snapshot of the junction -> one uint8 gray frame. Pure numpy/cv2.
+
+What the agent sees is what SUMO-GUI would show from above (paper: snapshots of the GUI,
+gray-scaled and resized to 128x128): roads, every vehicle as a rectangle of its true length and
+width at its true heading, and the signal state drawn as a bar at each stop line. Gray levels
+are chosen so that the three things never share a value.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+BACKGROUND, ROAD, VEHICLE = 0, 70, 255
+SIGNAL_LEVEL = {"G": 210, "g": 190, "y": 150, "Y": 150, "r": 110, "R": 110, "s": 110, "u": 130, "o": 90, "O": 90}
+_SHIFT = 4  # cv2 fixed-point bits: sub-pixel vertex positions keep small cars their true size
+_SCALE = 1 << _SHIFT
+
+
+@dataclass
+class RoadGeometry:
+    """The static picture: lanes, junction area and stop lines, in SUMO metres."""
+
+    center: tuple[float, float]
+    lanes: list[tuple[np.ndarray, float]]  # (polyline (N,2), width) of every lane near the junction
+    junction_shape: np.ndarray  # polygon (N,2) of the junction area
+    stop_bars: list[np.ndarray] = field(default_factory=list)  # per link index: quad (4,2) at its stop line
+
+
+@dataclass
+class Snapshot:
+    """The moving part of one instant: vehicles and the signal's link states."""
+
+    x: np.ndarray  # front-bumper x of each vehicle (m)
+    y: np.ndarray
+    angle: np.ndarray  # SUMO heading in degrees: 0 = north, clockwise
+    length: np.ndarray
+    width: np.ndarray
+    signal_state: str = ""  # one character per controlled link (SUMO's RYG string)
+
+    @staticmethod
+    def empty(signal_state: str = "") -> "Snapshot":
+        z = np.zeros(0, np.float64)
+        return Snapshot(z, z, z, z, z, signal_state)
+
+
+def stop_bars_for_lanes(lane_ends: dict[str, tuple[np.ndarray, np.ndarray, float]],
+                        link_lanes: list[str], depth: float = 4.0) -> list[np.ndarray]:
+    """One quad per link index across the end of its incoming lane.
+
+    lane_ends: lane id -> (end point, unit direction of travel, lane width). A lane with k links
+    gets its stop line split into k side-by-side parts, in link order, so left/through/right
+    signals of one lane are all visible.
+    """
+    per_lane: dict[str, list[int]] = {}
+    for i, lane in enumerate(link_lanes):
+        per_lane.setdefault(lane, []).append(i)
+    bars: list[np.ndarray] = [np.zeros((4, 2))] * len(link_lanes)
+    for lane, idx in per_lane.items():
+        end, d, w = lane_ends[lane]
+        left = np.array([-d[1], d[0]])  # left of the direction of travel
+        k = len(idx)
+        for j, i in enumerate(idx):
+            # SUMO numbers a lane's links from the rightmost turn to the leftmost
+            a, b = -w / 2 + w * j / k, -w / 2 + w * (j + 1) / k
+            p0, p1 = end + left * a, end + left * b
+            bars[i] = np.array([p0, p1, p1 - d * depth, p0 - d * depth])
+    return bars
+
+
+class Camera:
+    """Renders snapshots of one junction to size x size uint8 frames covering +-fov_m metres."""
+
+    def __init__(self, geometry: RoadGeometry, fov_m: float = 100.0, size: int = 128):
+        if fov_m <= 0 or size < 8:
+            raise ValueError(f"camera needs fov_m > 0 and size >= 8, got fov_m={fov_m}, size={size}")
+        self.geometry, self.fov_m, self.size = geometry, float(fov_m), int(size)
+        self.px_per_m = size / (2.0 * fov_m)
+        self._origin = np.array([geometry.center[0] - fov_m, geometry.center[1] + fov_m])
+        self.background = self._draw_background()
+        self._bars = [self._to_fixed(b) for b in geometry.stop_bars]
+
+    def _to_px(self, xy: np.ndarray) -> np.ndarray:
+        """SUMO metres (y up) -> float pixel coordinates (row down)."""
+        out = np.empty_like(xy, dtype=np.float64)
+        out[..., 0] = (xy[..., 0] - self._origin[0]) * self.px_per_m
+        out[..., 1] = (self._origin[1] - xy[..., 1]) * self.px_per_m
+        return out
+
+    def _to_fixed(self, xy: np.ndarray) -> np.ndarray:
+        return np.round(self._to_px(xy) * _SCALE).astype(np.int32)
+
+    def _draw_background(self) -> np.ndarray:
+        img = np.full((self.size, self.size), BACKGROUND, np.uint8)
+        for line, width in self.geometry.lanes:
+            pts = self._to_fixed(np.asarray(line, np.float64)).reshape(-1, 1, 2)
+            thickness = max(1, int(round(width * self.px_per_m)))
+            cv2.polylines(img, [pts], False, ROAD, thickness=thickness, shift=_SHIFT)
+        if len(self.geometry.junction_shape) >= 3:
+            cv2.fillPoly(img, [self._to_fixed(self.geometry.junction_shape)], ROAD, shift=_SHIFT)
+        return img
+
+    def vehicle_corners(self, snap: Snapshot) -> np.ndarray:
+        """(n, 4, 2) corners in metres of each vehicle's rectangle."""
+        theta = np.deg2rad(snap.angle)
+        heading = np.stack([np.sin(theta), np.cos(theta)], axis=-1)  # unit vector of travel
+        normal = np.stack([np.cos(theta), -np.sin(theta)], axis=-1)  # to the vehicle's right
+        front = np.stack([snap.x, snap.y], axis=-1)
+        back = front - heading * snap.length[:, None]
+        half = normal * (snap.width[:, None] / 2.0)
+        return np.stack([front - half, front + half, back + half, back - half], axis=1)
+
+    def render(self, snap: Snapshot) -> np.ndarray:
+        img = self.background.copy()
+        if snap.signal_state and self._bars:
+            by_level: dict[int, list[np.ndarray]] = {}
+            for bar, c in zip(self._bars, snap.signal_state):
+                by_level.setdefault(SIGNAL_LEVEL.get(c, 110), []).append(bar)
+            for level, polys in by_level.items():
+                cv2.fillPoly(img, polys, level, shift=_SHIFT)
+        if len(snap.x):
+            corners = self._to_fixed(self.vehicle_corners(snap))
+            cv2.fillPoly(img, list(corners), VEHICLE, shift=_SHIFT)
+        return img

@@ -1,0 +1,329 @@
+"""Typed configuration: one dataclass per TOML section, every field documented.
+
+A config file is TOML whose tables are the sections below. Unknown sections or keys, wrong
+types and impossible values are rejected with a `ConfigError` naming `section.key`, before
+anything starts. The resolved config is written to each run directory (`to_toml`), so a run
+explains itself and can be resumed or re-evaluated from that file alone.
+"""
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, get_type_hints
+
+
+class ConfigError(ValueError):
+    """A config value is missing, unknown, of the wrong type, or out of range."""
+
+
+def doc(text: str, default: Any) -> Any:
+    """A dataclass field with a one-line docstring kept in its metadata."""
+    return field(default=default, metadata={"doc": text})
+
+
+@dataclass
+class ScenarioConfig:
+    kind: str = doc("'paper': the generated 4-arm intersection; 'files': a user's SUMO network", "paper")
+    arrival_rate: float = doc("paper: probability that each of the 4 directions inserts a vehicle each second", 0.1)
+    episode_seconds: int = doc("simulated seconds per episode (vehicles are inserted during all of it)", 1000)
+    arm_length: float = doc("paper: length of each approach and exit road in metres", 200.0)
+    speed_limit: float = doc("paper: lane speed limit in m/s", 13.89)
+    demand: str = doc("paper: 'symmetric' (all four directions at arrival_rate) or 'ns_only' (a trivially learnable case: traffic on the N-S axis only)", "symmetric")
+    net_file: str = doc("files: path to the .net.xml (relative paths resolve against the config file)", "")
+    route_file: str = doc("files: path to the .rou.xml (comma-separated for several)", "")
+    sumocfg: str = doc("files: a .sumocfg holding net-file and route-files (alternative to net_file/route_file)", "")
+    tls_id: str = doc("files: id of the traffic light to control; '' picks the only one", "")
+
+    def validate(self) -> None:
+        _choice("scenario.kind", self.kind, ("paper", "files"))
+        _choice("scenario.demand", self.demand, ("symmetric", "ns_only"))
+        _range("scenario.arrival_rate", self.arrival_rate, 0.0, 1.0)
+        _positive("scenario.episode_seconds", self.episode_seconds)
+        _positive("scenario.arm_length", self.arm_length)
+        _positive("scenario.speed_limit", self.speed_limit)
+        if self.kind == "files" and not (self.sumocfg or (self.net_file and self.route_file)):
+            raise ConfigError("scenario.kind = 'files' needs scenario.sumocfg, or both scenario.net_file "
+                              "and scenario.route_file")
+
+
+@dataclass
+class EnvConfig:
+    delta_t: int = doc("simulated seconds between two decisions", 5)
+    yellow_time: int = doc("seconds of yellow inserted when the green phase changes", 3)
+    min_green: int = doc("a green phase is held at least this many seconds before it may change", 5)
+    observation: str = doc("'camera': stacked top-down gray frames; 'vector': halting vehicles per incoming lane + one-hot phase", "camera")
+    reward: str = doc("'delay_drop' (paper eq. 10: D_{t-1}-D_t), 'queue' (-halting vehicles), 'wait_added' (-waiting seconds added this step), 'pressure' (-|pressure|)", "delay_drop")
+    reward_scale: float = doc("the reward is multiplied by this (keeps value targets near unit scale)", 1.0)
+    frame_size: int = doc("camera frames are frame_size x frame_size pixels", 128)
+    frame_stack: int = doc("number of most recent frames in an observation", 4)
+    fov_m: float = doc("camera half-width in metres around the junction centre", 100.0)
+    time_to_teleport: int = doc("SUMO --time-to-teleport: seconds a blocked vehicle waits before it is teleported (-1 never)", 300)
+
+    def validate(self) -> None:
+        _positive("env.delta_t", self.delta_t)
+        _range("env.yellow_time", self.yellow_time, 0, 60)
+        _range("env.min_green", self.min_green, 0, 600)
+        if self.yellow_time >= self.delta_t:
+            raise ConfigError(f"env.yellow_time ({self.yellow_time}) must be shorter than env.delta_t ({self.delta_t}) "
+                              "so that a switch still shows some green within the decision step")
+        _choice("env.observation", self.observation, ("camera", "vector"))
+        _choice("env.reward", self.reward, ("delay_drop", "queue", "wait_added", "pressure"))
+        _positive("env.reward_scale", self.reward_scale)
+        _range("env.frame_size", self.frame_size, 36, 1024)
+        _range("env.frame_stack", self.frame_stack, 1, 16)
+        _positive("env.fov_m", self.fov_m)
+
+
+@dataclass
+class ModelConfig:
+    dueling: bool = doc("Q head: dueling value/advantage streams (Wang et al. 2016)", False)
+    snn_hidden: int = doc("hidden units of the shallow network used with vector observations", 64)
+
+    def validate(self) -> None:
+        _positive("model.snn_hidden", self.snn_hidden)
+
+
+@dataclass
+class A3CConfig:
+    rollout_steps: int = doc("M: decisions per rollout before a gradient is computed and sent", 32)
+    gamma: float = doc("discount factor", 0.99)
+    lr: float = doc("Adam learning rate of the learner", 1e-5)
+    entropy_coef: float = doc("weight of the entropy bonus", 0.01)
+    value_coef: float = doc("weight of the value loss", 0.5)
+    max_grad_norm: float = doc("gradients are clipped to this global L2 norm by the actor", 40.0)
+    max_staleness: int = doc("gradients computed with parameters more than this many versions old are dropped", 8)
+
+    def validate(self) -> None:
+        _positive("a3c.rollout_steps", self.rollout_steps)
+        _range("a3c.gamma", self.gamma, 0.0, 1.0)
+        _positive("a3c.lr", self.lr)
+        _range("a3c.entropy_coef", self.entropy_coef, 0.0, 10.0)
+        _range("a3c.value_coef", self.value_coef, 0.0, 100.0)
+        _positive("a3c.max_grad_norm", self.max_grad_norm)
+        _range("a3c.max_staleness", self.max_staleness, 0, 10**6)
+
+
+@dataclass
+class ApexConfig:
+    gamma: float = doc("discount factor", 0.99)
+    lr: float = doc("Adam learning rate", 1e-5)
+    n_step: int = doc("n of the n-step return (1 reproduces the paper)", 1)
+    batch_size: int = doc("minibatch size of a learner update", 32)
+    capacity: int = doc("replay capacity in transitions (checked against free memory at start)", 50000)
+    min_replay: int = doc("updates start once replay holds this many transitions", 500)
+    target_sync_every: int = doc("the target network copies the online network every this many updates", 1000)
+    double: bool = doc("double-DQN targets (argmax from the online network)", False)
+    priority_alpha: float = doc("prioritisation exponent alpha", 0.6)
+    priority_beta: float = doc("initial importance-weight exponent beta, annealed to 1", 0.4)
+    beta_anneal_updates: int = doc("updates over which beta goes linearly to 1", 100000)
+    eps_base: float = doc("Ape-X epsilon ladder base: eps_i = eps_base^(1 + eps_alpha * i/(N-1))", 0.4)
+    eps_alpha: float = doc("Ape-X epsilon ladder exponent", 7.0)
+    send_every: int = doc("an actor sends its transitions in batches of this many decisions", 32)
+    max_grad_norm: float = doc("gradient clipping norm of the learner", 40.0)
+    huber: bool = doc("Huber loss on the TD error (squared error if false, as in the paper)", True)
+    save_replay: bool = doc("checkpoints also hold the replay contents and priorities", False)
+
+    def validate(self) -> None:
+        _range("apex.gamma", self.gamma, 0.0, 1.0)
+        _positive("apex.lr", self.lr)
+        _range("apex.n_step", self.n_step, 1, 100)
+        _positive("apex.batch_size", self.batch_size)
+        _positive("apex.capacity", self.capacity)
+        _range("apex.min_replay", self.min_replay, 1, self.capacity)
+        _positive("apex.target_sync_every", self.target_sync_every)
+        _range("apex.priority_alpha", self.priority_alpha, 0.0, 1.0)
+        _range("apex.priority_beta", self.priority_beta, 0.0, 1.0)
+        _positive("apex.beta_anneal_updates", self.beta_anneal_updates)
+        _range("apex.eps_base", self.eps_base, 0.0, 1.0)
+        _range("apex.eps_alpha", self.eps_alpha, 0.0, 100.0)
+        _positive("apex.send_every", self.send_every)
+        _positive("apex.max_grad_norm", self.max_grad_norm)
+
+
+@dataclass
+class TrainConfig:
+    algo: str = doc("'a3c' or 'apex'", "a3c")
+    workers: int = doc("number of actor processes (each owns one libsumo simulation)", 2)
+    seed: int = doc("master seed: actor i trains on scenario seeds derived from (seed, i)", 0)
+    max_steps: int = doc("stop after this many decisions summed over all actors (0: no step budget)", 0)
+    max_minutes: float = doc("stop after this many wall-clock minutes (0: no time budget)", 0.0)
+    eval_every_episodes: int = doc("evaluate the greedy policy after every this many training episodes (0: never)", 10)
+    eval_episodes: int = doc("evaluation episodes per evaluation", 5)
+    eval_seed: int = doc("first scenario seed of evaluation; training never uses seeds at or above it", 1_000_000)
+    publish_every: int = doc("the learner publishes parameters every this many updates", 1)
+    checkpoint_every: int = doc("the learner checkpoints every this many updates (and at the end)", 500)
+    log_every_seconds: float = doc("seconds between progress lines on the terminal", 5.0)
+    device: str = doc("learner device: 'auto' (CUDA when available), 'cpu' or 'cuda'", "auto")
+    runs_dir: str = doc("parent folder of run directories", "runs")
+
+    def validate(self) -> None:
+        _choice("train.algo", self.algo, ("a3c", "apex"))
+        _range("train.workers", self.workers, 1, 1024)
+        _range("train.max_steps", self.max_steps, 0, 10**12)
+        _range("train.max_minutes", self.max_minutes, 0.0, 10**7)
+        _range("train.eval_every_episodes", self.eval_every_episodes, 0, 10**6)
+        _positive("train.eval_episodes", self.eval_episodes)
+        _positive("train.publish_every", self.publish_every)
+        _positive("train.checkpoint_every", self.checkpoint_every)
+        _positive("train.log_every_seconds", self.log_every_seconds)
+        _choice("train.device", self.device, ("auto", "cpu", "cuda"))
+
+
+@dataclass
+class TransportConfig:
+    host: str = doc("address the learner binds; anything but loopback needs CURVE keys or insecure = true", "127.0.0.1")
+    data_port: int = doc("learner port for actor -> learner messages (0: pick a free one)", 0)
+    param_port: int = doc("learner port for parameter broadcasts (0: pick a free one)", 0)
+    keys_dir: str = doc("folder with CURVE keys made by `python launch/keys.py DIR` ('' : no encryption)", "")
+    insecure: bool = doc("allow binding a non-loopback address without CURVE keys (logs a warning)", False)
+    heartbeat_seconds: float = doc("actors send a heartbeat this often", 2.0)
+    actor_timeout_seconds: float = doc("an actor silent this long is restarted by the launcher", 60.0)
+
+    def validate(self) -> None:
+        _range("transport.data_port", self.data_port, 0, 65535)
+        _range("transport.param_port", self.param_port, 0, 65535)
+        _positive("transport.heartbeat_seconds", self.heartbeat_seconds)
+        _positive("transport.actor_timeout_seconds", self.actor_timeout_seconds)
+
+
+@dataclass
+class Config:
+    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
+    env: EnvConfig = field(default_factory=EnvConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    a3c: A3CConfig = field(default_factory=A3CConfig)
+    apex: ApexConfig = field(default_factory=ApexConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    transport: TransportConfig = field(default_factory=TransportConfig)
+    source: str = field(default="", metadata={"doc": "file the config was read from (not a TOML key)"})
+
+    def validate(self) -> "Config":
+        for f in fields(self):
+            section = getattr(self, f.name)
+            if dataclasses.is_dataclass(section):
+                section.validate()
+        return self
+
+    def to_toml(self) -> str:
+        lines = [f"# resolved dist_tlc config (from {self.source or 'defaults'})"]
+        for f in _sections():
+            lines.append(f"\n[{f.name}]")
+            section = getattr(self, f.name)
+            for sf in fields(section):
+                lines.append(f"{sf.name} = {_toml_value(getattr(section, sf.name))}  # {sf.metadata.get('doc', '')}")
+        return "\n".join(lines) + "\n"
+
+
+def _sections() -> list[dataclasses.Field]:
+    return [f for f in fields(Config) if f.name != "source"]
+
+
+def from_dict(data: dict[str, Any], source: str = "") -> Config:
+    """Build and validate a Config from parsed TOML; unknown keys and wrong types raise ConfigError."""
+    where = f" in {source}" if source else ""
+    sections = {f.name: f for f in _sections()}
+    cfg = Config(source=source)
+    for name, values in data.items():
+        if name not in sections:
+            raise ConfigError(f"unknown section [{name}]{where}; expected one of {sorted(sections)}")
+        if not isinstance(values, dict):
+            raise ConfigError(f"[{name}]{where} must be a table of keys, got {type(values).__name__}")
+        section = getattr(cfg, name)
+        hints = get_type_hints(type(section))
+        known = {f.name for f in fields(section)}
+        for key, value in values.items():
+            if key not in known:
+                raise ConfigError(f"unknown key {name}.{key}{where}; expected one of {sorted(known)}")
+            setattr(section, key, _coerce(f"{name}.{key}", value, hints[key]))
+    try:
+        return cfg.validate()
+    except ConfigError as e:
+        raise ConfigError(f"{e}{where}") from None
+
+
+def load_config(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Config:
+    """Read a TOML config (or the defaults when path is None) and apply 'section.key' overrides."""
+    data: dict[str, Any] = {}
+    source = ""
+    if path is not None:
+        p = Path(path)
+        if not p.is_file():
+            raise ConfigError(f"config file not found: {p}")
+        try:
+            data = tomllib.loads(p.read_text())
+        except tomllib.TOMLDecodeError as e:
+            raise ConfigError(f"{p} is not valid TOML: {e}") from None
+        source = str(p)
+    for dotted, value in (overrides or {}).items():
+        section, _, key = dotted.partition(".")
+        if not key:
+            raise ConfigError(f"override {dotted!r} must look like section.key")
+        data.setdefault(section, {})[key] = value
+    cfg = from_dict(data, source)
+    if path is not None:
+        _resolve_paths(cfg, Path(path).parent)
+    return cfg
+
+
+def _resolve_paths(cfg: Config, base: Path) -> None:
+    """Scenario file paths in a config are relative to the config file, as a user would expect."""
+    sc = cfg.scenario
+    for attr in ("net_file", "sumocfg"):
+        value = getattr(sc, attr)
+        if value and not Path(value).is_absolute():
+            setattr(sc, attr, str((base / value).resolve()))
+    if sc.route_file:
+        parts = [p.strip() for p in sc.route_file.split(",") if p.strip()]
+        sc.route_file = ",".join(p if Path(p).is_absolute() else str((base / p).resolve()) for p in parts)
+
+
+def _coerce(name: str, value: Any, expected: type) -> Any:
+    if expected is bool:
+        if isinstance(value, bool):
+            return value
+    elif expected is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+    elif expected is float:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+    elif expected is str:
+        if isinstance(value, str):
+            return value
+    raise ConfigError(f"{name} must be {expected.__name__}, got {type(value).__name__} {value!r}")
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return repr(value)
+
+
+def _choice(name: str, value: Any, options: tuple) -> None:
+    if value not in options:
+        raise ConfigError(f"{name} = {value!r}; expected one of {list(options)}")
+
+
+def _range(name: str, value: float, lo: float, hi: float) -> None:
+    if not lo <= value <= hi:
+        raise ConfigError(f"{name} = {value!r}; expected a value in [{lo}, {hi}]")
+
+
+def _positive(name: str, value: float) -> None:
+    if not value > 0:
+        raise ConfigError(f"{name} = {value!r}; expected a value > 0")
+
+
+def describe() -> str:
+    """Every section and key with its default and one-line doc (for --help-config)."""
+    lines = []
+    for f in _sections():
+        lines.append(f"[{f.name}]")
+        section = f.default_factory()  # type: ignore[misc]
+        for sf in fields(section):
+            lines.append(f"  {sf.name} = {_toml_value(getattr(section, sf.name))}\n      {sf.metadata.get('doc', '')}")
+    return "\n".join(lines)

@@ -1,0 +1,4 @@
+"""Scenarios: the paper intersection (generated from a seed) and networks a user brings."""
+from .loader import Scenario, ScenarioError, load_scenario
+
+__all__ = ["Scenario", "ScenarioError", "load_scenario"]
