@@ -1,0 +1,215 @@
+"""Networks of Mousavi et al. 2017 and helpers to move their weights/gradients as numpy arrays.
+
+Camera torso (paper, "System Architecture and Hyperparameters"): 4 stacked 128x128 grey frames ->
+conv 16@8x8 stride 4 -> ReLU -> conv 32@4x4 stride 2 -> ReLU -> FC 256 -> ReLU.
+Shallow baseline (SNN): one hidden layer of 64 ReLU units over a float vector.
+Heads: actor-critic (softmax-policy logits + state value V(s)) or Q-values (optionally dueling).
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+__all__ = [
+    "PaperCNN",
+    "SNNTorso",
+    "ActorCritic",
+    "QNetwork",
+    "build_model",
+    "state_to_arrays",
+    "load_arrays",
+    "grads_to_arrays",
+    "assign_grads",
+]
+
+
+class PaperCNN(nn.Module):
+    """Convolutional torso over stacked camera frames; output is a 256-d feature vector.
+
+    Input: (B, in_channels, S, S) raw pixel intensities in 0..255 (uint8 normally; any dtype is
+    cast to float and divided by 255, so never pass frames that are already scaled to [0, 1]).
+    """
+
+    def __init__(self, in_channels: int = 4, input_size: int = 128) -> None:
+        super().__init__()
+        if input_size < 36:
+            raise ValueError(f"input_size must be >= 36, got {input_size}")
+        self.in_channels = in_channels
+        self.input_size = input_size
+        self.conv = nn.Sequential(
+            nn.Conv2d(in_channels, 16, kernel_size=8, stride=4),
+            nn.ReLU(),
+            nn.Conv2d(16, 32, kernel_size=4, stride=2),
+            nn.ReLU(),
+            nn.Flatten(),
+        )
+        with torch.no_grad():  # dummy forward: flatten size depends on input_size (6272 for 128)
+            flat = self.conv(torch.zeros(1, in_channels, input_size, input_size)).shape[1]
+        self.fc = nn.Sequential(nn.Linear(flat, 256), nn.ReLU())
+        self.out_dim = 256
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        if obs.dim() != 4 or obs.shape[1:] != (self.in_channels, self.input_size, self.input_size):
+            raise ValueError(
+                f"obs must be (B, {self.in_channels}, {self.input_size}, {self.input_size}), "
+                f"got {tuple(obs.shape)}"
+            )
+        x = obs.float() / 255.0  # frames travel as uint8 to save bandwidth and replay memory
+        return self.fc(self.conv(x))
+
+
+class SNNTorso(nn.Module):
+    """Shallow baseline torso: one hidden layer of `hidden` ReLU units over a float vector
+    (halting vehicles per incoming lane followed by the one-hot current phase)."""
+
+    def __init__(self, in_dim: int, hidden: int = 64) -> None:
+        super().__init__()
+        if in_dim < 1 or hidden < 1:
+            raise ValueError(f"in_dim and hidden must be >= 1, got in_dim={in_dim}, hidden={hidden}")
+        self.in_dim = in_dim
+        self.net = nn.Sequential(nn.Linear(in_dim, hidden), nn.ReLU())
+        self.out_dim = hidden
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        if obs.dim() != 2 or obs.shape[1] != self.in_dim:
+            raise ValueError(f"obs must be (B, {self.in_dim}), got {tuple(obs.shape)}")
+        return self.net(obs.float())
+
+
+class ActorCritic(nn.Module):
+    """A3C head: forward(obs) -> (policy logits (B, n_actions), state value V(s) (B,)).
+
+    The policy pi(a|s) is softmax(logits)."""
+
+    def __init__(self, torso: nn.Module, n_actions: int) -> None:
+        super().__init__()
+        if n_actions < 1:
+            raise ValueError(f"n_actions must be >= 1, got {n_actions}")
+        self.torso = torso
+        self.n_actions = n_actions
+        self.policy = nn.Linear(torso.out_dim, n_actions)
+        self.value = nn.Linear(torso.out_dim, 1)
+
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        h = self.torso(obs)
+        return self.policy(h), self.value(h).squeeze(-1)
+
+
+class QNetwork(nn.Module):
+    """DQN head: forward(obs) -> action values Q(s, .) (B, n_actions).
+
+    dueling=True: Q = V(s) + A(s, a) - mean_a A(s, a) (Wang et al. 2016)."""
+
+    def __init__(self, torso: nn.Module, n_actions: int, dueling: bool = False) -> None:
+        super().__init__()
+        if n_actions < 1:
+            raise ValueError(f"n_actions must be >= 1, got {n_actions}")
+        self.torso = torso
+        self.n_actions = n_actions
+        self.dueling = dueling
+        if dueling:
+            self.value = nn.Linear(torso.out_dim, 1)
+            self.advantage = nn.Linear(torso.out_dim, n_actions)
+        else:
+            self.q = nn.Linear(torso.out_dim, n_actions)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        h = self.torso(obs)
+        if not self.dueling:
+            return self.q(h)
+        adv = self.advantage(h)
+        # Subtracting the mean advantage makes V and A identifiable.
+        return self.value(h) + adv - adv.mean(dim=1, keepdim=True)
+
+
+def build_model(
+    obs_kind: str,
+    head: str,
+    obs_shape: tuple[int, ...],
+    n_actions: int,
+    dueling: bool = False,
+    hidden: int = 64,
+) -> nn.Module:
+    """Build a network from plain arguments.
+
+    obs_kind: "camera" (obs_shape = (stack, S, S)) or "vector" (obs_shape = (d,)).
+    head: "actor_critic" (A3C) or "q" (DQN; `dueling` allowed only here).
+    hidden: width of the SNN hidden layer (vector only).
+    """
+    obs_shape = tuple(int(s) for s in obs_shape)
+    if obs_kind == "camera":
+        if len(obs_shape) != 3 or obs_shape[1] != obs_shape[2]:
+            raise ValueError(f"camera obs_shape must be (stack, S, S), got {obs_shape}")
+        torso: nn.Module = PaperCNN(in_channels=obs_shape[0], input_size=obs_shape[1])
+    elif obs_kind == "vector":
+        if len(obs_shape) != 1:
+            raise ValueError(f"vector obs_shape must be (d,), got {obs_shape}")
+        torso = SNNTorso(obs_shape[0], hidden=hidden)
+    else:
+        raise ValueError(f"obs_kind must be 'camera' or 'vector', got {obs_kind!r}")
+    if head == "actor_critic":
+        if dueling:
+            raise ValueError("dueling=True only applies to head='q'")
+        return ActorCritic(torso, n_actions)
+    if head == "q":
+        return QNetwork(torso, n_actions, dueling=dueling)
+    raise ValueError(f"head must be 'actor_critic' or 'q', got {head!r}")
+
+
+# ---------------------------------------------------------------- wire helpers (dicts of numpy)
+
+def state_to_arrays(model: nn.Module) -> dict[str, np.ndarray]:
+    """Parameters and buffers as independent, contiguous float32 numpy copies (safe to send
+    while the model keeps training)."""
+    return {
+        name: np.ascontiguousarray(t.detach().cpu().numpy(), dtype=np.float32).copy()
+        for name, t in model.state_dict().items()
+    }
+
+
+def _check_names_shapes(
+    what: str, expected: dict[str, tuple[int, ...]], arrays: dict[str, np.ndarray]
+) -> None:
+    """Raise ValueError naming the first missing/unexpected/mis-shaped entry."""
+    for name, shape in expected.items():
+        if name not in arrays:
+            raise ValueError(f"{what}: missing array {name!r}")
+        got = tuple(np.shape(arrays[name]))
+        if got != shape:
+            raise ValueError(f"{what}: array {name!r} has shape {got}, model expects {shape}")
+    for name in arrays:
+        if name not in expected:
+            raise ValueError(f"{what}: unexpected array {name!r} (not in model)")
+
+
+def load_arrays(model: nn.Module, arrays: dict[str, np.ndarray]) -> None:
+    """Copy arrays from `state_to_arrays` into `model` in place; strict on names and shapes."""
+    state = model.state_dict()
+    _check_names_shapes("load_arrays", {k: tuple(v.shape) for k, v in state.items()}, arrays)
+    with torch.no_grad():
+        for name, t in state.items():
+            # np.require copies only read-only wire buffers (torch warns on those); copy_ casts.
+            t.copy_(torch.from_numpy(np.require(arrays[name], requirements=("C", "W"))))
+
+
+def grads_to_arrays(model: nn.Module) -> dict[str, np.ndarray]:
+    """Gradients of every parameter as float32 numpy copies; zeros where .grad is None
+    (e.g. a head unused by this loss), so the receiver always gets the full set."""
+    out = {}
+    for name, p in model.named_parameters():
+        g = p.grad
+        out[name] = (
+            np.zeros(tuple(p.shape), dtype=np.float32)
+            if g is None
+            else np.ascontiguousarray(g.detach().cpu().numpy(), dtype=np.float32).copy()
+        )
+    return out
+
+
+def assign_grads(model: nn.Module, arrays: dict[str, np.ndarray]) -> None:
+    """Set each parameter's .grad to the given array (replacing, not accumulating); strict."""
+    params = dict(model.named_parameters())
+    _check_names_shapes("assign_grads", {k: tuple(p.shape) for k, p in params.items()}, arrays)
+    for name, p in params.items():
+        p.grad = torch.as_tensor(np.array(arrays[name]), dtype=p.dtype, device=p.device)

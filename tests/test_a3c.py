@@ -1,0 +1,69 @@
+import math
+
+import pytest
+import torch
+
+from dist_tlc.algos.a3c import a3c_loss, n_step_returns
+
+
+def test_n_step_returns_done_in_middle_and_bootstrap():
+    # gamma 0.5, rewards 1,2,3,4, episode ends after step 1, bootstrap V(s_4) = 10
+    # R_3 = 4 + 0.5*10 = 9
+    # R_2 = 3 + 0.5*9 = 7.5
+    # R_1 = 2 (done after step 1: nothing later is added)
+    # R_0 = 1 + 0.5*2 = 2
+    r = torch.tensor([1.0, 2.0, 3.0, 4.0])
+    d = torch.tensor([False, True, False, False])
+    out = n_step_returns(r, d, 10.0, gamma=0.5)
+    assert torch.allclose(out, torch.tensor([2.0, 2.0, 7.5, 9.0]))
+    # terminal at the end: the caller passes 0
+    out0 = n_step_returns(r, torch.tensor([0.0, 0.0, 0.0, 1.0]), torch.tensor(0.0), gamma=0.5)
+    # R_3 = 4, R_2 = 3+2 = 5, R_1 = 2+2.5 = 4.5, R_0 = 1+2.25 = 3.25
+    assert torch.allclose(out0, torch.tensor([3.25, 4.5, 5.0, 4.0]))
+
+
+def test_n_step_returns_bad_shapes():
+    with pytest.raises(ValueError, match="dones"):
+        n_step_returns(torch.zeros(3), torch.zeros(2), 0.0, 0.9)
+
+
+def test_a3c_loss_matches_hand_computation():
+    logits = torch.tensor([[0.0, 0.0], [math.log(3.0), 0.0], [0.0, math.log(4.0)]])
+    # pi = [0.5,0.5], [0.75,0.25], [0.2,0.8]
+    values = torch.tensor([1.0, 0.0, 2.0], requires_grad=True)
+    actions = torch.tensor([0, 1, 1])
+    returns = torch.tensor([2.0, -1.0, 2.0])
+    loss, stats = a3c_loss(logits, values, actions, returns, value_coef=0.5, entropy_coef=0.01)
+    # advantages R - V = [1, -1, 0]; log pi(a) = [ln .5, ln .25, ln .8]
+    policy = -(math.log(0.5) * 1 + math.log(0.25) * -1) / 3  # = -ln2/3 = -0.231049
+    value = 0.5 * (1.0 + 1.0 + 0.0) / 3  # = 0.166667
+    # entropies: ln2 = 0.693147, H(.75,.25) = 0.562335, H(.2,.8) = 0.500402 -> mean 0.585295
+    entropy = 0.585295
+    expected = -0.231049 + 0.5 * value - 0.01 * entropy  # = -0.070235
+    assert expected == pytest.approx(-0.070235, abs=1e-6)
+    assert stats["policy_loss"] == pytest.approx(policy, abs=1e-6)
+    assert stats["value_loss"] == pytest.approx(value, abs=1e-6)  # reported without value_coef
+    assert stats["entropy"] == pytest.approx(entropy, abs=1e-6)
+    assert stats["advantage_mean"] == pytest.approx(0.0, abs=1e-6)
+    assert float(loss.detach()) == pytest.approx(expected, abs=1e-6)
+    assert set(stats) == {"policy_loss", "value_loss", "entropy", "advantage_mean"}
+
+
+def test_value_gradient_sign_and_no_policy_leak():
+    logits = torch.zeros(3, 2, requires_grad=True)
+    values = torch.tensor([0.0, 5.0, 1.0], requires_grad=True)
+    returns = torch.tensor([1.0, 3.0, 1.0])
+    loss, _ = a3c_loss(logits, values, torch.tensor([0, 1, 0]), returns, value_coef=1.0, entropy_coef=0.0)
+    loss.backward()
+    # d/dV 0.5*mean((R-V)^2) = -(R-V)/T : V below R -> negative grad (descent raises V)
+    assert torch.allclose(values.grad, torch.tensor([-1.0, 2.0, 0.0]) / 3)
+    # policy gradient alone must not touch the critic (advantage uses values.detach())
+    values.grad = None
+    loss2, _ = a3c_loss(logits, values, torch.tensor([0, 1, 0]), returns, value_coef=0.0, entropy_coef=0.0)
+    loss2.backward()
+    assert values.grad is None or torch.all(values.grad == 0)
+
+
+def test_a3c_loss_rejects_column_values():
+    with pytest.raises(ValueError, match="values"):
+        a3c_loss(torch.zeros(3, 2), torch.zeros(3, 1), torch.zeros(3, dtype=torch.long), torch.zeros(3))
