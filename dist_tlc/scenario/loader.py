@@ -118,3 +118,21 @@ def _check_routes(path: Path, edges: set[str]) -> None:
     if unknown:
         raise ScenarioError(f"{path} uses edges that the network does not have: {unknown[:5]}"
                             f"{' ...' if len(unknown) > 5 else ''} (is it the route file of another network?)")
+
+
+def signal_layout(scenario: Scenario) -> tuple[list[str], list[str]]:
+    """(green phase states, incoming lanes) of the controlled signal, read from the network file.
+
+    The learner builds its model from this without starting a simulation; the env reads the same
+    from libsumo, and a test checks that both agree.
+    """
+    from ..env.phases import green_phases  # pure module, no simulator import
+
+    root = _parse(scenario.net_file)
+    logic = next((t for t in root.iter("tlLogic") if t.get("id") == scenario.tls_id), None)
+    if logic is None:
+        raise ScenarioError(f"{scenario.net_file} has no traffic light {scenario.tls_id!r}")
+    greens = green_phases([p.get("state", "") for p in logic.iter("phase")])
+    incoming = sorted({f"{c.get('from')}_{c.get('fromLane')}" for c in root.iter("connection")
+                       if c.get("tl") == scenario.tls_id})
+    return greens, incoming

@@ -1,0 +1,72 @@
+"""Evaluation during training (paper protocol): when the learner asks for epoch k, run the greedy
+policy of the newest parameters for `eval_episodes` episodes on the held-out evaluation seeds and
+send the rows back. Runs as its own process, or shares the actor's env in the debug mode."""
+from __future__ import annotations
+
+import time
+from typing import Any, Callable
+
+from torch import nn
+
+from .config import Config
+from .models import load_arrays
+from .policy import greedy_action
+from .transport import Message
+
+EVALUATOR_ID = -1
+
+
+def eval_seeds(cfg: Config) -> list[int]:
+    return [cfg.train.eval_seed + j for j in range(cfg.train.eval_episodes)]
+
+
+def run_greedy_episodes(env: Any, model: nn.Module, seeds: list[int]) -> list[dict]:
+    rows = []
+    for seed in seeds:
+        obs, _ = env.reset(seed=seed)
+        while True:
+            obs, _, term, trunc, info = env.step(greedy_action(model, obs))
+            if term or trunc:
+                rows.append(dict(info["episode"]))
+                break
+    return rows
+
+
+class Evaluator:
+    def __init__(self, cfg: Config, model: nn.Module, env: Any, transport: Any, run_id: str,
+                 env_free: Callable[[], bool] = lambda: True, last_epoch: int = 0):
+        self.cfg, self.model, self.env, self.transport, self.run_id = cfg, model, env, transport, run_id
+        self.env_free = env_free
+        self.last_epoch = last_epoch
+        self.pending: Message | None = None
+        self.stopped = False
+        self.seq = 0
+        self.incarnation = int(time.time() * 1000) % (1 << 40)
+
+    def step(self, timeout_ms: int = 0) -> bool:
+        """Run an evaluation if one is due and the env is free; True if one ran."""
+        msg = self.transport.poll_params(timeout_ms)
+        if msg is not None:
+            self.stopped = bool(msg.meta.get("stop"))
+            if msg.meta.get("eval_epoch", 0) > self.last_epoch and msg.arrays:
+                self.pending = msg
+        if self.pending is None or not self.env_free():
+            return False
+        msg, self.pending = self.pending, None
+        load_arrays(self.model, msg.arrays)
+        t0 = time.monotonic()
+        rows = run_greedy_episodes(self.env, self.model, eval_seeds(self.cfg))
+        epoch = int(msg.meta["eval_epoch"])
+        for row in rows:
+            row.update(epoch=epoch, param_version=msg.param_version, train_steps=msg.meta.get("steps", 0),
+                       train_episodes=msg.meta.get("episodes", 0))
+        self.last_epoch = epoch
+        self.seq += 1
+        self.transport.send(Message("eval", self.run_id, EVALUATOR_ID, msg.param_version,
+                                    meta={"rows": rows, "epoch": epoch, "seconds": time.monotonic() - t0,
+                                          "seq": self.seq, "incarnation": self.incarnation}))
+        return True
+
+    def run(self, should_stop: Callable[[], bool] = lambda: False) -> None:
+        while not self.stopped and not should_stop():
+            self.step(timeout_ms=200)

@@ -1,0 +1,117 @@
+"""One run = one directory: resolved config, log, metrics.csv, eval.csv, checkpoints.
+
+Checkpoints are written atomically (temporary file, fsync, rename) and the last few are kept;
+loading falls back to the previous checkpoint when the newest is truncated or corrupt.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from .config import Config, load_config
+
+LOG = logging.getLogger("dist_tlc")
+KEEP_CHECKPOINTS = 3
+
+
+def new_run_dir(cfg: Config, name: str = "") -> Path:
+    stem = name or f"{cfg.train.algo}-{cfg.env.observation}-{time.strftime('%Y%m%d-%H%M%S')}"
+    path = Path(cfg.train.runs_dir) / stem
+    k = 1
+    while path.exists():
+        k += 1
+        path = Path(cfg.train.runs_dir) / f"{stem}-{k}"
+    return path
+
+
+class RunDir:
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.path.mkdir(parents=True, exist_ok=True)
+        (self.path / "checkpoints").mkdir(exist_ok=True)
+        self._columns: dict[str, list[str]] = {}
+
+    # ------------------------------------------------------------- config and log
+    def write_config(self, cfg: Config) -> None:
+        (self.path / "config.toml").write_text(cfg.to_toml())
+
+    def read_config(self) -> Config:
+        return load_config(self.path / "config.toml")
+
+    def log(self, line: str, echo: bool = True) -> None:
+        stamp = time.strftime("%H:%M:%S")
+        with open(self.path / "log.txt", "a") as f:
+            f.write(f"{stamp} {line}\n")
+        if echo:
+            print(f"[{stamp}] {line}", flush=True)
+
+    # ------------------------------------------------------------- tables
+    def append_row(self, table: str, row: dict[str, Any]) -> None:
+        """Append to <table>.csv; the first row fixes the columns (later extra keys are dropped)."""
+        path = self.path / f"{table}.csv"
+        cols = self._columns.get(table)
+        if cols is None:
+            if path.exists() and path.stat().st_size:
+                with open(path) as f:
+                    cols = next(csv.reader(f))
+            else:
+                cols = list(row)
+                with open(path, "w", newline="") as f:
+                    csv.writer(f).writerow(cols)
+            self._columns[table] = cols
+        with open(path, "a", newline="") as f:
+            csv.writer(f).writerow([_fmt(row.get(c, "")) for c in cols])
+
+    def read_rows(self, table: str) -> list[dict[str, str]]:
+        path = self.path / f"{table}.csv"
+        if not path.exists():
+            return []
+        with open(path, newline="") as f:
+            return list(csv.DictReader(f))
+
+    # ------------------------------------------------------------- checkpoints
+    def save_checkpoint(self, state: dict[str, Any], updates: int) -> Path:
+        final = self.path / "checkpoints" / f"ckpt_{updates:09d}.pt"
+        tmp = final.with_suffix(".pt.tmp")
+        with open(tmp, "wb") as f:
+            torch.save(state, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, final)  # atomic: a reader sees the old or the new file, never half of one
+        for old in self.checkpoints()[:-KEEP_CHECKPOINTS]:
+            old.unlink(missing_ok=True)
+        (self.path / "checkpoints" / "latest.json").write_text(json.dumps({"path": final.name, "updates": updates}))
+        return final
+
+    def checkpoints(self) -> list[Path]:
+        return sorted((self.path / "checkpoints").glob("ckpt_*.pt"))
+
+    def load_latest_checkpoint(self) -> tuple[dict[str, Any], Path] | None:
+        """The newest checkpoint that loads; corrupt or truncated ones are skipped with a log line."""
+        for path in reversed(self.checkpoints()):
+            try:
+                return load_checkpoint(path), path
+            except Exception as e:  # noqa: BLE001 - any unreadable file means: try the previous one
+                self.log(f"checkpoint {path.name} is unreadable ({type(e).__name__}: {e}); trying the previous one")
+        return None
+
+
+def load_checkpoint(path: str | Path) -> dict[str, Any]:
+    # weights_only: a checkpoint is data, never code
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    if not isinstance(state, dict) or "model" not in state or "counters" not in state:
+        raise ValueError(f"{path} is not a dist_tlc checkpoint (no model/counters)")
+    return state
+
+
+def _fmt(v: Any) -> Any:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return v

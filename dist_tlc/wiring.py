@@ -1,0 +1,276 @@
+"""Build one run from a config, and wire it either in one process (debug) or as processes.
+
+The graph, edge by edge:
+  actor i  --gradients | transitions, episode reports, heartbeats-->  learner   (PUSH -> PULL)
+  learner  --parameters (version, eval request, stop)-->  actors, evaluator     (PUB -> SUB)
+  evaluator --evaluation rows-->  learner                                       (PUSH -> PULL)
+  learner  --> run directory (config, metrics.csv, episodes.csv, eval.csv, checkpoints, log)
+`run_debug` is literally the same objects on one loop over an in-process transport that still
+encodes and decodes every message; `run_distributed` puts each actor (and the evaluator) in its
+own spawned process with its own libsumo, and supervises them from the learner's process.
+"""
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import time
+import tomllib
+import uuid
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from .actor import A3CActorCore, Actor, ApexActorCore, EpisodeRunner, train_seed
+from .config import Config, from_dict
+from .evaluator import EVALUATOR_ID, Evaluator
+from .learner import A3CLearnerCore, ApexLearnerCore, Learner, config_hash, resolve_device
+from .policy import build_policy, policy_spec
+from .rundir import RunDir
+from .transport import ActorEndpoint, ClientKeys, InProcHub, LearnerEndpoint, ServerKeys
+
+RESTARTS_PER_ACTOR = 5  # beyond this an actor is considered broken and left down (logged)
+
+
+# ----------------------------------------------------------------- builders
+def make_env(cfg: Config):
+    from .env import make_env as _make_env  # libsumo is imported only by processes that simulate
+    return _make_env(cfg)
+
+
+def make_actor(cfg: Config, actor_id: int, transport: Any, run_id: str | None, first_episode: int = 0,
+               env: Any = None, n_actors: int | None = None) -> Actor:
+    env = env or make_env(cfg)
+    model = build_policy(cfg, env.observation_space.shape, env.n_actions)
+    seed = int(np.random.default_rng([cfg.train.seed, actor_id, 7]).integers(1 << 31))
+    if cfg.train.algo == "a3c":
+        core: Any = A3CActorCore(cfg, model, seed)
+    else:
+        core = ApexActorCore(cfg, model, actor_id, n_actors or cfg.train.workers, seed)
+    runner = EpisodeRunner(env, lambda k: train_seed(cfg.train.seed, actor_id, k, cfg.train.eval_seed), first_episode)
+    return Actor(cfg, actor_id, core, runner, transport, run_id, config_hash=config_hash(cfg))
+
+
+def make_learner(cfg: Config, transport: Any, rundir: RunDir, run_id: str,
+                 resume: dict[str, Any] | None = None, echo: bool = True) -> Learner:
+    obs_shape, n_actions = policy_spec(cfg)
+    device = resolve_device(cfg.train.device)
+    model = build_policy(cfg, obs_shape, n_actions)
+    if cfg.train.algo == "a3c":
+        core: Any = A3CLearnerCore(cfg, model, device)
+    else:
+        core = ApexLearnerCore(cfg, model, device, obs_shape)
+    return Learner(cfg, core, transport, rundir, run_id, resume=resume, echo=echo)
+
+
+def _seed_everything(seed: int) -> None:
+    torch.manual_seed(seed)
+    np.random.seed(seed % (1 << 32))
+
+
+# ----------------------------------------------------------------- debug: one process
+def run_debug(cfg: Config, rundir: RunDir, resume: dict[str, Any] | None = None, echo: bool = True) -> Learner:
+    """Learner, one actor and the evaluator on one loop; deterministic for a seed."""
+    _seed_everything(cfg.train.seed)
+    run_id = resume["run_id"] if resume else uuid.uuid4().hex[:12]
+    hub = InProcHub(run_id)
+    learner = make_learner(cfg, hub.learner_side(), rundir, run_id, resume, echo)
+    actor = make_actor(cfg, 0, hub.actor_side(0), run_id, learner.actor_episodes.get(0, 0), n_actors=1)
+    evaluator = None
+    if cfg.train.eval_every_episodes:
+        evaluator = Evaluator(cfg, build_policy(cfg, actor.runner.env.observation_space.shape, actor.runner.env.n_actions),
+                              actor.runner.env, hub.actor_side(EVALUATOR_ID), run_id,
+                              env_free=lambda: actor.runner.at_boundary, last_epoch=learner.eval_epoch)
+    rundir.log(f"debug run {run_id}: {cfg.train.algo}, one actor, in-process transport", echo=echo)
+    learner.publish(force=True)
+    try:
+        while True:
+            actor.step()
+            running = learner.step(timeout_ms=0)
+            if evaluator is not None:
+                evaluator.step()
+                while (m := hub.learner_side().recv(0)) is not None:  # take the eval rows now
+                    learner.handle(m)
+            if not running:
+                break
+        learner.finish()
+    finally:
+        actor.runner.env.close()
+    learner.debug_actor = actor  # type: ignore[attr-defined]  # for tests and post-mortems
+    return learner
+
+
+# ----------------------------------------------------------------- distributed: processes
+def _config_from_text(text: str) -> Config:
+    return from_dict(tomllib.loads(text), source="(from the learner)")
+
+
+def _parent_alive(parent_pid: int) -> bool:
+    return os.getppid() == parent_pid
+
+
+def actor_main(cfg_text: str, actor_id: int, data_address: str, param_address: str, run_id: str | None,
+               first_episode: int, n_actors: int, keys_dir: str, parent_pid: int) -> None:
+    """Entry point of an actor process (spawned locally, or started on another host via --connect)."""
+    torch.set_num_threads(1)
+    cfg = _config_from_text(cfg_text)
+    _seed_everything(cfg.train.seed * 1000 + actor_id)
+    curve = ClientKeys.load(keys_dir) if keys_dir else None
+    transport = ActorEndpoint(run_id, data_address, param_address, curve=curve)
+    actor = make_actor(cfg, actor_id, transport, run_id, first_episode, n_actors=n_actors)
+    try:
+        actor.run(should_stop=(lambda: not _parent_alive(parent_pid)) if parent_pid else (lambda: False))
+    finally:
+        actor.runner.env.close()
+        transport.close()
+
+
+def evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id: str, last_epoch: int,
+                   keys_dir: str, parent_pid: int) -> None:
+    torch.set_num_threads(1)
+    cfg = _config_from_text(cfg_text)
+    curve = ClientKeys.load(keys_dir) if keys_dir else None
+    transport = ActorEndpoint(run_id, data_address, param_address, curve=curve)
+    env = make_env(cfg)
+    model = build_policy(cfg, env.observation_space.shape, env.n_actions)
+    try:
+        Evaluator(cfg, model, env, transport, run_id, last_epoch=last_epoch).run(
+            should_stop=lambda: not _parent_alive(parent_pid))
+    finally:
+        env.close()
+        transport.close()
+
+
+class Supervisor:
+    """Starts actor processes, restarts one that died or went silent (same id, same seed stream)."""
+
+    def __init__(self, cfg: Config, learner: Learner, endpoint: LearnerEndpoint, workers: int, keys_dir: str):
+        self.cfg, self.learner, self.endpoint, self.workers, self.keys_dir = cfg, learner, endpoint, workers, keys_dir
+        self.ctx = mp.get_context("spawn")
+        self.text = cfg.to_toml()
+        self.procs: dict[int, Any] = {}
+        self.started_at: dict[int, float] = {}
+        self.restarts: dict[int, int] = {}
+        self._last_check = time.monotonic()
+
+    def start(self, actor_id: int) -> None:
+        if actor_id == EVALUATOR_ID:
+            args = (self.text, self.endpoint.data_address, self.endpoint.param_address, self.learner.run_id,
+                    self.learner.eval_epoch, self.keys_dir, os.getpid())
+            proc = self.ctx.Process(target=evaluator_main, args=args, name="dist_tlc-evaluator", daemon=True)
+        else:
+            args = (self.text, actor_id, self.endpoint.data_address, self.endpoint.param_address,
+                    self.learner.run_id, self.learner.actor_episodes.get(actor_id, 0), self.workers,
+                    self.keys_dir, os.getpid())
+            proc = self.ctx.Process(target=actor_main, args=args, name=f"dist_tlc-actor-{actor_id}", daemon=True)
+        proc.start()
+        self.procs[actor_id] = proc
+        self.started_at[actor_id] = time.monotonic()
+
+    def start_all(self) -> None:
+        for i in range(self.workers):
+            self.start(i)
+        if self.cfg.train.eval_every_episodes:
+            self.start(EVALUATOR_ID)
+
+    def check(self) -> None:
+        now = time.monotonic()
+        if now - self._last_check < 1.0:
+            return
+        self._last_check = now
+        timeout = self.cfg.transport.actor_timeout_seconds
+        for actor_id, proc in list(self.procs.items()):
+            seen = self.learner.last_seen.get(actor_id, self.started_at[actor_id])
+            silent = now - max(seen, self.started_at[actor_id]) > timeout
+            if proc.is_alive() and not silent:
+                continue
+            why = f"exited with code {proc.exitcode}" if not proc.is_alive() else f"silent for {timeout:.0f} s"
+            if proc.is_alive():
+                proc.kill()
+                proc.join(5)
+            n = self.restarts.get(actor_id, 0)
+            name = "evaluator" if actor_id == EVALUATOR_ID else f"actor {actor_id}"
+            if n >= RESTARTS_PER_ACTOR:
+                self.learner.rundir.log(f"{name} {why}; restart limit {RESTARTS_PER_ACTOR} reached, leaving it down")
+                del self.procs[actor_id]
+                continue
+            self.restarts[actor_id] = n + 1
+            self.learner.rundir.log(f"{name} {why}; restarting it (restart {n + 1})")
+            self.start(actor_id)
+
+    def stop(self, grace_s: float = 10.0) -> None:
+        deadline = time.monotonic() + grace_s
+        for proc in self.procs.values():
+            proc.join(max(0.0, deadline - time.monotonic()))
+        for proc in self.procs.values():
+            if proc.is_alive():
+                proc.terminate()
+                proc.join(2)
+
+
+def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: dict[str, Any] | None = None,
+                    echo: bool = True) -> Learner:
+    torch.set_num_threads(1)  # 2-core machines: actors need the cores more than the learner's BLAS
+    _seed_everything(cfg.train.seed)
+    t = cfg.transport
+    run_id = resume["run_id"] if resume else uuid.uuid4().hex[:12]
+    curve = ServerKeys.load(t.keys_dir) if t.keys_dir else None
+    param_port = t.param_port or (t.data_port + 1 if t.data_port else 0)
+    endpoint = LearnerEndpoint(run_id, t.host, t.data_port, param_port, curve=curve, allow_insecure=t.insecure)
+    learner = make_learner(cfg, endpoint, rundir, run_id, resume, echo)
+    sup = Supervisor(cfg, learner, endpoint, workers, t.keys_dir)
+    rundir.log(f"run {run_id}: {cfg.train.algo}, {workers} actor processes; learner at {endpoint.data_address} "
+               f"(params {endpoint.param_address}); remote actors join with "
+               f"--connect {endpoint.data_address}", echo=echo)
+    learner.publish(force=True)
+    sup.start_all()
+    learner.supervisor = sup  # type: ignore[attr-defined]
+    try:
+        while learner.step(timeout_ms=20):
+            sup.check()
+        learner.finish()
+        sup.stop()
+    finally:
+        for proc in sup.procs.values():
+            if proc.is_alive():
+                proc.kill()
+        endpoint.close()
+    return learner
+
+
+def run_remote_actors(cfg: Config, connect: str, workers: int, first_id: int = 0, param_port: int = 0) -> None:
+    """Actors on this host for a learner elsewhere: `--connect tcp://HOST:PORT` (params on PORT+1)."""
+    host, _, port = connect.rpartition(":")
+    if not host.startswith("tcp://") or not port.isdigit():
+        raise ValueError(f"--connect {connect!r}: expected tcp://HOST:PORT of the learner's data port")
+    param_address = f"{host}:{param_port or int(port) + 1}"
+    ctx = mp.get_context("spawn")
+    text = cfg.to_toml()
+    procs = [ctx.Process(target=actor_main, args=(text, first_id + i, connect, param_address, None, 0,
+                                                  max(cfg.train.workers, first_id + workers),
+                                                  cfg.transport.keys_dir, 0), name=f"dist_tlc-actor-{first_id + i}")
+             for i in range(workers)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join()
+
+
+def open_run(cfg: Config, run_dir: str | Path | None, resume: str | Path | None) -> tuple[Config, RunDir, dict | None]:
+    """The run directory and, with --resume, the config and state saved in it."""
+    from .rundir import new_run_dir
+    if resume:
+        rd = RunDir(resume)
+        cfg_saved = rd.read_config()
+        loaded = rd.load_latest_checkpoint()
+        if loaded is None:
+            raise FileNotFoundError(f"--resume {resume}: no readable checkpoint in {rd.path / 'checkpoints'}")
+        state, path = loaded
+        rd.log(f"resuming from {path.name}: {state['counters']['steps']} steps, {state['counters']['updates']} updates")
+        # budgets given now (on the command line) replace the saved ones
+        cfg_saved.train.max_steps, cfg_saved.train.max_minutes = cfg.train.max_steps, cfg.train.max_minutes
+        return cfg_saved, rd, state
+    rd = RunDir(run_dir or new_run_dir(cfg))
+    rd.write_config(cfg)
+    return cfg, rd, None
