@@ -107,7 +107,7 @@ class A3CActorCore:
         stats["grad_norm"] = float(clip_grad_norm(self.model.parameters(), self.cfg.max_grad_norm))
         stats["loss"] = float(loss.detach())
         self.last_rollout = {"obs": batch, "actions": act_t, "rewards": list(rewards), "bootstrap": float(bootstrap),
-                             "terminated": terminated, "ended": ended}
+                             "last_obs": last_obs, "terminated": terminated, "ended": ended}
         return grads_to_arrays(self.model), stats, len(actions)
 
 

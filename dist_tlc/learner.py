@@ -28,6 +28,11 @@ from .rundir import RunDir
 from .transport import Message
 
 
+# metrics.csv has the same columns from its first row on (a CSV cannot grow columns later)
+TRAIN_EPISODE_METRICS = ("train/mean_reward", "train/mean_waiting_time", "train/mean_queue")
+EVAL_METRICS = ("eval/epoch", "eval/mean_waiting_time", "eval/mean_queue")
+
+
 def config_hash(cfg: Config) -> str:
     """Fingerprint of what actors and learner must agree on (scenario, env, model, algorithm)."""
     text = "".join(line for line in cfg.to_toml().splitlines(True)
@@ -46,6 +51,8 @@ def resolve_device(name: str) -> torch.device:
 
 class A3CLearnerCore:
     kind = "gradients"
+    metric_names = ("loss/policy_loss", "loss/value_loss", "loss/entropy", "loss/grad_norm",
+                    "train/staleness_mean", "train/staleness_max")
 
     def __init__(self, cfg: Config, model: nn.Module, device: torch.device):
         self.cfg = cfg.a3c
@@ -94,6 +101,7 @@ class A3CLearnerCore:
 
 class ApexLearnerCore:
     kind = "transitions"
+    metric_names = ("loss/td_loss", "loss/q_mean", "train/replay_size", "train/beta")
 
     def __init__(self, cfg: Config, model: nn.Module, device: torch.device, obs_shape: tuple[int, ...]):
         a = cfg.apex
@@ -154,7 +162,7 @@ class ApexLearnerCore:
         self.updates += 1
         if self.updates % self.cfg.target_sync_every == 0:
             self.target.load_state_dict(self.model.state_dict())
-        self.stats.setdefault("td_loss", deque(maxlen=100)).append(float(loss))
+        self.stats.setdefault("td_loss", deque(maxlen=100)).append(float(loss.detach()))
         self.stats.setdefault("q_mean", deque(maxlen=100)).append(float(q.mean()))
         return True
 
@@ -333,11 +341,13 @@ class Learner:
                "train/updates": self.core.updates, "perf/steps_per_s": (self.steps - steps0) / dt,
                "perf/updates_per_s": (self.core.updates - upd0) / dt,
                "train/dropped": sum(self.dropped.values()), "train/dropped_stale": self.dropped.get("stale", 0)}
+        row.update({k: "" for k in (*TRAIN_EPISODE_METRICS, *self.core.metric_names, *EVAL_METRICS)})
         if self.recent:
             for k in ("mean_reward", "mean_waiting_time", "mean_queue"):
                 row[f"train/{k}"] = float(np.mean([e[k] for e in self.recent]))
         row.update(self.core.metrics())
         if self.eval_history:
+            row["eval/epoch"] = self.eval_history[-1]["epoch"]
             row["eval/mean_waiting_time"] = self.eval_history[-1]["mean_waiting_time"]
             row["eval/mean_queue"] = self.eval_history[-1]["mean_queue"]
         self.rundir.append_row("metrics", row)
@@ -356,7 +366,8 @@ class Learner:
         state = {**core_state,
                  "counters": {"steps": self.steps, "episodes": self.episodes, "updates": self.core.updates,
                               "eval_epoch": self.eval_epoch, "elapsed_s": self.elapsed,
-                              "actor_episodes": {str(k): v for k, v in self.actor_episodes.items()}},
+                              "actor_episodes": {str(k): v for k, v in self.actor_episodes.items()},
+                              "contributions": {str(k): v for k, v in self.contributions.items()}},
                  "run_id": self.run_id, "config": self.cfg.to_toml(), "eval_history": self.eval_history,
                  "torch_rng": torch.get_rng_state()}
         self.rundir.save_checkpoint(state, self.core.updates)

@@ -1,0 +1,174 @@
+"""Baseline signal controllers behind one small protocol, and a registry that builds them from specs.
+
+A controller is driven by the same loop as a learned policy: `reset(env)` after `env.reset`, then
+`act(obs, info)` before each `env.step`. A controller whose `program` is "actuated" lets SUMO's
+own actuated signal program run, and the env is stepped with `None`.
+
+Specs are strings, so a command line or a config can name any controller: "fixed-time",
+"fixed-time:20" (green seconds), "actuated", "max-pressure", "random", "random:7" (seed),
+"checkpoint:PATH". Code that brings a new kind (the trainer's checkpoints) plugs it in with
+`register_controller(prefix, factory)` instead of editing this file.
+"""
+from __future__ import annotations
+
+from typing import Any, Callable, Protocol, runtime_checkable
+
+import numpy as np
+
+from ..config import Config
+
+
+@runtime_checkable
+class Controller(Protocol):
+    name: str
+    program: str  # "agent": act() picks the green; "actuated": SUMO's actuated program drives it
+
+    def reset(self, env: Any) -> None:
+        """Called after env.reset(); may read env.n_actions, env.cfg.delta_t, env.greens."""
+
+    def act(self, obs: np.ndarray, info: dict) -> int | None:
+        """The green phase index to request for the next decision step (None when actuated)."""
+
+
+class FixedTime:
+    """Pre-timed control with an equal split: every green phase in program order for green_seconds.
+
+    green_seconds is rounded to whole decision steps. The env inserts the yellow inside the first
+    step of each new green, so one cycle lasts n_greens * steps * delta_t seconds, yellows included.
+    """
+
+    program = "agent"
+
+    def __init__(self, green_seconds: float = 30.0):
+        if green_seconds <= 0:
+            raise ValueError(f"fixed-time green_seconds must be > 0, got {green_seconds}")
+        self.green_seconds = float(green_seconds)
+        self.name = "fixed-time" if self.green_seconds == 30.0 else f"fixed-time:{self.green_seconds:g}"
+
+    def reset(self, env: Any) -> None:
+        self.n_actions = env.n_actions
+        self.steps_per_green = max(1, int(round(self.green_seconds / env.cfg.delta_t)))
+        self.target = 0  # the env starts every episode on green 0
+        self.held = -1  # decision steps the target green has been shown (the reset info counts none)
+
+    def act(self, obs: np.ndarray, info: dict) -> int:
+        if info["green"] == self.target:  # the last step showed it (a request held back by min_green does not count)
+            self.held += 1
+        if self.held >= self.steps_per_green:
+            self.target = (self.target + 1) % self.n_actions
+            self.held = 0
+        return self.target
+
+
+class Actuated:
+    """SUMO's gap-based actuated controller over the network's green phases (the env builds it)."""
+
+    name = "actuated"
+    program = "actuated"
+
+    def reset(self, env: Any) -> None:
+        pass
+
+    def act(self, obs: np.ndarray, info: dict) -> None:
+        return None
+
+
+class MaxPressure:
+    """Greedy max-pressure (Varaiya 2013): the green whose links have the largest in-out imbalance."""
+
+    name = "max-pressure"
+    program = "agent"
+
+    def reset(self, env: Any) -> None:
+        pass
+
+    def act(self, obs: np.ndarray, info: dict) -> int:
+        pressures = np.asarray(info["action_pressures"], np.float64)
+        current = int(info["green"])
+        if pressures[current] >= pressures.max():  # ties keep the current green: no needless yellow
+            return current
+        return int(np.argmax(pressures))
+
+
+class Random:
+    """A uniformly random green each decision, from its own generator (a lower bound)."""
+
+    program = "agent"
+
+    def __init__(self, seed: int = 0):
+        self.seed = int(seed)
+        self.name = "random"
+        self.rng = np.random.default_rng(self.seed)
+
+    def reset(self, env: Any) -> None:
+        self.n_actions = env.n_actions
+
+    def act(self, obs: np.ndarray, info: dict) -> int:
+        return int(self.rng.integers(self.n_actions))
+
+
+# ------------------------------------------------------------------------------ registry
+Factory = Callable[[str, Config], Controller]  # (argument after "prefix:", or "", config) -> controller
+_FACTORIES: dict[str, Factory] = {}
+_PLACEHOLDERS: set[str] = set()  # prefixes whose factory only explains that the real one is missing
+
+
+def register_controller(prefix: str, factory: Factory, *, replace: bool = False) -> None:
+    """Make `make_controller("prefix" or "prefix:ARG", cfg)` call `factory(ARG, cfg)`.
+
+    A placeholder (such as "checkpoint" until the trainer registers it) may be replaced freely;
+    replacing a real factory needs replace=True, so two plug-ins cannot silently shadow each other.
+    """
+    if not prefix or ":" in prefix:
+        raise ValueError(f"controller prefix must be non-empty and without ':', got {prefix!r}")
+    if prefix in _FACTORIES and prefix not in _PLACEHOLDERS and not replace:
+        raise ValueError(f"controller {prefix!r} is already registered (pass replace=True to override)")
+    _FACTORIES[prefix] = factory
+    _PLACEHOLDERS.discard(prefix)
+
+
+def registered_controllers() -> list[str]:
+    return sorted(_FACTORIES)
+
+
+def make_controller(spec: str, cfg: Config) -> Controller:
+    """Build the controller a spec names; unknown specs raise ValueError listing the valid ones."""
+    prefix, _, arg = spec.strip().partition(":")
+    factory = _FACTORIES.get(prefix)
+    if factory is None:
+        raise ValueError(f"unknown controller {spec!r}; expected one of "
+                         f"{', '.join(_spec_help(p) for p in registered_controllers())}")
+    return factory(arg.strip(), cfg)
+
+
+def _spec_help(prefix: str) -> str:
+    return {"checkpoint": "checkpoint:PATH", "fixed-time": "fixed-time[:GREEN_SECONDS]",
+            "random": "random[:SEED]"}.get(prefix, prefix)
+
+
+def _number(spec: str, arg: str, kind: type) -> Any:
+    try:
+        return kind(arg)
+    except ValueError:
+        raise ValueError(f"controller {spec!r}: {arg!r} is not a{'n integer' if kind is int else ' number'}") from None
+
+
+def _no_arg(name: str, make: Callable[[], Controller]) -> Factory:
+    def factory(arg: str, cfg: Config) -> Controller:
+        if arg:
+            raise ValueError(f"controller {name!r} takes no argument, got {name}:{arg}")
+        return make()
+    return factory
+
+
+def _checkpoint_placeholder(arg: str, cfg: Config) -> Controller:
+    raise NotImplementedError(f"controller 'checkpoint:{arg}': checkpoint controllers arrive with the A3C trainer "
+                              "(it registers them with dist_tlc.baselines.register_controller)")
+
+
+register_controller("fixed-time", lambda arg, cfg: FixedTime(_number("fixed-time:" + arg, arg, float) if arg else 30.0))
+register_controller("actuated", _no_arg("actuated", Actuated))
+register_controller("max-pressure", _no_arg("max-pressure", MaxPressure))
+register_controller("random", lambda arg, cfg: Random(_number("random:" + arg, arg, int) if arg else cfg.train.seed))
+register_controller("checkpoint", _checkpoint_placeholder)
+_PLACEHOLDERS.add("checkpoint")

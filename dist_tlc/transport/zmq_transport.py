@@ -1,0 +1,245 @@
+"""ZeroMQ endpoints. Actors PUSH data to the learner's PULL; the learner PUBlishes params to SUBs.
+
+The learner binds and actors connect, so actors can start, die and restart in any order.
+"""
+from __future__ import annotations
+
+import collections
+import logging
+import socket
+import time
+from typing import Any
+
+import zmq
+from zmq.auth.thread import ThreadAuthenticator
+
+from .messages import FINITE_KINDS, MAX_ARRAY_BYTES, Message, decode_or_drop, encode
+from .security import ClientKeys, ServerKeys
+
+LOG = logging.getLogger("dist_tlc.transport")
+LOOPBACK = frozenset({"127.0.0.1", "localhost", "::1"})
+WILDCARD = frozenset({"*", "0.0.0.0", "::"})
+DATA_HWM = 16  # messages queued per actor pipe; gradients are MBs, and a short queue keeps them fresh
+PARAM_HWM = 4  # params are newest-wins: a deep queue only holds stale weights
+RECONNECT_IVL_MS = 100  # first retry soon: a restarted learner is back within seconds
+RECONNECT_IVL_MAX_MS = 5000  # then back off so a dead learner is not hammered
+HEARTBEAT_IVL_MS = 2000  # ZMTP pings notice a peer host that vanished without closing TCP
+HEARTBEAT_TIMEOUT_MS = 10000
+ACTOR_LINGER_MS = 500  # on close, try briefly to flush the last heartbeat/episode, never hang
+
+
+class TransportError(Exception):
+    """Base class for transport setup and send failures."""
+
+
+class InsecureBindError(TransportError):
+    pass
+
+
+class PortInUseError(TransportError, OSError):
+    pass
+
+
+class TransportTimeout(TransportError, TimeoutError):
+    pass
+
+
+def check_bind_policy(host: str, curve: ServerKeys | None, allow_insecure: bool,
+                      log: logging.Logger = LOG) -> None:
+    """Loopback needs no keys; anything else needs CURVE keys or an explicit insecure opt-in."""
+    if host in LOOPBACK or curve is not None:
+        return
+    if not allow_insecure:
+        raise InsecureBindError(
+            f"refusing to bind {host!r} without encryption: anyone who can reach it could inject "
+            "gradients or read weights. Generate CURVE keys with `python launch/keys.py DIR` and "
+            "pass them, or pass --insecure (allow_insecure=True) on a trusted network.")
+    log.warning("binding %s WITHOUT CURVE encryption or authentication (--insecure)", host)
+
+
+def _url(host: str, port: int | None = None) -> str:
+    base = f"tcp://[{host}]" if ":" in host else f"tcp://{host}"  # IPv6 literals need brackets
+    return base if port is None else f"{base}:{port}"
+
+
+def _set_common(sock: zmq.Socket, ipv6: bool) -> None:
+    sock.setsockopt(zmq.IPV6, int(ipv6))
+    sock.setsockopt(zmq.MAXMSGSIZE, MAX_ARRAY_BYTES + (1 << 20))  # libzmq drops peers sending larger frames
+
+
+class LearnerEndpoint:
+    """Binds PULL (data from actors) and PUB (params to actors)."""
+
+    def __init__(self, run_id: str, host: str = "127.0.0.1", data_port: int = 0, param_port: int = 0,
+                 curve: ServerKeys | None = None, allow_insecure: bool = False,
+                 log: logging.Logger = LOG, *, advertise_host: str | None = None,
+                 finite_kinds: frozenset[str] = FINITE_KINDS) -> None:
+        check_bind_policy(host, curve, allow_insecure, log)
+        self.run_id, self.log, self.finite_kinds = run_id, log, finite_kinds
+        self.dropped: collections.Counter[str] = collections.Counter()
+        self.received = 0
+        self._ctx = zmq.Context()  # own context: close() can terminate it without touching others
+        self._auth: ThreadAuthenticator | None = None
+        self._pull = self._pub = None
+        bind_host = "127.0.0.1" if host == "localhost" else host  # libzmq binds interfaces, not names
+        try:
+            if curve is not None:  # ZAP handler must run before the first peer handshakes
+                self._auth = ThreadAuthenticator(self._ctx, log=log.getChild("auth"))
+                self._auth.start()
+                self._auth.configure_curve(domain="*", location=str(curve.authorized_dir))
+            self._pull = self._socket(zmq.PULL, bind_host, curve)
+            self._pull.setsockopt(zmq.RCVHWM, DATA_HWM)
+            self._pub = self._socket(zmq.PUB, bind_host, curve)
+            self._pub.setsockopt(zmq.SNDHWM, PARAM_HWM)  # a slow actor misses versions, never stalls us
+            dport = self._bind(self._pull, bind_host, data_port)
+            pport = self._bind(self._pub, bind_host, param_port)
+        except BaseException:
+            self.close()  # never leak sockets, a context or the auth thread on a failed bind
+            raise
+        public = advertise_host or (socket.gethostname() if host in WILDCARD else host)
+        self.data_address, self.param_address = _url(public, dport), _url(public, pport)
+
+    def _socket(self, kind: int, host: str, curve: ServerKeys | None) -> zmq.Socket:
+        sock = self._ctx.socket(kind)
+        sock.setsockopt(zmq.LINGER, 0)  # at shutdown pending params/data are worthless
+        _set_common(sock, ipv6=":" in host)
+        if curve is not None:
+            sock.curve_secretkey, sock.curve_publickey = curve.secret, curve.public
+            sock.curve_server = True
+        return sock
+
+    @staticmethod
+    def _bind(sock: zmq.Socket, host: str, port: int) -> int:
+        try:
+            if port == 0:
+                return sock.bind_to_random_port(_url(host))
+            sock.bind(_url(host, port))
+            return port
+        except zmq.ZMQBindError as e:  # bind_to_random_port ran out of tries
+            raise TransportError(f"no free port on {host}: {e}") from e
+        except zmq.ZMQError as e:
+            if e.errno == zmq.EADDRINUSE:
+                raise PortInUseError(f"{host}:{port} is already in use; pick another port or stop "
+                                     "the process holding it") from e
+            raise TransportError(f"cannot bind {_url(host, port)}: {e}") from e
+
+    def recv(self, timeout_ms: int | None = 0) -> Message | None:
+        """Next good message within timeout_ms (None: wait forever); bad ones are counted and skipped."""
+        deadline = None if timeout_ms is None else time.monotonic() + timeout_ms / 1000
+        while True:
+            left = None if deadline is None else max(0, int((deadline - time.monotonic()) * 1000))
+            if not self._pull.poll(left, zmq.POLLIN):
+                return None
+            frames = self._pull.recv_multipart(copy=False)  # zero-copy: arrays view zmq's buffers
+            msg = decode_or_drop(frames, self.run_id, self.dropped, self.log, "learner", self.finite_kinds)
+            if msg is not None:
+                self.received += 1
+                return msg
+
+    def publish(self, msg: Message) -> None:
+        # copy=True: the learner updates its weights in place right after; zero-copy would race that.
+        self._pub.send_multipart(encode(msg), copy=True)
+
+    def close(self) -> None:
+        for sock in (self._pull, self._pub):
+            if sock is not None:
+                sock.close(linger=0)
+        self._pull = self._pub = None
+        if self._auth is not None:
+            self._auth.stop()
+            self._auth = None
+        if not self._ctx.closed:
+            self._ctx.term()
+
+    def __enter__(self) -> "LearnerEndpoint":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+class ActorEndpoint:
+    """PUSH to the learner's data address, SUB to its param address.
+
+    run_id=None accepts params of any run (a remote actor learns it from the first params);
+    `run_id` is read on every poll, so the caller may set it later.
+    """
+
+    def __init__(self, run_id: str | None, data_address: str, param_address: str,
+                 curve: ClientKeys | None = None, log: logging.Logger = LOG, *,
+                 send_timeout_ms: int = 10_000, sndhwm: int = DATA_HWM) -> None:
+        self.run_id, self.log, self.data_address = run_id, log, data_address
+        self.send_timeout_ms = send_timeout_ms
+        self.dropped: collections.Counter[str] = collections.Counter()
+        self._ctx = zmq.Context()
+        self._push = self._socket(zmq.PUSH, data_address, curve)
+        self._sub = self._socket(zmq.SUB, param_address, curve)
+        try:
+            self._push.setsockopt(zmq.SNDHWM, sndhwm)  # bounds memory while the learner is down
+            self._push.setsockopt(zmq.SNDTIMEO, send_timeout_ms)  # then a full queue raises, not hangs
+            self._push.setsockopt(zmq.LINGER, ACTOR_LINGER_MS)
+            self._sub.setsockopt(zmq.RCVHWM, PARAM_HWM)
+            self._sub.setsockopt(zmq.LINGER, 0)
+            self._sub.setsockopt(zmq.SUBSCRIBE, b"")  # every message on this PUB is params for this run
+            self._push.connect(data_address)
+            self._sub.connect(param_address)
+        except zmq.ZMQError as e:
+            self.close()
+            raise TransportError(f"cannot connect to {data_address} / {param_address}: {e}") from e
+
+    def _socket(self, kind: int, address: str, curve: ClientKeys | None) -> zmq.Socket:
+        sock = self._ctx.socket(kind)
+        _set_common(sock, ipv6=address.startswith("tcp://["))
+        sock.setsockopt(zmq.RECONNECT_IVL, RECONNECT_IVL_MS)
+        sock.setsockopt(zmq.RECONNECT_IVL_MAX, RECONNECT_IVL_MAX_MS)
+        sock.setsockopt(zmq.HEARTBEAT_IVL, HEARTBEAT_IVL_MS)
+        sock.setsockopt(zmq.HEARTBEAT_TIMEOUT, HEARTBEAT_TIMEOUT_MS)
+        if curve is not None:
+            sock.curve_secretkey, sock.curve_publickey = curve.secret, curve.public
+            sock.curve_serverkey = curve.server_public
+        return sock
+
+    def send(self, msg: Message) -> None:
+        """Queue msg for the learner; raise TransportTimeout if the queue stays full too long."""
+        try:
+            # copy=True: callers may reuse their arrays (e.g. grad buffers) as soon as send returns.
+            self._push.send_multipart(encode(msg), copy=True)
+        except zmq.Again as e:
+            raise TransportTimeout(
+                f"actor {msg.actor_id}: could not queue {msg.kind!r} for {self.data_address} within "
+                f"{self.send_timeout_ms} ms; the learner is down, unreachable, rejecting our CURVE "
+                "key, or not keeping up") from e
+
+    def poll_params(self, timeout_ms: int = 0) -> Message | None:
+        """Wait up to timeout_ms for params, drain all pending, and return only the newest."""
+        deadline = time.monotonic() + timeout_ms / 1000
+        newest: Message | None = None
+        while newest is None:
+            left = max(0, int((deadline - time.monotonic()) * 1000))
+            if not self._sub.poll(left, zmq.POLLIN):
+                return None
+            while True:  # drain by hand: ZMQ_CONFLATE does not support multipart messages
+                try:
+                    frames = self._sub.recv_multipart(zmq.NOBLOCK, copy=False)
+                except zmq.Again:
+                    break
+                msg = decode_or_drop(frames, self.run_id, self.dropped, self.log, "actor", ())
+                if msg is not None and msg.kind != "params":
+                    self.dropped["unexpected_kind"] += 1
+                elif msg is not None:
+                    newest = msg
+            if left == 0:
+                break
+        return newest
+
+    def close(self) -> None:
+        for sock in (self._push, self._sub):
+            sock.close()  # each socket's LINGER applies
+        if not self._ctx.closed:
+            self._ctx.term()
+
+    def __enter__(self) -> "ActorEndpoint":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
