@@ -1,0 +1,93 @@
+#!/usr/bin/env python
+"""Evaluate controllers on K scenario seeds and print one comparison table.
+
+    python launch/evaluate.py --config configs/paper_baselines.toml \
+        --controller fixed-time --controller actuated,max-pressure --episodes 10 --seed 1000000
+
+Progress goes to stderr, the table to stdout, rows (one per episode) to --json. A bad config
+or scenario is one line on stderr and exit code 2.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+import _path  # noqa: F401  (launch/_path.py: lets `python launch/...` run from a checkout without installing)
+
+from dist_tlc.baselines import make_controller, registered_controllers
+from dist_tlc.config import ConfigError, load_config
+from dist_tlc.env import SimulationError
+from dist_tlc.evaluate import evaluate, format_table
+from dist_tlc.scenario import ScenarioError, load_scenario
+
+
+def parse_overrides(items: list[str]) -> dict:
+    """'section.key=value' -> {section.key: value}; the value is read as TOML, else as a plain string."""
+    out = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"--set {item!r} must look like section.key=value")
+        try:
+            value = tomllib.loads(f"v = {raw}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw
+        out[key.strip()] = value
+    return out
+
+
+def fail(error: Exception) -> int:
+    print(f"error: {error}".replace("\n", " "), file=sys.stderr)
+    return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--config", help="TOML config (default: built-in defaults)")
+    ap.add_argument("--controller", action="append", required=True,
+                    help=f"controller spec, repeatable or comma-separated: {', '.join(registered_controllers())} "
+                         "(fixed-time:GREEN_SECONDS, random:SEED, checkpoint:PATH)")
+    ap.add_argument("--episodes", type=int, default=5, help="episodes per controller (default 5)")
+    ap.add_argument("--seed", type=int, default=None,
+                    help="first scenario seed (default: train.eval_seed, which training never uses)")
+    ap.add_argument("--json", type=Path, help="write the rows (a list of dicts) to this file")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="override a config value, e.g. --set scenario.episode_seconds=600")
+    args = ap.parse_args(argv)
+    specs = [s.strip() for item in args.controller for s in item.split(",") if s.strip()]
+    if args.episodes < 1:
+        ap.error("--episodes must be >= 1")
+    try:
+        cfg = load_config(args.config, parse_overrides(args.set))
+        load_scenario(cfg.scenario)  # a user's broken files fail here, before any episode
+        controllers = [make_controller(spec, cfg) for spec in specs]
+    except (ConfigError, ScenarioError, ValueError, NotImplementedError) as e:
+        return fail(e)
+    seed = cfg.train.eval_seed if args.seed is None else args.seed
+    rows_by_controller: dict[str, list[dict]] = {}
+    for controller in controllers:
+        started = time.perf_counter()
+
+        def progress(row: dict, k: int, n: int) -> None:
+            print(f"{row['controller']}: episode {k}/{n} seed {row['seed']}: "
+                  f"waiting {row['mean_waiting_time']:.2f} s/veh, queue {row['mean_queue']:.2f} veh "
+                  f"({time.perf_counter() - started:.1f} s)", file=sys.stderr, flush=True)
+        key = controller.name
+        while key in rows_by_controller:  # the same controller named twice keeps both columns
+            key += "'"
+        try:
+            rows_by_controller[key] = evaluate(cfg, controller, args.episodes, seed, progress)
+        except (ScenarioError, SimulationError) as e:  # the user's files, or SUMO refusing them
+            return fail(e)
+    print(format_table(rows_by_controller))
+    if args.json:
+        args.json.write_text(json.dumps([r for rows in rows_by_controller.values() for r in rows], indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,85 @@
+"""Config: defaults, rejection of bad input naming the key, and the TOML round trip. No SUMO."""
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from dist_tlc.config import Config, ConfigError, describe, load_config
+
+
+def test_defaults_validate():
+    cfg = Config().validate()
+    assert cfg.env.delta_t == 5 and cfg.env.yellow_time == 3 and cfg.scenario.arrival_rate == 0.1
+    assert load_config() == Config()
+
+
+@pytest.mark.parametrize("overrides, named", [
+    ({"nosuch.key": 1}, "nosuch"),
+    ({"env.nosuch": 1}, "env.nosuch"),
+    ({"env.delta_t": "5"}, "env.delta_t"),  # wrong type: a string for an int
+    ({"train.workers": True}, "train.workers"),  # a bool is not an int
+    ({"apex.double": 1}, "apex.double"),  # an int is not a bool
+    ({"a3c.lr": "fast"}, "a3c.lr"),
+    ({"train.workers": 0}, "train.workers"),
+    ({"a3c.rollout_steps": 0}, "a3c.rollout_steps"),
+    ({"env.yellow_time": 5}, "env.yellow_time"),  # yellow >= delta_t (5)
+    ({"env.delta_t": 3}, "env.yellow_time"),  # the same rule seen from the other key
+    ({"scenario.arrival_rate": 1.5}, "scenario.arrival_rate"),
+    ({"scenario.kind": "osm"}, "scenario.kind"),
+    ({"env.observation": "lidar"}, "env.observation"),
+    ({"apex.min_replay": 10**9}, "apex.min_replay"),  # more than the capacity
+    ({"scenario.kind": "files"}, "scenario.sumocfg"),  # files without any file
+    ({"delta_t": 5}, "delta_t"),  # not section.key
+])
+def test_bad_values_raise_config_error_naming_the_key(overrides, named):
+    with pytest.raises(ConfigError, match=named.replace(".", r"\.")):
+        load_config(None, overrides)
+
+
+def test_unknown_key_in_a_file_names_the_file(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("[env]\ndelta_tt = 5\n")
+    with pytest.raises(ConfigError, match=r"env\.delta_tt.*bad\.toml"):
+        load_config(path)
+
+
+def test_missing_file_and_invalid_toml(tmp_path):
+    with pytest.raises(ConfigError, match="not found"):
+        load_config(tmp_path / "absent.toml")
+    (tmp_path / "broken.toml").write_text("[env\n")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_config(tmp_path / "broken.toml")
+
+
+def test_ints_are_accepted_for_floats():
+    cfg = load_config(None, {"a3c.lr": 1, "train.max_minutes": 2})
+    assert isinstance(cfg.a3c.lr, float) and cfg.a3c.lr == 1.0 and cfg.train.max_minutes == 2.0
+
+
+def test_to_toml_round_trips_through_load_config(tmp_path):
+    cfg = load_config(None, {"env.observation": "vector", "a3c.lr": 3e-6, "apex.double": True,
+                             "train.runs_dir": 'we"ird\\dir', "scenario.episode_seconds": 777,
+                             "env.reward": "wait_added", "transport.host": "0.0.0.0"})
+    path = tmp_path / "resolved.toml"
+    path.write_text(cfg.to_toml())
+    again = load_config(path)
+    assert again.source == str(path)
+    assert dataclasses.replace(again, source="") == dataclasses.replace(cfg, source="")
+    assert again != Config()
+
+
+def test_relative_scenario_paths_resolve_against_the_config_file(tmp_path):
+    (tmp_path / "sub").mkdir()
+    path = tmp_path / "sub" / "c.toml"
+    path.write_text('[scenario]\nkind = "files"\nnet_file = "n.net.xml"\nroute_file = "a.rou.xml, /abs/b.rou.xml"\n')
+    sc = load_config(path).scenario
+    assert sc.net_file == str(tmp_path / "sub" / "n.net.xml")
+    assert sc.route_file == f"{tmp_path / 'sub' / 'a.rou.xml'},/abs/b.rou.xml"
+
+
+def test_describe_lists_every_key():
+    text = describe()
+    for section in ("scenario", "env", "a3c", "apex", "train", "transport"):
+        assert f"[{section}]" in text
+    assert "rollout_steps" in text and "fov_m" in text

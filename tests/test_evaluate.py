@@ -1,0 +1,90 @@
+"""Evaluation rows, summaries and the table (no SUMO), and launch/evaluate.py end to end."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from dist_tlc.evaluate import format_table, metric_names, summarize
+
+ROOT = Path(__file__).resolve().parents[1]
+EPISODE_KEYS = ("mean_queue", "mean_waiting_time", "mean_time_loss", "vehicles_finished", "vehicles_unfinished",
+                "mean_reward", "teleports", "switches", "decisions")
+
+
+def rows(controller, waits):
+    return [{"controller": controller, "seed": i, "mean_waiting_time": w, "teleports": 0, "sim_error": "x" * (i == 9)}
+            for i, w in enumerate(waits)]
+
+
+def test_summarize_gives_mean_and_sample_std_of_every_metric():
+    s = summarize(rows("a", [2.0, 4.0, 6.0]))
+    assert set(s) == {"mean_waiting_time", "teleports"}, "controller, seed and sim_error are not metrics"
+    assert s["mean_waiting_time"] == pytest.approx((4.0, 2.0))
+    assert summarize(rows("a", [3.0]))["mean_waiting_time"] == (3.0, 0.0)
+
+
+def test_format_table_aligns_mean_and_std_per_controller():
+    table = format_table({"fixed-time": rows("fixed-time", [9.0, 11.0]), "actuated": rows("actuated", [3.25])})
+    lines = table.splitlines()
+    assert len({len(line) for line in lines}) == 1, "every line has the same width"
+    assert lines[0].split("|")[1:3] == [" metric            ", " fixed-time (n=2) "]
+    assert set(lines[1]) <= set("|-:")
+    wait = next(line for line in lines if line.startswith("| mean_waiting_time"))
+    assert "10.00 ± 1.41" in wait and "3.25 ± 0.00" in wait
+    assert metric_names(rows("a", [1.0])) == ["mean_waiting_time", "teleports"]
+
+
+def test_format_table_marks_a_metric_a_controller_lacks():
+    table = format_table({"a": [{"controller": "a", "x": 1.0}], "b": [{"controller": "b", "y": 2.0}]})
+    assert table.splitlines()[2:] == ["| x      | 1.00 ± 0.00 |           - |",
+                                      "| y      |           - | 2.00 ± 0.00 |"]
+
+
+def cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(ROOT / "launch" / "evaluate.py"), *args], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.sumo
+def test_cli_runs_fixed_time_on_smoke_and_writes_json_rows(tmp_path):
+    out = tmp_path / "rows.json"
+    proc = cli("--config", "configs/smoke.toml", "--controller", "fixed-time", "--episodes", "2", "--seed", "11",
+               "--json", str(out))
+    assert proc.returncode == 0, proc.stderr
+    rows = json.loads(out.read_text())
+    assert [(r["controller"], r["seed"]) for r in rows] == [("fixed-time", 11), ("fixed-time", 12)]
+    for r in rows:
+        assert all(k in r for k in EPISODE_KEYS), r
+        assert r["decisions"] == 200 // 5
+    assert proc.stderr.count("episode ") == 2, proc.stderr
+    assert "| mean_waiting_time" in proc.stdout and "fixed-time (n=2)" in proc.stdout
+
+
+@pytest.mark.sumo
+def test_cli_compares_controllers_in_one_table(tmp_path):
+    proc = cli("--config", "configs/smoke.toml", "--controller", "max-pressure,random", "--controller", "actuated",
+               "--episodes", "1", "--set", "scenario.episode_seconds=100", "--set", "env.observation='vector'")
+    assert proc.returncode == 0, proc.stderr
+    header = proc.stdout.splitlines()[0]
+    assert "max-pressure (n=1)" in header and "random (n=1)" in header and "actuated (n=1)" in header
+    decisions = next(line for line in proc.stdout.splitlines() if line.startswith("| decisions "))
+    assert [c.strip() for c in decisions.split("|")[2:5]] == ["20.00 ± 0.00"] * 3
+
+
+@pytest.mark.parametrize("args, message", [
+    (("--config", "no/such.toml", "--controller", "fixed-time"), "config file not found"),
+    (("--controller", "fixed-time", "--set", "env.delta_t=2"), "env.yellow_time"),
+    (("--controller", "greedy"), "unknown controller 'greedy'"),
+    (("--controller", "checkpoint:model.pt"), "arrive with the A3C trainer"),
+    (("--controller", "actuated", "--set", "scenario.kind='files'", "--set", "scenario.sumocfg='/no/x.sumocfg'"),
+     "x.sumocfg"),
+])
+def test_cli_bad_input_is_one_line_and_exit_code_2(args, message):
+    proc = cli(*args)
+    assert proc.returncode == 2
+    assert proc.stdout == ""
+    assert proc.stderr.count("\n") == 1 and message in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
