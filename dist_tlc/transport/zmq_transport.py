@@ -172,9 +172,10 @@ class ActorEndpoint:
         self.send_timeout_ms = send_timeout_ms
         self.dropped: collections.Counter[str] = collections.Counter()
         self._ctx = zmq.Context()
-        self._push = self._socket(zmq.PUSH, data_address, curve)
-        self._sub = self._socket(zmq.SUB, param_address, curve)
+        self._push = self._sub = None
         try:
+            self._push = self._socket(zmq.PUSH, data_address, curve)
+            self._sub = self._socket(zmq.SUB, param_address, curve)
             self._push.setsockopt(zmq.SNDHWM, sndhwm)  # bounds memory while the learner is down
             self._push.setsockopt(zmq.SNDTIMEO, send_timeout_ms)  # then a full queue raises, not hangs
             self._push.setsockopt(zmq.LINGER, ACTOR_LINGER_MS)
@@ -184,7 +185,7 @@ class ActorEndpoint:
             self._push.connect(data_address)
             self._sub.connect(param_address)
         except zmq.ZMQError as e:
-            self.close()
+            self.close()  # never leak a context on a bad address or key
             raise TransportError(f"cannot connect to {data_address} / {param_address}: {e}") from e
 
     def _socket(self, kind: int, address: str, curve: ClientKeys | None) -> zmq.Socket:
@@ -234,7 +235,8 @@ class ActorEndpoint:
 
     def close(self) -> None:
         for sock in (self._push, self._sub):
-            sock.close()  # each socket's LINGER applies
+            if sock is not None:
+                sock.close()  # each socket's LINGER applies
         if not self._ctx.closed:
             self._ctx.term()
 
