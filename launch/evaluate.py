@@ -49,8 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--config", help="TOML config (default: built-in defaults)")
     ap.add_argument("--controller", action="append", required=True,
-                    help=f"controller spec, repeatable or comma-separated: {', '.join(registered_controllers())} "
-                         "(fixed-time:GREEN_SECONDS, random:SEED, checkpoint:PATH)")
+                    help=f"controller spec, repeatable or comma-separated: {', '.join(registered_controllers())}")
     ap.add_argument("--episodes", type=int, default=5, help="episodes per controller (default 5)")
     ap.add_argument("--seed", type=int, default=None,
                     help="first scenario seed (default: train.eval_seed, which training never uses)")

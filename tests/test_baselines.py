@@ -97,8 +97,7 @@ def test_bad_specs_raise_value_error(spec, message):
 def test_checkpoint_is_a_placeholder_until_the_trainer_registers_it(monkeypatch):
     with pytest.raises(NotImplementedError, match="checkpoint controllers arrive with the A3C trainer"):
         make_controller("checkpoint:runs/x/model.pt", Config())
-    monkeypatch.setattr(registry, "_FACTORIES", dict(registry._FACTORIES))
-    monkeypatch.setattr(registry, "_PLACEHOLDERS", set(registry._PLACEHOLDERS))
+    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
     seen = {}
 
     def factory(arg, cfg):
@@ -110,8 +109,11 @@ def test_checkpoint_is_a_placeholder_until_the_trainer_registers_it(monkeypatch)
     with pytest.raises(ValueError, match="already registered"):
         register_controller("checkpoint", factory)
     register_controller("checkpoint", factory, replace=True)
-    register_controller("my-plugin", lambda arg, cfg: Actuated())
-    assert "my-plugin" in registered_controllers()
+    assert "checkpoint:PATH" in registered_controllers(), "the replacement keeps the usage text"
+    register_controller("my-plugin", lambda arg, cfg: Actuated(), usage="my-plugin:KNOB")
+    assert "my-plugin:KNOB" in registered_controllers()
+    with pytest.raises(ValueError, match="my-plugin:KNOB"):
+        make_controller("nope", Config())
     with pytest.raises(ValueError, match="without ':'"):
         register_controller("a:b", factory)
 

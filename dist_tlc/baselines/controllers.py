@@ -11,6 +11,7 @@ Specs are strings, so a command line or a config can name any controller: "fixed
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
@@ -109,11 +110,20 @@ class Random:
 
 # ------------------------------------------------------------------------------ registry
 Factory = Callable[[str, Config], Controller]  # (argument after "prefix:", or "", config) -> controller
-_FACTORIES: dict[str, Factory] = {}
-_PLACEHOLDERS: set[str] = set()  # prefixes whose factory only explains that the real one is missing
 
 
-def register_controller(prefix: str, factory: Factory, *, replace: bool = False) -> None:
+@dataclass(frozen=True)
+class _Entry:
+    factory: Factory
+    usage: str  # how the spec is written, for error messages and --help
+    placeholder: bool  # only explains that the real factory is not there yet
+
+
+_REGISTRY: dict[str, _Entry] = {}
+
+
+def register_controller(prefix: str, factory: Factory, *, usage: str = "", replace: bool = False,
+                        placeholder: bool = False) -> None:
     """Make `make_controller("prefix" or "prefix:ARG", cfg)` call `factory(ARG, cfg)`.
 
     A placeholder (such as "checkpoint" until the trainer registers it) may be replaced freely;
@@ -121,29 +131,24 @@ def register_controller(prefix: str, factory: Factory, *, replace: bool = False)
     """
     if not prefix or ":" in prefix:
         raise ValueError(f"controller prefix must be non-empty and without ':', got {prefix!r}")
-    if prefix in _FACTORIES and prefix not in _PLACEHOLDERS and not replace:
+    old = _REGISTRY.get(prefix)
+    if old is not None and not old.placeholder and not replace:
         raise ValueError(f"controller {prefix!r} is already registered (pass replace=True to override)")
-    _FACTORIES[prefix] = factory
-    _PLACEHOLDERS.discard(prefix)
+    _REGISTRY[prefix] = _Entry(factory, usage or (old.usage if old else prefix), placeholder)
 
 
 def registered_controllers() -> list[str]:
-    return sorted(_FACTORIES)
+    """Spec forms of every registered controller, e.g. 'fixed-time[:GREEN_SECONDS]'."""
+    return [_REGISTRY[p].usage for p in sorted(_REGISTRY)]
 
 
 def make_controller(spec: str, cfg: Config) -> Controller:
     """Build the controller a spec names; unknown specs raise ValueError listing the valid ones."""
     prefix, _, arg = spec.strip().partition(":")
-    factory = _FACTORIES.get(prefix)
-    if factory is None:
-        raise ValueError(f"unknown controller {spec!r}; expected one of "
-                         f"{', '.join(_spec_help(p) for p in registered_controllers())}")
-    return factory(arg.strip(), cfg)
-
-
-def _spec_help(prefix: str) -> str:
-    return {"checkpoint": "checkpoint:PATH", "fixed-time": "fixed-time[:GREEN_SECONDS]",
-            "random": "random[:SEED]"}.get(prefix, prefix)
+    entry = _REGISTRY.get(prefix)
+    if entry is None:
+        raise ValueError(f"unknown controller {spec!r}; expected one of {', '.join(registered_controllers())}")
+    return entry.factory(arg.strip(), cfg)
 
 
 def _number(spec: str, arg: str, kind: type) -> Any:
@@ -166,9 +171,10 @@ def _checkpoint_placeholder(arg: str, cfg: Config) -> Controller:
                               "(it registers them with dist_tlc.baselines.register_controller)")
 
 
-register_controller("fixed-time", lambda arg, cfg: FixedTime(_number("fixed-time:" + arg, arg, float) if arg else 30.0))
+register_controller("fixed-time", lambda arg, cfg: FixedTime(_number("fixed-time:" + arg, arg, float) if arg else 30.0),
+                    usage="fixed-time[:GREEN_SECONDS]")
 register_controller("actuated", _no_arg("actuated", Actuated))
 register_controller("max-pressure", _no_arg("max-pressure", MaxPressure))
-register_controller("random", lambda arg, cfg: Random(_number("random:" + arg, arg, int) if arg else cfg.train.seed))
-register_controller("checkpoint", _checkpoint_placeholder)
-_PLACEHOLDERS.add("checkpoint")
+register_controller("random", lambda arg, cfg: Random(_number("random:" + arg, arg, int) if arg else cfg.train.seed),
+                    usage="random[:SEED]")
+register_controller("checkpoint", _checkpoint_placeholder, usage="checkpoint:PATH", placeholder=True)
