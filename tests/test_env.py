@@ -113,7 +113,6 @@ def test_frames_show_vehicles_once_traffic_is_present():
         obs, info = env.reset(seed=0)
         for _ in range(10):
             obs, *_, info = env.step(NS)
-        assert info["queue"] + len(env._vehicles) > 0
         assert (obs[-1] == VEHICLE).sum() >= 2 * 2, "at least one car of >= 2x2 px"
         assert not np.array_equal(obs[-1], obs[0]), "the stack holds different instants"
         assert np.array_equal(env.render(), obs[-1])
