@@ -30,7 +30,7 @@ class ScenarioConfig:
     episode_seconds: int = doc("simulated seconds per episode (vehicles are inserted during all of it)", 1000)
     arm_length: float = doc("paper: length of each approach and exit road in metres", 200.0)
     speed_limit: float = doc("paper: lane speed limit in m/s", 13.89)
-    demand: str = doc("paper: 'symmetric' (all four directions at arrival_rate) or 'ns_only' (a trivially learnable case: traffic on the N-S axis only)", "symmetric")
+    demand: str = doc("paper: 'symmetric' (all four directions at arrival_rate), or 'ns_only' / 'ew_only' (trivially learnable: traffic on one axis only)", "symmetric")
     net_file: str = doc("files: path to the .net.xml (relative paths resolve against the config file)", "")
     route_file: str = doc("files: path to the .rou.xml (comma-separated for several)", "")
     sumocfg: str = doc("files: a .sumocfg holding net-file and route-files (alternative to net_file/route_file)", "")
@@ -38,7 +38,7 @@ class ScenarioConfig:
 
     def validate(self) -> None:
         _choice("scenario.kind", self.kind, ("paper", "files"))
-        _choice("scenario.demand", self.demand, ("symmetric", "ns_only"))
+        _choice("scenario.demand", self.demand, ("symmetric", "ns_only", "ew_only"))
         _range("scenario.arrival_rate", self.arrival_rate, 0.0, 1.0)
         _positive("scenario.episode_seconds", self.episode_seconds)
         _positive("scenario.arm_length", self.arm_length)

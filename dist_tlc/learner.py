@@ -163,7 +163,7 @@ class ApexLearnerCore:
         if self.updates % self.cfg.target_sync_every == 0:
             self.target.load_state_dict(self.model.state_dict())
         self.stats.setdefault("td_loss", deque(maxlen=100)).append(float(loss.detach()))
-        self.stats.setdefault("q_mean", deque(maxlen=100)).append(float(q.mean()))
+        self.stats.setdefault("q_mean", deque(maxlen=100)).append(float(q.detach().mean()))
         return True
 
     def metrics(self) -> dict[str, float]:

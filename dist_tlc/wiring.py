@@ -72,6 +72,7 @@ def _seed_everything(seed: int) -> None:
 # ----------------------------------------------------------------- debug: one process
 def run_debug(cfg: Config, rundir: RunDir, resume: dict[str, Any] | None = None, echo: bool = True) -> Learner:
     """Learner, one actor and the evaluator on one loop; deterministic for a seed."""
+    torch.set_num_threads(1)  # same numerics as an actor process, and no oversubscription under pytest -n 2
     _seed_everything(cfg.train.seed)
     run_id = resume["run_id"] if resume else uuid.uuid4().hex[:12]
     hub = InProcHub(run_id)

@@ -119,3 +119,9 @@ def test_resume_without_checkpoint_is_a_clear_error(tmp_path):
     proc = _train("--resume", str(tmp_path / "empty"))
     assert proc.returncode == 2
     assert "error:" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_a3c_learns_one_axis_demand_better_than_random(tmp_path):
+    from learning import train_and_compare
+    trained, rand = train_and_compare(tmp_path, "a3c", 600)
+    assert trained < 0.5 * rand, (trained, rand)

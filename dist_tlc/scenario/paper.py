@@ -21,7 +21,7 @@ PAPER_NET = DATA_DIR / "paper.net.xml"
 TLS_ID = "C"
 # route id -> edges; the four through movements of the paper
 ROUTES = {"NS": "N2C C2S", "SN": "S2C C2N", "EW": "E2C C2W", "WE": "W2C C2E"}
-DEMANDS = {"symmetric": ("NS", "SN", "EW", "WE"), "ns_only": ("NS", "SN")}
+DEMANDS = {"symmetric": ("NS", "SN", "EW", "WE"), "ns_only": ("NS", "SN"), "ew_only": ("EW", "WE")}
 # SUMO's default passenger car, written out so the camera and the docs agree on its size
 VTYPE = ('<vType id="car" vClass="passenger" length="5.0" width="1.8" minGap="2.5" accel="2.6" '
          'decel="4.5" sigma="0.5" maxSpeed="13.89"/>')
