@@ -101,14 +101,15 @@ class Camera:
             cv2.fillPoly(img, [self._to_fixed(self.geometry.junction_shape)], ROAD, shift=_SHIFT)
         return img
 
-    def vehicle_corners(self, snap: Snapshot) -> np.ndarray:
-        """(n, 4, 2) corners in metres of each vehicle's rectangle."""
+    def vehicle_corners(self, snap: Snapshot, inset_m: float = 0.0) -> np.ndarray:
+        """(n, 4, 2) corners in metres of each vehicle's rectangle, shrunk by inset_m on every side."""
         theta = np.deg2rad(snap.angle)
         heading = np.stack([np.sin(theta), np.cos(theta)], axis=-1)  # unit vector of travel
         normal = np.stack([np.cos(theta), -np.sin(theta)], axis=-1)  # to the vehicle's right
-        front = np.stack([snap.x, snap.y], axis=-1)
-        back = front - heading * snap.length[:, None]
-        half = normal * (snap.width[:, None] / 2.0)
+        length = np.maximum(snap.length - 2 * inset_m, 0.0)[:, None]
+        front = np.stack([snap.x, snap.y], axis=-1) - heading * inset_m
+        back = front - heading * length
+        half = normal * (np.maximum(snap.width / 2.0 - inset_m, 0.0)[:, None])
         return np.stack([front - half, front + half, back + half, back - half], axis=1)
 
     def render(self, snap: Snapshot) -> np.ndarray:
@@ -120,6 +121,8 @@ class Camera:
             for level, polys in by_level.items():
                 cv2.fillPoly(img, polys, level, shift=_SHIFT)
         if len(snap.x):
-            corners = self._to_fixed(self.vehicle_corners(snap))
+            # fillPoly also fills every pixel an edge passes through; an inset of half a pixel per
+            # side makes the drawn extent match the true size
+            corners = self._to_fixed(self.vehicle_corners(snap, inset_m=0.5 / self.px_per_m))
             cv2.fillPoly(img, list(corners), VEHICLE, shift=_SHIFT)
         return img

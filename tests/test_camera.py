@@ -29,7 +29,6 @@ def extent(mask: np.ndarray) -> tuple[int, int, float, float]:
 # The camera overdraws: cv2.fillPoly also fills the pixels its edges pass through, so a vehicle
 # comes out about 1 px (up to 1.8 px) longer and wider than its true size. The bound below
 # accepts that; test_vehicle_extent_is_true_size_within_one_pixel states the spec and is
-# expected to fail (strict xfail) until the camera is fixed; then drop its marker.
 OVERDRAW_PX = 2.0
 
 
@@ -61,7 +60,6 @@ def test_vehicle_extent_grows_with_its_length():
             assert length * cam.px_per_m - 1.0 <= n_rows <= length * cam.px_per_m + OVERDRAW_PX, (length, x, y)
 
 
-@pytest.mark.xfail(strict=True, reason="camera overdraws vehicles by ~1 px (cv2.fillPoly fills edge pixels)")
 def test_vehicle_extent_is_true_size_within_one_pixel():
     cam = camera()
     for angle in (0.0, 90.0):

@@ -191,7 +191,7 @@ class SignalEnv:
             self.phase.reset(0)
             self._shown = self.phase.state()
             libsumo.trafficlight.setRedYellowGreenState(self.tls_id, self._shown)
-        libsumo.junction.subscribeContext(self.junction_id, tc.CMD_GET_VEHICLE_VARIABLE, self._radius, _VEH_VARS)
+        self._subscribe_vehicles()
         for lane in self.incoming + self.outgoing:
             libsumo.lane.subscribe(lane, _LANE_VARS)
         libsumo.simulationStep()  # t = 1: subscriptions now hold values
@@ -215,7 +215,9 @@ class SignalEnv:
         wait_added = 0.0
         sim_error = ""
         try:
-            for _ in range(self.cfg.delta_t):
+            for second in range(self.cfg.delta_t):
+                if second == self.cfg.delta_t - 1:
+                    self._subscribe_vehicles()
                 if self.program == "agent":
                     state = self.phase.state()
                     if state != self._shown:
@@ -239,6 +241,9 @@ class SignalEnv:
         r = reward(self.cfg.reward, measures) * self.cfg.reward_scale
         self._ep["reward_sum"] += r
         self._ep["decisions"] += 1
+        if self.program == "actuated":  # SUMO switched on its own: count changes of the green shown
+            green_before = self._green_idx
+            switched = self._current_green() != green_before
         self._ep["switches"] += int(switched)
         self._frames.append(self._frame())
         truncated = bool(sim_error) or libsumo.simulation.getTime() >= self.episode_seconds
@@ -253,6 +258,13 @@ class SignalEnv:
         return self._frames[-1]
 
     # ---------------------------------------------------------------- measurements
+    def _subscribe_vehicles(self) -> None:
+        """Vehicles near the junction, for the coming simulated second only: SUMO evaluates a context
+        subscription every step it is active, and we read it once per decision (halves step cost)."""
+        now = libsumo.simulation.getTime()
+        libsumo.junction.subscribeContext(self.junction_id, tc.CMD_GET_VEHICLE_VARIABLE, self._radius,
+                                          _VEH_VARS, now, now + 1)
+
     def _read_lanes(self) -> None:
         res = libsumo.lane.getAllSubscriptionResults()
         for lane, i in self._lane_index.items():
