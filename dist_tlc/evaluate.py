@@ -5,9 +5,11 @@ Definitions), so rows from baselines and from learned policies compare column by
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any, Callable, Iterable
 
+from . import policy  # noqa: F401  (registers the checkpoint:PATH controller)
 from .baselines import Controller, make_controller
 from .config import Config
 
@@ -25,6 +27,9 @@ def evaluate(cfg: Config, controller_spec: str | Controller, episodes: int, seed
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     controller = make_controller(controller_spec, cfg) if isinstance(controller_spec, str) else controller_spec
     rows: list[dict[str, Any]] = []
+    env_config = getattr(controller, "env_config", None)  # a trained policy brings how it observes
+    if env_config is not None:
+        cfg = dataclasses.replace(cfg, env=env_config)
     with make_env(cfg, program=controller.program) as env:
         for k in range(episodes):
             obs, info = env.reset(seed=seed + k)
