@@ -289,8 +289,8 @@ class Learner:
 
     def _on_eval(self, msg: Message) -> None:
         rows = msg.meta.get("rows", [])
-        for r in rows:
-            self.rundir.append_row("eval", r)
+        for r in rows:  # wall-clock of the run when the rows arrived: learning speed is read off this
+            self.rundir.append_row("eval", {"time_s": round(self.elapsed, 2), **r})
         if rows:
             summary = {"epoch": msg.meta.get("epoch"), "param_version": msg.param_version,
                        **{k: float(np.mean([r[k] for r in rows])) for k in ("mean_waiting_time", "mean_queue", "mean_reward")}}

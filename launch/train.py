@@ -14,6 +14,7 @@ import _path  # noqa: F401
 
 from dist_tlc.config import ConfigError, describe, load_config
 from dist_tlc.scenario import ScenarioError
+from dist_tlc.transport import TransportError
 
 
 def parse_set(items: list[str]) -> dict:
@@ -73,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
             wiring.run_distributed(cfg, cfg.train.workers, rundir, resume)
         print(f"run directory: {rundir.path}")
         return 0
-    except (ConfigError, ScenarioError, FileNotFoundError, ValueError) as e:
+    except (ConfigError, ScenarioError, TransportError, FileNotFoundError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
