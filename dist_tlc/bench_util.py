@@ -1,0 +1,198 @@
+"""Helpers for launch/bench.py: process memory, machine facts, timers, synthetic Ape-X batches,
+and the steady-state window of a run's metrics.csv. Nothing here is used by training."""
+from __future__ import annotations
+
+import os
+import subprocess
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+
+# ----------------------------------------------------------------- machine and process
+def _status_kib(field: str) -> int:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith(field + ":"):
+                return int(line.split()[1])
+    raise KeyError(field)
+
+
+def rss_bytes() -> int:
+    """Resident set size of this process now (VmRSS)."""
+    return _status_kib("VmRSS") * 1024
+
+
+def peak_rss_bytes() -> int:
+    """Highest resident set size this process has had (VmHWM)."""
+    return _status_kib("VmHWM") * 1024
+
+
+def load_average() -> list[float]:
+    return [round(x, 2) for x in os.getloadavg()]
+
+
+def machine() -> dict[str, Any]:
+    """What a reader needs to compare figures: date, CPU count and model, memory, load."""
+    try:
+        lscpu = subprocess.run(["lscpu"], capture_output=True, text=True).stdout.splitlines()[:15]
+    except OSError:
+        lscpu = []
+    info = {k.strip(): v.strip() for k, _, v in (line.partition(":") for line in lscpu)}
+    with open("/proc/meminfo") as f:
+        mem_kib = int(f.readline().split()[1])
+    return {"date": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "nproc": os.cpu_count(),
+            "cpu": ", ".join(f"{k} {info[k]}" for k in ("Model name", "CPU family", "Thread(s) per core",
+                                                          "Core(s) per socket", "Socket(s)") if k in info),
+            "mem_total_gib": round(mem_kib / 2**20, 1), "load_average_start": load_average(),
+            "code": code_version()}
+
+
+def code_version() -> dict[str, Any]:
+    """Which dist_tlc was measured: its folder, and the git commit and uncommitted files if a checkout."""
+    root = Path(__file__).resolve().parent.parent
+    out: dict[str, Any] = {"path": str(root)}
+    try:
+        git = ["git", "-C", str(root)]
+        head = subprocess.run([*git, "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
+        if head.returncode == 0:
+            out["commit"] = head.stdout.strip()
+            out["uncommitted"] = subprocess.run([*git, "status", "--porcelain", "--", "dist_tlc", "launch"],
+                                                capture_output=True, text=True).stdout.split("\n")[:-1]
+    except OSError:
+        pass
+    return out
+
+
+# ----------------------------------------------------------------- timing
+class Timers:
+    """Named wall-clock accumulators; `wrap` times a method of one object (the class is untouched)."""
+
+    def __init__(self) -> None:
+        self.total: dict[str, float] = defaultdict(float)
+        self.count: dict[str, int] = defaultdict(int)
+
+    def add(self, key: str, seconds: float) -> None:
+        self.total[key] += seconds
+        self.count[key] += 1
+
+    def wrap(self, obj: Any, method: str, key: str | None = None) -> None:
+        inner: Callable = getattr(obj, method)
+        key = key or method
+
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            t0 = time.perf_counter()
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                self.add(key, time.perf_counter() - t0)
+
+        setattr(obj, method, timed)  # an instance attribute shadows the class's method
+
+    def reset(self) -> None:
+        self.total.clear()
+        self.count.clear()
+
+    def ms_per(self, key: str, n: int) -> float:
+        return 1000.0 * self.total.get(key, 0.0) / max(n, 1)
+
+
+class timed:
+    """`with timed(timers, "key"):` adds the block's wall time to timers[key]."""
+
+    def __init__(self, timers: Timers, key: str):
+        self.timers, self.key = timers, key
+
+    def __enter__(self) -> "timed":
+        self.t0 = time.perf_counter()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.timers.add(self.key, time.perf_counter() - self.t0)
+
+
+# ----------------------------------------------------------------- synthetic Ape-X actor batches
+class SyntheticApexActor:
+    """Transition batches laid out exactly as `ApexActorCore._pack` sends them (n_step 1): every
+    decision adds one new frame and one transition whose obs / next_obs stacks reference the last
+    `stack` frame serials; an episode starts with its first frame repeated to fill the stack.
+    Frames are random noise drawn from a small pool (content does not change memory or copy cost)."""
+
+    def __init__(self, actor_id: int, frame_shape: tuple[int, ...] = (128, 128), stack: int = 4,
+                 batch: int = 32, episode_decisions: int = 200, n_actions: int = 2, seed: int = 0):
+        self.actor_id, self.stack, self.batch, self.episode_decisions = actor_id, stack, batch, episode_decisions
+        self.rng = np.random.default_rng([seed, actor_id])
+        self.pool = self.rng.integers(0, 256, size=(64, *frame_shape), dtype=np.uint8)
+        self.n_actions = n_actions
+        self.serial = 1_000_000 * (actor_id + 1)
+        self.t_in_episode = 0
+        self.refs: list[int] = []
+
+    def _frame(self) -> tuple[int, np.ndarray]:
+        self.serial += 1
+        return self.serial, self.pool[self.serial % len(self.pool)]
+
+    def next_batch(self) -> dict[str, np.ndarray]:
+        serials, frames, obs_refs, next_refs, dones = [], [], [], [], []
+        for _ in range(self.batch):
+            if self.t_in_episode == 0:  # episode start: one frame fills the whole stack
+                s, f = self._frame()
+                serials.append(s)
+                frames.append(f)
+                self.refs = [s] * self.stack
+            obs = list(self.refs)
+            s, f = self._frame()
+            serials.append(s)
+            frames.append(f)
+            self.refs = self.refs[1:] + [s]
+            obs_refs.append(obs)
+            next_refs.append(list(self.refs))
+            self.t_in_episode += 1
+            done = self.t_in_episode >= self.episode_decisions
+            dones.append(False)  # the episode ends on a time limit: truncated, not terminal
+            if done:
+                self.t_in_episode = 0
+                break  # batches end at episode ends, as the real actor's do
+        t = len(obs_refs)
+        return {"frame_serials": np.array(serials, np.int64), "frames": np.stack(frames),
+                "obs_refs": np.array(obs_refs, np.int64), "next_obs_refs": np.array(next_refs, np.int64),
+                "actions": self.rng.integers(0, self.n_actions, t).astype(np.int64),
+                "returns": self.rng.normal(size=t).astype(np.float32),
+                "discounts": np.full(t, 0.99, np.float32), "dones": np.array(dones, np.bool_),
+                "priorities": np.abs(self.rng.normal(size=t)).astype(np.float32) + 0.01}
+
+
+def fill_replay(replay: Any, actors: list[SyntheticApexActor], transitions: int) -> int:
+    """Add batches from the actors in turn until `transitions` were offered; returns batches added."""
+    offered = batches = 0
+    while offered < transitions:
+        actor = actors[batches % len(actors)]
+        b = actor.next_batch()
+        replay.add(actor.actor_id, b["frame_serials"], b["frames"], b["obs_refs"], b["next_obs_refs"],
+                   b["actions"], b["returns"], b["discounts"], b["dones"], b["priorities"])
+        offered += len(b["actions"])
+        batches += 1
+    return batches
+
+
+# ----------------------------------------------------------------- steady window of a run
+def steady_window(rows: list[dict[str, str]], warmup_s: float) -> dict[str, float]:
+    """Rates between the first metrics row at least `warmup_s` after decisions started arriving
+    and the last row (so process start-up, imports and the first reset are excluded)."""
+    num = [{k: float(v) for k, v in r.items() if v not in ("", None)} for r in rows]
+    started = [r for r in num if r.get("train/steps", 0) > 0]
+    if len(started) < 2:
+        raise RuntimeError(f"too few metrics rows with decisions ({len(started)}); run longer")
+    t_first = started[0]["time_s"]
+    window = [r for r in started if r["time_s"] >= t_first + warmup_s] or started[-2:]
+    a, b = (window[0], window[-1]) if len(window) >= 2 else (started[0], started[-1])
+    dt = b["time_s"] - a["time_s"]
+    stal = [r["train/staleness_mean"] for r in num[num.index(a):num.index(b) + 1] if "train/staleness_mean" in r]
+    return {"window_s": dt, "first_decision_at_s": t_first, "decisions": b["train/steps"] - a["train/steps"],
+            "updates": b["train/updates"] - a["train/updates"],
+            "decisions_per_s": (b["train/steps"] - a["train/steps"]) / dt,
+            "updates_per_s": (b["train/updates"] - a["train/updates"]) / dt,
+            "staleness_mean": float(np.mean(stal)) if stal else float("nan")}
