@@ -195,6 +195,7 @@ class Actor:
         self.stopped = False
         self.steps = 0
         self._last_heartbeat = 0.0
+        self._last_params = time.monotonic()
         self.kind = "gradients" if isinstance(core, A3CActorCore) else "transitions"
 
     def _message(self, kind: str, arrays: dict | None = None, meta: dict | None = None) -> Message:
@@ -206,8 +207,12 @@ class Actor:
     def sync_params(self, timeout_ms: int = 0) -> bool:
         """Load the newest published parameters; True if they changed."""
         msg = self.transport.poll_params(timeout_ms)
+        now = time.monotonic()
         if msg is None:
+            if now - self._last_params > self.cfg.transport.learner_timeout_seconds:
+                self.stopped = True  # the learner re-publishes every second: this long means it is gone
             return False
+        self._last_params = now
         theirs = msg.meta.get("config_hash", "")
         if self.config_hash and theirs and theirs != self.config_hash:
             raise RuntimeError(f"actor {self.actor_id}: the learner runs a different config (hash {theirs} != "

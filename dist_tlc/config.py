@@ -180,12 +180,18 @@ class TransportConfig:
     insecure: bool = doc("allow binding a non-loopback address without CURVE keys (logs a warning)", False)
     heartbeat_seconds: float = doc("actors send a heartbeat this often", 2.0)
     actor_timeout_seconds: float = doc("an actor silent this long is restarted by the launcher", 60.0)
+    max_restarts: int = doc("an actor restarted this many times within restart_window_seconds is left down", 5)
+    restart_window_seconds: float = doc("the window over which max_restarts counts", 600.0)
+    learner_timeout_seconds: float = doc("an actor that has heard no parameters this long assumes the learner is gone and exits", 120.0)
 
     def validate(self) -> None:
         _range("transport.data_port", self.data_port, 0, 65535)
         _range("transport.param_port", self.param_port, 0, 65535)
         _positive("transport.heartbeat_seconds", self.heartbeat_seconds)
         _positive("transport.actor_timeout_seconds", self.actor_timeout_seconds)
+        _positive("transport.learner_timeout_seconds", self.learner_timeout_seconds)
+        _range("transport.max_restarts", self.max_restarts, 0, 10**6)
+        _positive("transport.restart_window_seconds", self.restart_window_seconds)
 
 
 @dataclass

@@ -387,6 +387,8 @@ class Learner:
         """Final checkpoint and a stop broadcast (actors exit when they see it)."""
         self._maybe_log(force=True)
         self.checkpoint()
-        self.publish(stop=True)
+        for _ in range(3):  # PUB/SUB may drop one message; actors that miss all three time out on their own
+            self.publish(stop=True)
+            time.sleep(0.05)
         self.rundir.log(f"done: {self.steps} steps, {self.episodes} episodes, {self.core.updates} updates in "
                         f"{self.elapsed:.1f} s; dropped {dict(self.dropped) or 'none'}", echo=self.echo)

@@ -30,9 +30,6 @@ from .policy import build_policy, policy_spec
 from .rundir import RunDir
 from .transport import ActorEndpoint, ClientKeys, InProcHub, LearnerEndpoint, ServerKeys
 
-RESTARTS_PER_ACTOR = 5  # beyond this an actor is considered broken and left down (logged)
-
-
 # ----------------------------------------------------------------- builders
 def make_env(cfg: Config):
     from .env import make_env as _make_env  # libsumo is imported only by processes that simulate
@@ -152,7 +149,7 @@ class Supervisor:
         self.text = cfg.to_toml()
         self.procs: dict[int, Any] = {}
         self.started_at: dict[int, float] = {}
-        self.restarts: dict[int, int] = {}
+        self.restarts: dict[int, list[float]] = {}  # actor id -> times of its restarts
         self._last_check = time.monotonic()
 
     def start(self, actor_id: int) -> None:
@@ -190,14 +187,17 @@ class Supervisor:
             if proc.is_alive():
                 proc.kill()
                 proc.join(5)
-            n = self.restarts.get(actor_id, 0)
+            t = self.cfg.transport
+            recent = [r for r in self.restarts.get(actor_id, []) if now - r < t.restart_window_seconds]
             name = "evaluator" if actor_id == EVALUATOR_ID else f"actor {actor_id}"
-            if n >= RESTARTS_PER_ACTOR:
-                self.learner.rundir.log(f"{name} {why}; restart limit {RESTARTS_PER_ACTOR} reached, leaving it down")
+            if len(recent) >= t.max_restarts:
+                self.learner.rundir.log(f"{name} {why}; restarted {len(recent)} times in the last "
+                                        f"{t.restart_window_seconds:.0f} s, leaving it down; training goes on without it")
                 del self.procs[actor_id]
                 continue
-            self.restarts[actor_id] = n + 1
-            self.learner.rundir.log(f"{name} {why}; restarting it (restart {n + 1})")
+            self.restarts[actor_id] = recent + [now]
+            self.learner.rundir.log(f"{name} {why}; restarting it under the same id ({len(recent) + 1} restarts "
+                                    f"in the last {t.restart_window_seconds:.0f} s)")
             self.start(actor_id)
 
     def stop(self, grace_s: float = 10.0) -> None:
@@ -245,7 +245,7 @@ def run_remote_actors(cfg: Config, connect: str, workers: int, first_id: int = 0
     host, _, port = connect.rpartition(":")
     if not host.startswith("tcp://") or not port.isdigit():
         raise ValueError(f"--connect {connect!r}: expected tcp://HOST:PORT of the learner's data port")
-    param_address = f"{host}:{param_port or int(port) + 1}"
+    param_address = f"{host}:{param_port or cfg.transport.param_port or int(port) + 1}"
     ctx = mp.get_context("spawn")
     text = cfg.to_toml()
     procs = [ctx.Process(target=actor_main, args=(text, first_id + i, connect, param_address, None, 0,

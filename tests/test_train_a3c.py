@@ -125,3 +125,36 @@ def test_a3c_learns_one_axis_demand_better_than_random(tmp_path):
     from learning import train_and_compare
     trained, rand = train_and_compare(tmp_path, "a3c", 600)
     assert trained < 0.5 * rand, (trained, rand)
+
+
+def _free_port() -> int:
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+def test_remote_actor_joins_with_connect(tmp_path):
+    data_port, param_port = _free_port(), _free_port()
+    ports = ["--set", f"transport.data_port={data_port}", "--set", f"transport.param_port={param_port}"]
+    common = ["--config", str(SMOKE), "--set", "a3c.rollout_steps=8", "--set", "train.eval_every_episodes=0"]
+    run = tmp_path / "learner"
+    learner = subprocess.Popen([sys.executable, str(ROOT / "launch" / "train.py"), *common, *ports, "--workers", "1",
+                                "--max-steps", "600", "--run-dir", str(run)], cwd=ROOT,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    remote = subprocess.Popen([sys.executable, str(ROOT / "launch" / "train.py"), *common, *ports, "--workers", "1",
+                               "--connect", f"tcp://127.0.0.1:{data_port}", "--actor-id-offset", "1"], cwd=ROOT,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        _, err = learner.communicate(timeout=240)
+        assert learner.returncode == 0, err[-3000:]
+        remote.communicate(timeout=60)  # it exits on the learner's stop broadcast
+        assert remote.returncode == 0
+    finally:
+        for p in (learner, remote):
+            if p.poll() is None:
+                p.kill()
+    c = load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]
+    assert c["contributions"].get("1", 0) > 0, c["contributions"]  # the remote actor's gradients were applied
+    assert c["contributions"].get("0", 0) > 0

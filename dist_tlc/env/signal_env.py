@@ -108,6 +108,7 @@ class SignalEnv:
         self.link_out = [ls[0][1] if ls else "" for ls in links]
         self.incoming = sorted({l for l in self.link_in if l})
         self.outgoing = sorted({l for l in self.link_out if l})
+        self._incoming_set = set(self.incoming)
         self._lane_index = {l: i for i, l in enumerate(self.incoming + self.outgoing)}
         junctions = libsumo.trafficlight.getControlledJunctions(tls)
         self.junction_id = junctions[0]
@@ -226,8 +227,7 @@ class SignalEnv:
                 libsumo.simulationStep()
                 if self.program == "agent":
                     self.phase.advance(1)
-                self._read_lanes()
-                queue = float(self._halting[: len(self.incoming)].sum())
+                queue = self._read_lanes(full=second == self.cfg.delta_t - 1)
                 wait_added += queue  # every halting vehicle waits one more second
                 self._ep["queue_sum"] += queue
                 self._ep["seconds"] += 1
@@ -265,24 +265,21 @@ class SignalEnv:
         libsumo.junction.subscribeContext(self.junction_id, tc.CMD_GET_VEHICLE_VARIABLE, self._radius,
                                           _VEH_VARS, now, now + 1)
 
-    def _read_lanes(self) -> None:
+    def _read_lanes(self, full: bool = True) -> float:
+        """Halting vehicles on the incoming lanes now; with full, also every lane's halting and counts."""
         res = libsumo.lane.getAllSubscriptionResults()
+        if not full:  # the common per-second case: only the queue is needed
+            return float(sum(res[lane][tc.LAST_STEP_VEHICLE_HALTING_NUMBER] for lane in self.incoming if lane in res))
         for lane, i in self._lane_index.items():
             v = res.get(lane)
             if v:
                 self._halting[i] = v[tc.LAST_STEP_VEHICLE_HALTING_NUMBER]
                 self._counts[i] = v[tc.LAST_STEP_VEHICLE_NUMBER]
+        return float(self._halting[: len(self.incoming)].sum())
 
     def _current_delay(self) -> float:
         inc = self._incoming_set
         return float(sum(v[tc.VAR_ACCUMULATED_WAITING_TIME] for v in self._vehicles.values() if v[tc.VAR_LANE_ID] in inc))
-
-    @property
-    def _incoming_set(self) -> set[str]:
-        s = getattr(self, "_inc_set", None)
-        if s is None:
-            s = self._inc_set = set(self.incoming)
-        return s
 
     def action_pressures(self) -> np.ndarray:
         """Per green phase: sum over its green links of (vehicles on in-lane - vehicles on out-lane)."""

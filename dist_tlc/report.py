@@ -1,0 +1,685 @@
+"""Report on finished (or running) training runs: the paper's Table 1, learning speed, Figures 3-5.
+
+    make_report(["runs/a3c-camera-...", "runs/apex-camera-..."], "report/", last_k=10)
+
+writes to the output folder:
+- `table1.md`, `table1.csv`: (mean, std) of queue, delay and reward over each run's last K
+  evaluated epochs (n = epochs; a value per epoch is the mean over that epoch's evaluation
+  episodes) and over the evaluation episodes of each baseline (n = episodes), with percentage
+  reductions (baseline - agent) / baseline * 100 against fixed-time and against SNN runs.
+- `learning.md`: wall-clock minutes and training steps until the greedy policy's epoch-mean
+  waiting time is first below each baseline; best epoch; totals.
+- `reward.png`, `delay.png`, `queue.png` (x = epoch, baselines as horizontal lines: the paper's
+  Figures 3-5) and `delay_vs_time.png` (x = wall-clock minutes).
+- `epochs.csv` (the per-epoch numbers every table and plot is made of), `report.md` (all of it,
+  with the command, date and git commit), `baselines.json` (cache of baseline episodes).
+
+"Delay" is our mean waiting time per vehicle (docs/design.md, Episode metrics), the quantity the
+paper calls "cumulative delay". Baselines run on exactly the run's evaluation seeds with its
+scenario and env settings; they are evaluated with vector observations, since no baseline looks
+at the frames (tests/test_report.py checks that the metrics are identical).
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import json
+import math
+import re
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+from .config import Config, ConfigError, load_config
+
+DEFAULT_BASELINES = ("fixed-time", "actuated", "max-pressure", "random")
+# report name -> eval.csv column
+METRICS = {"queue": "mean_queue", "delay": "mean_waiting_time", "reward": "mean_reward"}
+CACHE_FORMAT = "dist_tlc-baselines-1"
+# env fields that change what a baseline's episode measures (observation and camera ones do not)
+ENV_FIELDS = ("delta_t", "yellow_time", "min_green", "time_to_teleport", "reward", "reward_scale")
+ALGO_NAMES = {"a3c": "A3C", "apex": "Ape-X"}
+
+Evaluate = Callable[[Config, str, int, int], list[dict]]  # evaluate(cfg, spec, episodes, first seed)
+
+
+class ReportError(ValueError):
+    """A run directory or baseline file the report cannot use; the message names it."""
+
+
+# ------------------------------------------------------------------------------ runs
+@dataclass
+class Epoch:
+    epoch: int
+    episodes: int  # evaluation episodes averaged
+    queue: float
+    delay: float
+    reward: float
+    train_steps: float | None
+    time_s: float | None  # wall-clock seconds of the run at this epoch's evaluation
+
+    @property
+    def minutes(self) -> float | None:
+        return None if self.time_s is None else self.time_s / 60.0
+
+
+@dataclass
+class Run:
+    path: Path
+    cfg: Config
+    name: str
+    epochs: list[Epoch]
+    time_source: str
+    total_s: float | None
+    total_steps: float | None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def snn(self) -> bool:
+        return self.cfg.env.observation == "vector"
+
+    @property
+    def seeds(self) -> list[int]:
+        t = self.cfg.train
+        return [t.eval_seed + j for j in range(t.eval_episodes)]
+
+
+def run_label(cfg: Config) -> str:
+    """'A3C camera', 'Ape-X camera', 'A3C SNN' (vector observations are the paper's SNN)."""
+    algo = ALGO_NAMES.get(cfg.train.algo, cfg.train.algo)
+    return f"{algo} {'SNN' if cfg.env.observation == 'vector' else cfg.env.observation}"
+
+
+def load_run(path: str | Path) -> Run:
+    """Read one run directory (config.toml, eval.csv, and metrics.csv / log.txt for times)."""
+    p = Path(path)
+    if not p.is_dir():
+        raise ReportError(f"{p}: not a directory")
+    for name in ("config.toml", "eval.csv"):
+        if not (p / name).is_file():
+            raise ReportError(f"{p}: no {name} (not a dist_tlc run directory, or no evaluation has finished yet)")
+    try:
+        cfg = load_config(p / "config.toml")
+    except ConfigError as e:
+        raise ReportError(f"{p}: config.toml: {e}") from None
+    rows = read_csv(p / "eval.csv")
+    if not rows:
+        raise ReportError(f"{p}: eval.csv has no rows yet")
+    missing = [c for c in ("epoch", *METRICS.values()) if c not in rows[0]]
+    if missing:
+        raise ReportError(f"{p}: eval.csv lacks the column(s) {', '.join(missing)}")
+    notes: list[str] = []
+    times, source = epoch_times(p, rows, notes)
+    epochs = epoch_means(rows, times)
+    short = [e.epoch for e in epochs if e.episodes != cfg.train.eval_episodes]
+    if short:
+        notes.append(f"epochs {_ranges(short)} have a number of evaluation episodes other than "
+                     f"train.eval_episodes = {cfg.train.eval_episodes}")
+    every = cfg.train.eval_every_episodes
+    skipped = sorted(set(range(1, epochs[-1].epoch + 1)) - {e.epoch for e in epochs})
+    if skipped:
+        notes.append(f"{len(skipped)} epoch(s) never evaluated (the evaluator skips to the newest when it falls "
+                     f"behind): {_ranges(skipped)}")
+    total_s, total_steps = _totals(p, epochs)
+    return Run(p, cfg, run_label(cfg), epochs, source, total_s, total_steps, notes)
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    if not path.is_file():
+        return []
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _num(value: Any) -> float | None:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) else None
+
+
+def epoch_means(rows: list[dict], times: dict[int, float]) -> list[Epoch]:
+    """One Epoch per evaluated epoch: the mean over its evaluation episodes."""
+    by_epoch: dict[int, list[dict]] = {}
+    for r in rows:
+        e = _num(r.get("epoch"))
+        if e is not None:
+            by_epoch.setdefault(int(e), []).append(r)
+    out = []
+    for epoch in sorted(by_epoch):
+        group = by_epoch[epoch]
+        means = {}
+        for key, col in METRICS.items():
+            values = [v for v in (_num(r.get(col)) for r in group) if v is not None]
+            means[key] = sum(values) / len(values) if values else math.nan
+        steps = [v for v in (_num(r.get("train_steps")) for r in group) if v is not None]
+        out.append(Epoch(epoch, len(group), means["queue"], means["delay"], means["reward"],
+                         max(steps) if steps else None, times.get(epoch)))
+    return out
+
+
+_LOG_EVAL = re.compile(r"^(\d\d):(\d\d):(\d\d) eval epoch (\d+)\b")
+_LOG_ANY = re.compile(r"^(\d\d):(\d\d):(\d\d) ")
+
+
+def epoch_times(path: Path, rows: list[dict], notes: list[str]) -> tuple[dict[int, float], str]:
+    """epoch -> wall-clock seconds of the run, and where it came from.
+
+    1. eval.csv `time_s` (when the rows reached the learner);
+    2. log.txt: the "eval epoch K" line's HH:MM:SS minus the first line's (1 s resolution);
+    3. metrics.csv: `time_s` of the first row whose `eval/epoch` >= K (late by up to
+       train.log_every_seconds).
+    """
+    if rows and "time_s" in rows[0]:
+        times = {}
+        for r in rows:
+            e, t = _num(r.get("epoch")), _num(r.get("time_s"))
+            if e is not None and t is not None:
+                times[int(e)] = max(t, times.get(int(e), t))
+        if times:
+            return times, "eval.csv time_s"
+    log = path / "log.txt"
+    if log.is_file():
+        times, start, prev, offset, segments = {}, None, None, 0.0, 0
+        for line in log.read_text(errors="replace").splitlines():
+            m = _LOG_ANY.match(line)
+            if not m:
+                continue
+            t = int(m[1]) * 3600 + int(m[2]) * 60 + int(m[3])
+            if prev is not None and t + offset < prev - 1:  # past midnight
+                offset += 86400
+            t += offset
+            prev = t
+            if start is None:
+                start = t
+            rest = line[9:]
+            if rest.startswith(("run ", "debug run ", "resuming from")):
+                segments += rest.startswith("resuming from")
+            ev = _LOG_EVAL.match(line)
+            if ev:
+                times[int(ev[4])] = float(t - start)
+        if times:
+            if segments:
+                notes.append("the run was resumed: log.txt times include the time it was stopped")
+            return times, "log.txt timestamps (eval.csv has no time_s; 1 s resolution)"
+    metrics = read_csv(path / "metrics.csv")
+    marks = [(e, t) for e, t in ((_num(r.get("eval/epoch")), _num(r.get("time_s"))) for r in metrics)
+             if e is not None and t is not None]
+    if marks:
+        times = {}
+        for r in rows:
+            e = _num(r.get("epoch"))
+            if e is None:
+                continue
+            later = [t for me, t in marks if me >= e]
+            if later:
+                times[int(e)] = min(later)
+        return times, "metrics.csv eval/epoch + time_s (eval.csv has no time_s; late by up to log_every_seconds)"
+    notes.append("no wall-clock time per epoch (no time_s in eval.csv, no log.txt, no eval/epoch in metrics.csv)")
+    return {}, "none"
+
+
+def _totals(path: Path, epochs: list[Epoch]) -> tuple[float | None, float | None]:
+    metrics = read_csv(path / "metrics.csv")
+    for r in reversed(metrics):
+        t, s = _num(r.get("time_s")), _num(r.get("train/steps"))
+        if t is not None:
+            return t, s
+    last = epochs[-1]
+    return last.time_s, last.train_steps
+
+
+# ------------------------------------------------------------------------------ baselines
+def fingerprint(cfg: Config) -> dict[str, Any]:
+    """What a baseline episode depends on: the scenario and the env's timing and reward."""
+    return {"scenario": dataclasses.asdict(cfg.scenario), "env": {k: getattr(cfg.env, k) for k in ENV_FIELDS}}
+
+
+def baseline_key(cfg: Config, seeds: Sequence[int]) -> str:
+    text = json.dumps({"fingerprint": fingerprint(cfg), "seeds": list(seeds)}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def controller_name(spec: str, cfg: Config) -> str:
+    """The name a spec's rows carry in their 'controller' column ('fixed-time:30' -> 'fixed-time')."""
+    from .baselines import make_controller
+
+    if spec.startswith("checkpoint"):
+        from . import policy  # noqa: F401  (registers checkpoint:PATH)
+    try:
+        return make_controller(spec, cfg).name
+    except (ValueError, NotImplementedError, ConfigError) as e:
+        raise ReportError(f"--baselines: {e}") from None
+
+
+def baseline_cfg(cfg: Config) -> Config:
+    """The run's config observing vectors: baselines ignore observations, and frames are slow to draw."""
+    return dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, observation="vector"))
+
+
+def _default_evaluate(cfg: Config, spec: str, episodes: int, seed: int) -> list[dict]:
+    from .evaluate import evaluate
+
+    def progress(row: dict, k: int, n: int) -> None:
+        print(f"baseline {row['controller']}: episode {k}/{n} seed {row['seed']}: waiting "
+              f"{row['mean_waiting_time']:.2f} s", file=sys.stderr, flush=True)
+    return evaluate(cfg, spec, episodes, seed, progress)
+
+
+def read_given_baselines(path: Path) -> tuple[dict, list[dict]]:
+    """--baseline-json: a baselines.json cache ({"entries": ...}) or a list of rows
+    (`launch/evaluate.py --json`). Returns (cache entries, rows)."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise ReportError(f"--baseline-json {path}: {e}") from None
+    if isinstance(data, dict) and isinstance(data.get("entries"), dict):
+        return data["entries"], []
+    if isinstance(data, list) and all(isinstance(r, dict) and "controller" in r and "seed" in r for r in data):
+        return {}, data
+    raise ReportError(f"--baseline-json {path}: expected a baselines.json cache or a list of rows "
+                      "with 'controller' and 'seed' (launch/evaluate.py --json)")
+
+
+@dataclass
+class Baselines:
+    """rows[key][spec] = episode rows; source[(key, spec)] = where they came from."""
+    rows: dict[str, dict[str, list[dict]]] = field(default_factory=dict)
+    source: dict[tuple[str, str], str] = field(default_factory=dict)
+
+
+def get_baselines(runs: list[Run], specs: Sequence[str], cache_path: Path, given: Path | None = None,
+                  evaluate_fn: Evaluate | None = None) -> Baselines:
+    """Baseline rows for every run's (fingerprint, seeds): from the given file, the cache, or evaluated now
+    (then written to the cache)."""
+    evaluate_fn = evaluate_fn or _default_evaluate
+    given_entries, given_rows = read_given_baselines(given) if given else ({}, [])
+    cache = {"format": CACHE_FORMAT, "entries": {}}
+    if cache_path.is_file():
+        try:
+            loaded = json.loads(cache_path.read_text())
+            if loaded.get("format") == CACHE_FORMAT:
+                cache = loaded
+        except (OSError, json.JSONDecodeError, AttributeError):
+            print(f"warning: {cache_path} is unreadable; baselines are evaluated again", file=sys.stderr)
+    out = Baselines()
+    for run in runs:
+        key = baseline_key(run.cfg, run.seeds)
+        if key in out.rows:
+            continue
+        out.rows[key] = {}
+        for spec in specs:
+            name = controller_name(spec, run.cfg)
+            rows = given_entries.get(key, {}).get("rows", {}).get(spec)
+            src = f"given file {given}"
+            if rows is None and given_rows:
+                picked = {int(r["seed"]): r for r in given_rows if r["controller"] in (spec, name)
+                          and int(r["seed"]) in run.seeds}
+                if len(picked) == len(run.seeds):
+                    rows = [picked[s] for s in run.seeds]
+                    src = f"given file {given} (rows matched by controller and seed; its config is not checked)"
+            if rows is None:
+                rows = cache["entries"].get(key, {}).get("rows", {}).get(spec)
+                src = f"cache {cache_path}"
+            if rows is None:
+                t0 = time.perf_counter()
+                rows = evaluate_fn(baseline_cfg(run.cfg), spec, len(run.seeds), run.seeds[0])
+                src = f"evaluated now ({time.perf_counter() - t0:.0f} s, vector observations)"
+                entry = cache["entries"].setdefault(key, {"fingerprint": fingerprint(run.cfg),
+                                                          "seeds": run.seeds, "rows": {}})
+                entry["rows"][spec] = rows
+                cache_path.parent.mkdir(parents=True, exist_ok=True)
+                cache_path.write_text(json.dumps(cache, indent=1, default=float))
+            out.rows[key][spec] = rows
+            out.source[(key, spec)] = src
+    return out
+
+
+# ------------------------------------------------------------------------------ numbers
+def mean_std(values: Iterable[float]) -> tuple[float, float]:
+    """Mean and sample standard deviation (0 for one value), as dist_tlc.evaluate.summarize."""
+    v = [float(x) for x in values]
+    if not v:
+        return math.nan, math.nan
+    m = sum(v) / len(v)
+    return m, (math.sqrt(sum((x - m) ** 2 for x in v) / (len(v) - 1)) if len(v) > 1 else 0.0)
+
+
+def reduction(baseline: float, agent: float) -> float:
+    """Percentage reduction as the paper states them: (baseline - agent) / baseline * 100."""
+    if not baseline or math.isnan(baseline) or math.isnan(agent):
+        return math.nan
+    return (baseline - agent) / baseline * 100.0
+
+
+def last_k(run: Run, k: int) -> list[Epoch]:
+    return run.epochs[-k:] if k > 0 else list(run.epochs)
+
+
+@dataclass
+class Method:
+    """One column of Table 1: a run (over its last K epochs) or a baseline (over its episodes)."""
+    name: str
+    kind: str  # "agent" | "baseline"
+    n: int
+    stats: dict[str, tuple[float, float]]  # queue / delay / reward -> (mean, std)
+    key: str  # baseline key of the run (or the baseline's own)
+    run: Run | None = None
+    spec: str = ""
+    epochs: str = ""  # which epochs (agents)
+    reductions: dict[str, float] = field(default_factory=dict)  # "queue_vs_fixed-time" -> %
+
+
+def methods(runs: list[Run], baselines: Baselines, specs: Sequence[str], k: int) -> list[Method]:
+    out: list[Method] = []
+    names = [r.name for r in runs]
+    for run in runs:
+        used = last_k(run, k)
+        name = run.name if names.count(run.name) == 1 else f"{run.name} ({run.path.name})"
+        out.append(Method(name, "agent", len(used), {m: mean_std(getattr(e, m) for e in used) for m in METRICS},
+                          baseline_key(run.cfg, run.seeds), run=run, epochs=_ranges([e.epoch for e in used])))
+    several = len(baselines.rows) > 1
+    for key, by_spec in baselines.rows.items():
+        first = next(r for r in runs if baseline_key(r.cfg, r.seeds) == key)
+        for spec in specs:
+            rows = by_spec.get(spec, [])
+            stats = {m: mean_std(float(r[col]) for r in rows if _num(r.get(col)) is not None)
+                     for m, col in METRICS.items()}
+            name = f"{spec} [as {first.name}, {first.path.name}]" if several else spec
+            out.append(Method(name, "baseline", len(rows), stats, key, spec=spec))
+    fixed = {m.key: m for m in out if m.kind == "baseline" and m.spec in ("fixed-time", "fixed-time:30")}
+    snns = [m for m in out if m.kind == "agent" and m.run.snn]
+    for m in out:
+        refs = ([("fixed-time", fixed[m.key])] if m.key in fixed else []) + \
+               [(s.name if len(snns) > 1 else "SNN", s) for s in snns]
+        for label, ref in refs:
+            if ref is m:
+                continue
+            for metric in ("queue", "delay"):
+                m.reductions[f"{metric}_vs_{label}"] = reduction(ref.stats[metric][0], m.stats[metric][0])
+    return out
+
+
+@dataclass
+class Crossing:
+    baseline: str
+    level: float  # the baseline's mean waiting time (s)
+    first: Epoch | None  # first epoch whose mean waiting time is below the level
+    stays: Epoch | None  # first epoch from which every later one is below
+
+
+def crossings(run: Run, baselines: Baselines, specs: Sequence[str]) -> list[Crossing]:
+    rows = baselines.rows.get(baseline_key(run.cfg, run.seeds), {})
+    out = []
+    for spec in specs:
+        level = mean_std(float(r["mean_waiting_time"]) for r in rows.get(spec, []))[0]
+        first = next((e for e in run.epochs if e.delay < level), None)
+        stays = None
+        for e in reversed(run.epochs):
+            if not e.delay < level:
+                break
+            stays = e
+        out.append(Crossing(spec, level, first, stays))
+    return out
+
+
+# ------------------------------------------------------------------------------ writing
+def _f(x: float | None, nd: int = 2) -> str:
+    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{nd}f}"
+
+
+def _v(x: float) -> str:
+    """2 decimals, or 3 significant digits for small values (scaled rewards are ~0.05)."""
+    return f"{x:.2f}" if x == 0 or abs(x) >= 0.995 else f"{x:.3g}"
+
+
+def _ranges(values: Sequence[int]) -> str:
+    values = sorted(values)
+    parts, start = [], None
+    for i, v in enumerate(values):
+        if start is None:
+            start = v
+        if i + 1 == len(values) or values[i + 1] != v + 1:
+            parts.append(str(start) if start == v else f"{start}-{v}")
+            start = None
+    return ",".join(parts)
+
+
+def _md_table(header: list[str], body: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" if i == 0 else "---:" for i in range(len(header))) + "|"]
+    lines += ["| " + " | ".join(row) + " |" for row in body]
+    return "\n".join(lines)
+
+
+def reward_label(cfg: Config) -> str:
+    return f"{cfg.env.reward} x {cfg.env.reward_scale:g}"
+
+
+def table1_csv(ms: list[Method], path: Path) -> list[dict]:
+    red_cols = []
+    for m in ms:
+        for c in m.reductions:
+            if c not in red_cols:
+                red_cols.append(c)
+    rows = []
+    for m in ms:
+        row = {"method": m.name, "kind": m.kind, "run_dir": str(m.run.path) if m.run else "",
+               "n": m.n, "n_of": "epochs" if m.kind == "agent" else "episodes", "epochs": m.epochs}
+        for metric in METRICS:
+            row[f"{metric}_mean"], row[f"{metric}_std"] = m.stats[metric]
+        for c in red_cols:
+            row[f"{c}_pct"] = m.reductions.get(c, "")
+        rows.append(row)
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        for row in rows:
+            w.writerow({k: (f"{v:.10g}" if isinstance(v, float) else v) for k, v in row.items()})
+    return rows
+
+
+def table1_md(ms: list[Method], k: int) -> str:
+    pair = lambda s: "-" if math.isnan(s[0]) else f"({_v(s[0])}, {_v(s[1])})"  # noqa: E731
+    header = ["Evaluation metric (μ, σ)", *(f"{m.name} (n = {m.n})" for m in ms)]
+    body = [["Queue (vehicles)", *(pair(m.stats["queue"]) for m in ms)],
+            ["Cumulative delay = mean waiting time per vehicle (s)", *(pair(m.stats["delay"]) for m in ms)],
+            ["Reward (mean per decision)", *(pair(m.stats["reward"]) for m in ms)]]
+    agents = [m for m in ms if m.kind == "agent"]
+    rewards = sorted({reward_label(m.run.cfg) for m in agents})
+    text = [f"## Table 1: performance over the last {k} evaluated epochs",
+            "",
+            _md_table(header, body),
+            "",
+            f"Runs: mean and sample std over the last K = {k} evaluated epochs (n = epochs used; one value per epoch "
+            "= the mean over its evaluation episodes, the paper's protocol). Baselines: over their evaluation "
+            "episodes (n = episodes) on exactly the runs' evaluation seeds. Delay is our mean waiting time per "
+            "vehicle, the paper's \"cumulative delay\". Reward is the mean reward per decision of the run's reward "
+            f"function ({', '.join(rewards)}), so it is comparable within this table, not with the paper's numbers.",
+            ""]
+    for m in agents:
+        text.append(f"- {m.name}: `{m.run.path}`, epochs {m.epochs}")
+    cols = []
+    for m in ms:
+        cols += [c for c in m.reductions if c not in cols]
+    if cols:
+        def head(c: str) -> str:
+            metric, _, ref = c.partition("_vs_")
+            return f"{metric} vs {ref}"
+        body = [[m.name, *(_f(m.reductions.get(c), 1) + ("%" if c in m.reductions else "") for c in cols)]
+                for m in ms]
+        text += ["", "### Reductions", "", _md_table(["method", *map(head, cols)], body), "",
+                 "Reduction = (reference - method) / reference * 100, on the means above; positive = the method "
+                 "has less queue / delay. (The paper's text quotes its Table 1 reductions with delay and queue "
+                 "swapped: from its numbers, (41.40 - 11.25) / 41.40 = 72.8% less delay and (5.55 - 1.79) / 5.55 = "
+                 "67.7% less queue for the policy-gradient agent against the SNN.)"]
+    return "\n".join(text) + "\n"
+
+
+def learning_md(runs: list[Run], baselines: Baselines, specs: Sequence[str]) -> str:
+    text = ["## Learning speed", "",
+            "Time and training steps until the greedy policy's epoch-mean waiting time (over that epoch's "
+            "evaluation episodes) is first below each baseline's mean waiting time on the same seeds; "
+            "\"stays below from\" is the first epoch after which every evaluated epoch is below.", ""]
+    for run in runs:
+        text += [f"### {run.name}: `{run.path}`", ""]
+        body = []
+        for c in crossings(run, baselines, specs):
+            body.append([c.baseline, _f(c.level),
+                         *(_when(c.first) if c.first else ["not reached", "-", "-"]),
+                         *(_when(c.stays) if c.stays else ["not at the end", "-", "-"])])
+        text.append(_md_table(["baseline", "its waiting time (s)", "first below: epoch", "minutes", "train steps",
+                               "stays below from: epoch", "minutes", "train steps"], body))
+        best = min(run.epochs, key=lambda e: e.delay)
+        text += ["",
+                 f"- best epoch-mean waiting time: {best.delay:.2f} s at epoch {best.epoch} "
+                 f"({_f(best.minutes)} min, {_steps(best.train_steps)} train steps)",
+                 f"- total: {_f(None if run.total_s is None else run.total_s / 60)} min wall-clock, "
+                 f"{_steps(run.total_steps)} train steps, {len(run.epochs)} epochs evaluated "
+                 f"(last {run.epochs[-1].epoch})",
+                 f"- wall-clock per epoch from: {run.time_source}"]
+        text += [f"- note: {n}" for n in run.notes]
+        text.append("")
+    return "\n".join(text)
+
+
+def _when(e: Epoch) -> list[str]:
+    return [str(e.epoch), _f(e.minutes), _steps(e.train_steps)]
+
+
+def _steps(s: float | None) -> str:
+    return "-" if s is None else f"{int(s)}"
+
+
+def write_epochs_csv(runs: list[Run], methods_: list[Method], path: Path) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["method", "run_dir", "epoch", "episodes", "time_s", "train_steps",
+                    "mean_queue", "mean_waiting_time", "mean_reward"])
+        for m in methods_:
+            if m.kind != "agent":
+                continue
+            for e in m.run.epochs:
+                w.writerow([m.name, str(m.run.path), e.epoch, e.episodes, "" if e.time_s is None else f"{e.time_s:g}",
+                            _steps(e.train_steps) if e.train_steps is not None else "",
+                            f"{e.queue:.6g}", f"{e.delay:.6g}", f"{e.reward:.6g}"])
+
+
+PLOTS = {"reward": ("reward.png", "mean reward per decision", "Average reward during evaluation (paper Fig. 3)"),
+         "delay": ("delay.png", "mean waiting time per vehicle (s)",
+                   "Average cumulative delay per vehicle during evaluation (paper Fig. 4)"),
+         "queue": ("queue.png", "mean queue (vehicles)", "Average queue length during evaluation (paper Fig. 5)")}
+BASELINE_STYLES = [("black", "--"), ("tab:brown", ":"), ("tab:purple", "-."), ("tab:gray", (0, (5, 2, 1, 2)))]
+
+
+def plot_all(ms: list[Method], out: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    agents = [m for m in ms if m.kind == "agent"]
+    bases = [m for m in ms if m.kind == "baseline"]
+    files = []
+    for metric, (fname, ylabel, title) in PLOTS.items():
+        fig, ax = plt.subplots(figsize=(7, 4.2), dpi=110)
+        for i, m in enumerate(agents):
+            ax.plot([e.epoch for e in m.run.epochs], [getattr(e, metric) for e in m.run.epochs],
+                    color=f"C{i % 10}", lw=1.3, label=m.name)
+        _baseline_lines(ax, bases, metric)
+        _finish(ax, "epoch", ylabel, title, metric)
+        fig.savefig(out / fname)
+        plt.close(fig)
+        files.append(fname)
+    fig, ax = plt.subplots(figsize=(7, 4.2), dpi=110)
+    for i, m in enumerate(agents):
+        pts = [(e.minutes, e.delay) for e in m.run.epochs if e.minutes is not None]
+        if pts:
+            ax.plot(*zip(*pts), color=f"C{i % 10}", lw=1.3, label=m.name)
+    _baseline_lines(ax, bases, "delay")
+    _finish(ax, "wall-clock minutes", PLOTS["delay"][1], "Delay against wall-clock time", "delay")
+    fig.savefig(out / "delay_vs_time.png")
+    plt.close(fig)
+    return files + ["delay_vs_time.png"]
+
+
+def _baseline_lines(ax: Any, bases: list[Method], metric: str) -> None:
+    for j, b in enumerate(bases):
+        level = b.stats[metric][0]
+        if not math.isnan(level):
+            color, ls = BASELINE_STYLES[j % len(BASELINE_STYLES)]
+            ax.axhline(level, color=color, ls=ls, lw=1.1, label=f"{b.name} ({level:.2f})")
+
+
+def _finish(ax: Any, xlabel: str, ylabel: str, title: str, metric: str) -> None:
+    ys = [y for line in ax.get_lines() for y in line.get_ydata() if y == y]
+    if metric != "reward" and ys and min(ys) > 0 and max(ys) / min(ys) > 20:
+        ax.set_yscale("log")
+        ylabel += " (log scale)"
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    ax.figure.tight_layout()
+
+
+def git_commit() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).resolve().parent,
+                             capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.TimeoutExpired):
+        return "unknown"
+    return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else "unknown (not a git checkout)"
+
+
+def make_report(run_dirs: Sequence[str | Path], out: str | Path, last_k: int = 10,
+                baselines: Sequence[str] = DEFAULT_BASELINES, baseline_json: str | Path | None = None,
+                command: str | None = None, evaluate_fn: Evaluate | None = None) -> dict[str, Any]:
+    """Write the report for these runs into `out`; returns {"methods", "runs", "baselines", "files"}."""
+    if last_k < 1:
+        raise ReportError(f"--last-k must be >= 1, got {last_k}")
+    if not run_dirs:
+        raise ReportError("no run directory given")
+    runs = [load_run(p) for p in run_dirs]
+    specs = list(dict.fromkeys(s.strip() for s in baselines if s.strip()))
+    for spec in specs:
+        controller_name(spec, runs[0].cfg)  # a bad spec fails before anything is evaluated
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    bl = get_baselines(runs, specs, out / "baselines.json", Path(baseline_json) if baseline_json else None,
+                       evaluate_fn)
+    ms = methods(runs, bl, specs, last_k)
+    table1_csv(ms, out / "table1.csv")
+    t1 = table1_md(ms, last_k)
+    (out / "table1.md").write_text(t1)
+    learn = learning_md(runs, bl, specs)
+    (out / "learning.md").write_text(learn)
+    write_epochs_csv(runs, ms, out / "epochs.csv")
+    images = plot_all(ms, out)
+    command = command or f"dist_tlc.report.make_report({[str(p) for p in run_dirs]!r}, {str(out)!r}, last_k={last_k}, " \
+                         f"baselines={specs!r}, baseline_json={baseline_json!r})"
+    sources = sorted({f"- {spec}: {src}" for (_, spec), src in bl.source.items()})
+    report = [f"# Training report: {', '.join(m.name for m in ms if m.kind == 'agent')}", "",
+              f"- generated {time.strftime('%Y-%m-%d %H:%M:%S %Z')} at git commit `{git_commit()}`",
+              f"- command: `{command}`", "- runs:"]
+    for run in runs:
+        report.append(f"  - {run.name}: `{run.path}` (algo {run.cfg.train.algo}, observation "
+                      f"{run.cfg.env.observation}, reward {reward_label(run.cfg)}, evaluation seeds "
+                      f"{run.seeds[0]}..{run.seeds[-1]}, time per epoch from {run.time_source})")
+    report += ["- baselines (evaluated with env.observation = \"vector\": no baseline looks at the frames, "
+               "and the metrics are the same as with camera observations):", *sources, "",
+               "\"Delay\" / \"cumulative delay\" (the paper's word) = our mean waiting time per vehicle (s), "
+               "including vehicles still near the junction at the end (docs/design.md).", "",
+               t1, learn, "## Figures", ""]
+    captions = {"reward.png": "Average reward (paper Fig. 3)", "delay.png": "Average delay per vehicle (paper Fig. 4)",
+                "queue.png": "Average queue length (paper Fig. 5)", "delay_vs_time.png": "Delay against wall-clock time"}
+    report += [f"![{captions[f]}]({f})\n" for f in images]
+    report += ["Per-epoch numbers: [epochs.csv](epochs.csv); Table 1 as CSV: [table1.csv](table1.csv).", ""]
+    (out / "report.md").write_text("\n".join(report))
+    return {"methods": ms, "runs": runs, "baselines": bl,
+            "files": ["table1.md", "table1.csv", "learning.md", "epochs.csv", *images, "report.md"]}
