@@ -98,7 +98,7 @@ def load_run(path: str | Path) -> Run:
     """Read one run directory (config.toml, eval.csv, and metrics.csv / log.txt for times)."""
     p = Path(path)
     if not p.is_dir():
-        raise ReportError(f"{p}: not a directory")
+        raise ReportError(f"{p}: {'not a directory' if p.exists() else 'no such directory'}")
     for name in ("config.toml", "eval.csv"):
         if not (p / name).is_file():
             raise ReportError(f"{p}: no {name} (not a dist_tlc run directory, or no evaluation has finished yet)")
@@ -390,7 +390,7 @@ def methods(runs: list[Run], baselines: Baselines, specs: Sequence[str], k: int)
             rows = by_spec.get(spec, [])
             stats = {m: mean_std(float(r[col]) for r in rows if _num(r.get(col)) is not None)
                      for m, col in METRICS.items()}
-            name = f"{spec} [as {first.name}, {first.path.name}]" if several else spec
+            name = f"{spec} @ {first.path.name}" if several else spec  # that run's config and seeds
             out.append(Method(name, "baseline", len(rows), stats, key, spec=spec))
     fixed = {m.key: m for m in out if m.kind == "baseline" and m.spec in ("fixed-time", "fixed-time:30")}
     snns = [m for m in out if m.kind == "agent" and m.run.snn]
@@ -533,7 +533,8 @@ def learning_md(runs: list[Run], baselines: Baselines, specs: Sequence[str]) -> 
                          *(_when(c.first) if c.first else ["not reached", "-", "-"]),
                          *(_when(c.stays) if c.stays else ["not at the end", "-", "-"])])
         text.append(_md_table(["baseline", "its waiting time (s)", "first below: epoch", "minutes", "train steps",
-                               "stays below from: epoch", "minutes", "train steps"], body))
+                               "stays below from: epoch", "minutes", "train steps"], body) if body
+                    else "(no baselines requested)")
         best = min(run.epochs, key=lambda e: e.delay)
         text += ["",
                  f"- best epoch-mean waiting time: {best.delay:.2f} s at epoch {best.epoch} "
@@ -663,7 +664,7 @@ def make_report(run_dirs: Sequence[str | Path], out: str | Path, last_k: int = 1
     images = plot_all(ms, out)
     command = command or f"dist_tlc.report.make_report({[str(p) for p in run_dirs]!r}, {str(out)!r}, last_k={last_k}, " \
                          f"baselines={specs!r}, baseline_json={baseline_json!r})"
-    sources = sorted({f"- {spec}: {src}" for (_, spec), src in bl.source.items()})
+    sources = sorted({f"  - {spec}: {src}" for (_, spec), src in bl.source.items()})
     report = [f"# Training report: {', '.join(m.name for m in ms if m.kind == 'agent')}", "",
               f"- generated {time.strftime('%Y-%m-%d %H:%M:%S %Z')} at git commit `{git_commit()}`",
               f"- command: `{command}`", "- runs:"]
