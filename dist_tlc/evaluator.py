@@ -59,7 +59,7 @@ class Evaluator:
         epoch = int(msg.meta["eval_epoch"])
         for row in rows:
             row.update(epoch=epoch, param_version=msg.param_version, train_steps=msg.meta.get("steps", 0),
-                       train_episodes=msg.meta.get("episodes", 0))
+                       train_episodes=msg.meta.get("episodes", 0), params_elapsed_s=msg.meta.get("elapsed_s", 0.0))
         self.last_epoch = epoch
         self.seq += 1
         self.transport.send(Message("eval", self.run_id, EVALUATOR_ID, msg.param_version,

@@ -30,7 +30,7 @@ from .transport import Message
 
 # metrics.csv has the same columns from its first row on (a CSV cannot grow columns later)
 TRAIN_EPISODE_METRICS = ("train/mean_reward", "train/mean_waiting_time", "train/mean_queue")
-EVAL_METRICS = ("eval/epoch", "eval/mean_waiting_time", "eval/mean_queue")
+EVAL_METRICS = ("eval/epoch", "eval/mean_waiting_time", "eval/mean_queue", "eval/mean_reward")
 
 
 def config_hash(cfg: Config) -> str:
@@ -237,7 +237,7 @@ class Learner:
         if not (force or stop or due or now - self._published_at >= self.PUBLISH_EVERY_SECONDS):
             return
         meta = {"steps": self.steps, "episodes": self.episodes, "eval_epoch": self.eval_epoch,
-                "stop": stop, "config_hash": self.hash}
+                "elapsed_s": round(self.elapsed, 2), "stop": stop, "config_hash": self.hash}
         self.transport.publish(Message("params", self.run_id, 0, self.core.updates, meta=meta,
                                        arrays=state_to_arrays(self.core.model)))
         self._published_version, self._published_at = self.core.updates, now
@@ -289,8 +289,9 @@ class Learner:
 
     def _on_eval(self, msg: Message) -> None:
         rows = msg.meta.get("rows", [])
-        for r in rows:  # wall-clock of the run when the rows arrived: learning speed is read off this
-            self.rundir.append_row("eval", {"time_s": round(self.elapsed, 2), **r})
+        for r in rows:  # time_s: the run's wall-clock when these parameters were published (learning speed)
+            self.rundir.append_row("eval", {"time_s": r.pop("params_elapsed_s", round(self.elapsed, 2)),
+                                            "eval_seconds": round(float(msg.meta.get("seconds", 0.0)), 2), **r})
         if rows:
             summary = {"epoch": msg.meta.get("epoch"), "param_version": msg.param_version,
                        **{k: float(np.mean([r[k] for r in rows])) for k in ("mean_waiting_time", "mean_queue", "mean_reward")}}
@@ -350,6 +351,7 @@ class Learner:
             row["eval/epoch"] = self.eval_history[-1]["epoch"]
             row["eval/mean_waiting_time"] = self.eval_history[-1]["mean_waiting_time"]
             row["eval/mean_queue"] = self.eval_history[-1]["mean_queue"]
+            row["eval/mean_reward"] = self.eval_history[-1]["mean_reward"]
         self.rundir.append_row("metrics", row)
         last_eval = (f"{self.eval_history[-1]['mean_waiting_time']:.2f} s (epoch {self.eval_history[-1]['epoch']})"
                      if self.eval_history else "-")

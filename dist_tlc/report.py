@@ -163,8 +163,9 @@ def epoch_means(rows: list[dict], times: dict[int, float]) -> list[Epoch]:
     return out
 
 
-_LOG_EVAL = re.compile(r"^(\d\d):(\d\d):(\d\d) eval epoch (\d+)\b")
-_LOG_ANY = re.compile(r"^(\d\d):(\d\d):(\d\d) ")
+# log lines start with HH:MM:SS (older runs) or YYYY-MM-DDTHH:MM:SS
+_LOG_EVAL = re.compile(r"^(?:\d{4}-\d\d-\d\dT)?(\d\d):(\d\d):(\d\d) eval epoch (\d+)\b")
+_LOG_ANY = re.compile(r"^(?:\d{4}-\d\d-\d\dT)?(\d\d):(\d\d):(\d\d) ")
 
 
 def epoch_times(path: Path, rows: list[dict], notes: list[str]) -> tuple[dict[int, float], str]:
@@ -197,7 +198,7 @@ def epoch_times(path: Path, rows: list[dict], notes: list[str]) -> tuple[dict[in
             prev = t
             if start is None:
                 start = t
-            rest = line[9:]
+            rest = line[m.end():]
             if rest.startswith(("run ", "debug run ", "resuming from")):
                 segments += rest.startswith("resuming from")
             ev = _LOG_EVAL.match(line)

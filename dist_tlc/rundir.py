@@ -32,10 +32,10 @@ def new_run_dir(cfg: Config, name: str = "") -> Path:
 
 
 class RunDir:
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, create: bool = True):
         self.path = Path(path)
-        self.path.mkdir(parents=True, exist_ok=True)
-        (self.path / "checkpoints").mkdir(exist_ok=True)
+        if create:
+            (self.path / "checkpoints").mkdir(parents=True, exist_ok=True)
         self._columns: dict[str, list[str]] = {}
 
     # ------------------------------------------------------------- config and log
@@ -46,11 +46,10 @@ class RunDir:
         return load_config(self.path / "config.toml")
 
     def log(self, line: str, echo: bool = True) -> None:
-        stamp = time.strftime("%H:%M:%S")
         with open(self.path / "log.txt", "a") as f:
-            f.write(f"{stamp} {line}\n")
+            f.write(f"{time.strftime('%Y-%m-%dT%H:%M:%S')} {line}\n")
         if echo:
-            print(f"[{stamp}] {line}", flush=True)
+            print(f"[{time.strftime('%H:%M:%S')}] {line}", flush=True)
 
     # ------------------------------------------------------------- tables
     def append_row(self, table: str, row: dict[str, Any]) -> None:
@@ -78,6 +77,7 @@ class RunDir:
 
     # ------------------------------------------------------------- checkpoints
     def save_checkpoint(self, state: dict[str, Any], updates: int) -> Path:
+        (self.path / "checkpoints").mkdir(parents=True, exist_ok=True)
         final = self.path / "checkpoints" / f"ckpt_{updates:09d}.pt"
         tmp = final.with_suffix(".pt.tmp")
         with open(tmp, "wb") as f:
@@ -91,7 +91,8 @@ class RunDir:
         return final
 
     def checkpoints(self) -> list[Path]:
-        return sorted((self.path / "checkpoints").glob("ckpt_*.pt"))
+        folder = self.path / "checkpoints"
+        return sorted(folder.glob("ckpt_*.pt")) if folder.is_dir() else []
 
     def load_latest_checkpoint(self) -> tuple[dict[str, Any], Path] | None:
         """The newest checkpoint that loads; corrupt or truncated ones are skipped with a log line."""
