@@ -3,6 +3,7 @@ and the steady-state window of a run's metrics.csv. Nothing here is used by trai
 from __future__ import annotations
 
 import os
+import resource
 import subprocess
 import time
 from collections import defaultdict
@@ -29,6 +30,11 @@ def rss_bytes() -> int:
 def peak_rss_bytes() -> int:
     """Highest resident set size this process has had (VmHWM)."""
     return _status_kib("VmHWM") * 1024
+
+
+def minor_faults() -> int:
+    """Minor page faults of this process so far: each is a fresh page the kernel had to map and zero."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt
 
 
 def load_average() -> list[float]:

@@ -3,7 +3,7 @@
 
     python launch/bench.py env --seconds 3600 --repeats 3 [--sumo-rl-python PATH]
     python launch/bench.py a3c --seconds 45 --repeats 2 [--rollouts 60]
-    python launch/bench.py apex --seconds 45 --repeats 2 [--learner-seconds 15]
+    python launch/bench.py apex --seconds 45 --repeats 2 [--learner-rounds 5 --learner-seconds 8]
 
 `env`: decisions per second of SignalEnv on the paper scenario with random actions in one
 process, with camera and with vector observations; and, when sumo-rl is importable by the
@@ -253,20 +253,19 @@ def a3c_actor_costs(args: argparse.Namespace) -> dict:
                                   torch.device("cpu"))
     t.wrap(env, "step", "env_step")  # split collect into simulation + camera vs torch
     t.wrap(env, "reset", "env_reset")
-    late = 0
     grad_bytes = param_bytes = 0
     prof = cProfile.Profile() if args.profile else None  # where a rollout's time goes, on request
 
-    def wait_recv(recv) -> tuple[Any, float]:
-        # messages were given 30 ms to cross loopback, so recv(0) times receive + decode, not the wait
-        nonlocal late
-        t0 = time.perf_counter()
-        msg = recv(0)
-        dt = time.perf_counter() - t0
-        if msg is None:
-            late += 1
-            msg = recv(2000)
-        return msg, dt
+    def first_arrival(recv) -> tuple[Any, float]:
+        # busy-poll until the message has crossed loopback and time only the call that returns it
+        # (receive + decode); no sleep, which would let the core go cold and slow the next collect
+        deadline = time.perf_counter() + 5.0
+        while time.perf_counter() < deadline:
+            t0 = time.perf_counter()
+            msg = recv(0)
+            if msg is not None:
+                return msg, time.perf_counter() - t0
+        raise RuntimeError("a benchmark message did not arrive within 5 s")
 
     try:
         n = args.rollouts + 3  # the first 3 warm caches and allocators and are not counted
@@ -279,25 +278,28 @@ def a3c_actor_costs(args: argparse.Namespace) -> dict:
                                  arrays=state_to_arrays(learner_core.model))
                 lep.publish(params)
             param_bytes = sum(a.nbytes for a in params.arrays.values())
-            time.sleep(0.03)
-            msg, dt = wait_recv(aep.poll_params)
+            msg, dt = first_arrival(aep.poll_params)
             t.add("param_recv_decode", dt)
             with bench_util.timed(t, "load_arrays"):
                 load_arrays(core.model, msg.arrays)
             actor.param_version = msg.param_version
+            c0, f0 = time.thread_time(), bench_util.minor_faults()  # CPU time ignores other processes on the cores
             with bench_util.timed(t, "collect"):
                 arrays, meta, steps = core.collect(actor.runner)
+            t.add("collect_cpu", time.thread_time() - c0)
+            t.add("collect_faults", (bench_util.minor_faults() - f0) / 1000)  # ms_per below gives faults/rollout
             t.add("decisions", steps)
             with bench_util.timed(t, "grads_to_arrays"):  # already inside collect; timed again to show its share
                 grads_to_arrays(core.model)
+            c0 = time.thread_time()
             with bench_util.timed(t, "message_send"):  # what Actor.step does after collect
                 out = actor._message(actor.kind, arrays, {**meta, "steps": steps})
                 aep.send(out)
+            t.add("message_send_cpu", time.thread_time() - c0)
             with bench_util.timed(t, "encode_only"):  # the encode part of the send, measured alone
                 encode(out)
             grad_bytes = sum(a.nbytes for a in arrays.values())
-            time.sleep(0.03)
-            got, dt = wait_recv(lep.recv)
+            got, dt = first_arrival(lep.recv)
             t.add("grad_recv_decode", dt)
             with bench_util.timed(t, "learner_apply"):  # assign_grads + Adam step
                 reason = learner_core.on_message(got)
@@ -322,10 +324,12 @@ def a3c_actor_costs(args: argparse.Namespace) -> dict:
     ms["env"] = ms.pop("env_step", 0.0) + ms.pop("env_reset", 0.0)
     ms["zmq_io_threads_cpu"] = 1000 * io_cpu / r
     share = ms["message_send"] / ms["collect"]
+    share_cpu = ms["message_send_cpu"] / ms["collect_cpu"]
     out = {"rollouts": r, "decisions_per_rollout": t.total["decisions"] / r, "gradient_bytes": grad_bytes,
            "param_bytes": param_bytes, "ms_per_rollout": ms, "send_share_of_collect": share,
+           "send_share_of_collect_cpu_time": share_cpu,
            "send_plus_params_share_of_collect": (ms["message_send"] + ms["param_recv_decode"] + ms["load_arrays"])
-           / ms["collect"], "late_messages": late, "torch_ms_per_rollout": torch_ms}
+           / ms["collect"], "torch_ms_per_rollout": torch_ms}
     if prof is not None:
         out["profile_ms_per_rollout"] = out_profile
         print(f"  cProfile of {r} more collects, ms per rollout (own time / with callees; inflated by the "
@@ -335,7 +339,11 @@ def a3c_actor_costs(args: argparse.Namespace) -> dict:
     print(f"  per rollout of {out['decisions_per_rollout']:.1f} decisions: collect {ms['collect']:.2f} ms "
           f"(env step + reset {ms['env']:.2f}, the rest model, loss, backward; grads_to_arrays {ms['grads_to_arrays']:.2f}); "
           f"message + send {ms['message_send']:.2f} ms (encode {ms['encode_only']:.3f}) = {100 * share:.2f}% "
-          f"of collect (target < 5%)")
+          f"of collect (target < 5%); in CPU time {ms['message_send_cpu']:.2f} / {ms['collect_cpu']:.2f} ms = "
+          f"{100 * share_cpu:.2f}%")
+    ms_faults = ms.pop("collect_faults")
+    out["minor_page_faults_per_collect"] = ms_faults
+    print(f"  page faults (minor) per collect: {ms_faults:.0f}")
     print(f"  learner: recv + decode {ms['grad_recv_decode']:.2f} ms, apply {ms['learner_apply']:.2f} ms, "
           f"publish {ms['publish']:.2f} ms; actor: params recv + decode {ms['param_recv_decode']:.2f} ms, "
           f"load_arrays {ms['load_arrays']:.2f} ms; zmq I/O threads {ms['zmq_io_threads_cpu']:.2f} ms CPU "
@@ -349,11 +357,13 @@ def cmd_a3c(args: argparse.Namespace) -> int:
     from dist_tlc import bench_util
     results: dict[str, Any] = {"command": " ".join(sys.argv), "machine": bench_util.machine(),
                                "seconds": args.seconds, "repeats": args.repeats, "warmup_s": args.warmup}
-    print(f"A3C actor costs per gradient message ({args.rollouts} rollouts, one process, zmq loopback):")
-    results["actor_costs"] = a3c_actor_costs(args)
-    results["actor_costs"]["load_average_after"] = bench_util.load_average()
-    print(f"A3C whole system, {args.seconds:.0f} s per run, 1 and 2 workers alternating:")
-    results["scaling"] = scaling(args, {"train.algo": "a3c", "a3c.rollout_steps": 32})
+    if "costs" in args.parts:
+        print(f"A3C actor costs per gradient message ({args.rollouts} rollouts, one process, zmq loopback):")
+        results["actor_costs"] = a3c_actor_costs(args)
+        results["actor_costs"]["load_average_after"] = bench_util.load_average()
+    if "scaling" in args.parts:
+        print(f"A3C whole system, {args.seconds:g} s per run, 1 and 2 workers alternating:")
+        results["scaling"] = scaling(args, {"train.algo": "a3c", "a3c.rollout_steps": 32})
     results["load_average_end"] = bench_util.load_average()
     write_json(args, results)
     return 0
@@ -463,14 +473,12 @@ def apex_learner(args: argparse.Namespace, cfg: Config, checkpoint_every: int) -
             time.sleep(0.3)  # let the subscriber connect
             seq = [0]
 
-            timed_publish = learner.publish
             parts = ("sample", "priorities", "update", "ingest_recv_decode", "ingest_handle", "publish")
 
-            def real_round(seconds: float, publish: bool = True) -> dict:
-                # publish=False: the same path with parameter broadcasts off, to show what they cost in all
-                learner.publish = timed_publish if publish else (lambda *_a, **_k: None)
+            def real_round(seconds: float) -> dict:
                 t.reset()
-                u0, busy, end = core.updates, 0.0, time.perf_counter() + seconds
+                u0, wall, cpu, faults, end = core.updates, 0.0, 0.0, 0, time.perf_counter() + seconds
+                io0 = time.process_time() - time.thread_time()
                 while time.perf_counter() < end:
                     src = senders[seq[0] % 2]
                     seq[0] += 1
@@ -478,16 +486,19 @@ def apex_learner(args: argparse.Namespace, cfg: Config, checkpoint_every: int) -
                                      meta={"seq": seq[0], "incarnation": 1, "steps": a.send_every},
                                      arrays=src.next_batch()))  # the actors' side: not learner time
                     aep.poll_params(0)  # drain, like an actor: keeps PUB sending to a reader
-                    t0 = time.perf_counter()
+                    t0, c0, f0 = time.perf_counter(), time.thread_time(), bench_util.minor_faults()
                     learner.step(timeout_ms=0)
-                    busy += time.perf_counter() - t0
+                    wall, cpu = wall + time.perf_counter() - t0, cpu + time.thread_time() - c0
+                    faults += bench_util.minor_faults() - f0
                 n = core.updates - u0
                 ms = {k: t.ms_per(k, n) for k in parts}
-                ms["step"] = 1000 * busy / n
+                ms["step"] = 1000 * wall / n
                 ms["compute"] = ms["update"] - ms["sample"] - ms["priorities"]  # forward/backward/Adam (+ target sync)
                 ms["other"] = ms["step"] - ms["update"] - ms["ingest_recv_decode"] - ms["ingest_handle"] - ms["publish"]
-                return {"updates": n, "updates_per_s": n / busy, "ms_per_update": ms,
-                        "messages_per_update": t.count["ingest_handle"] / n, "load_average": bench_util.load_average()}
+                ms["zmq_io_threads_cpu"] = 1000 * (time.process_time() - time.thread_time() - io0) / n
+                return {"updates": n, "updates_per_s": n / wall, "updates_per_cpu_s": n / cpu, "ms_per_update": ms,
+                        "messages_per_update": t.count["ingest_handle"] / n, "minor_faults_per_update": faults / n,
+                        "load_average": bench_util.load_average()}
 
             obs_shape = (stack, s, s)
             model = build_policy(cfg, obs_shape, core.model.n_actions)
@@ -505,22 +516,21 @@ def apex_learner(args: argparse.Namespace, cfg: Config, checkpoint_every: int) -
             batches = [batch() for _ in range(8)]  # pre-made: generating noise is no learner work
 
             def bare_round(seconds: float) -> dict:
-                n, busy, end = 0, 0.0, time.perf_counter() + seconds
+                n, wall, cpu, faults, end = 0, 0.0, 0.0, 0, time.perf_counter() + seconds
                 while time.perf_counter() < end:
-                    t0 = time.perf_counter()
+                    t0, c0, f0 = time.perf_counter(), time.thread_time(), bench_util.minor_faults()
                     bare_update(model, target, opt, batches[n % len(batches)], a.double, a.huber, a.max_grad_norm)
-                    busy += time.perf_counter() - t0
+                    wall, cpu = wall + time.perf_counter() - t0, cpu + time.thread_time() - c0
+                    faults += bench_util.minor_faults() - f0
                     n += 1
-                return {"updates": n, "updates_per_s": n / busy, "ms_per_update": 1000 * busy / n,
-                        "load_average": bench_util.load_average()}
+                return {"updates": n, "updates_per_s": n / wall, "updates_per_cpu_s": n / cpu,
+                        "minor_faults_per_update": faults / n,
+                        "ms_per_update": 1000 * wall / n, "load_average": bench_util.load_average()}
 
             real_round(2.0)  # warm-up: first Adam step allocates its state, first samples fault pages in
             bare_round(2.0)
-            rounds = []
-            for _ in range(args.repeats):
-                rounds.append({"real": real_round(args.learner_seconds), "bare": bare_round(args.learner_seconds),
-                               "real_no_publish": real_round(args.learner_seconds, publish=False)})
-            learner.publish = timed_publish
+            rounds = [{"real": real_round(args.learner_seconds), "bare": bare_round(args.learner_seconds)}
+                      for _ in range(args.learner_rounds)]
             with bench_util.timed(t, "target_sync_once"):  # happens every target_sync_every updates
                 core.target.load_state_dict(core.model.state_dict())
             with bench_util.timed(t, "checkpoint_once"):  # every train.checkpoint_every updates
@@ -530,26 +540,36 @@ def apex_learner(args: argparse.Namespace, cfg: Config, checkpoint_every: int) -
         finally:
             aep.close()
             lep.close()
-    real = statistics.median(r["real"]["updates_per_s"] for r in rounds)
-    bare = statistics.median(r["bare"]["updates_per_s"] for r in rounds)
-    nopub = statistics.median(r["real_no_publish"]["updates_per_s"] for r in rounds)
-    keys = rounds[0]["real"]["ms_per_update"].keys()
-    breakdown = {k: statistics.median(r["real"]["ms_per_update"][k] for r in rounds) for k in keys}
+
+    def med(f) -> float:
+        return statistics.median(f(r) for r in rounds)
+    real, bare = med(lambda r: r["real"]["updates_per_s"]), med(lambda r: r["bare"]["updates_per_s"])
+    # paired rounds: each real round is compared with the bare round right after it (same load)
+    overhead = med(lambda r: r["bare"]["updates_per_s"] / r["real"]["updates_per_s"] - 1)
+    overhead_cpu = med(lambda r: r["bare"]["updates_per_cpu_s"] / r["real"]["updates_per_cpu_s"] - 1)
+    breakdown = {k: med(lambda r: r["real"]["ms_per_update"][k]) for k in rounds[0]["real"]["ms_per_update"]}
+    b = breakdown
+    added = b["sample"] + b["priorities"] + b["ingest_recv_decode"] + b["ingest_handle"] + b["publish"] + b["other"]
     amort = {"target_sync": 1000 * t.total["target_sync_once"] / a.target_sync_every,
              "checkpoint": 1000 * t.total["checkpoint_once"] / checkpoint_every}
-    out = {"rounds": rounds, "real_updates_per_s": real, "bare_updates_per_s": bare, "overhead": bare / real - 1,
-           "real_no_publish_updates_per_s": nopub, "overhead_no_publish": bare / nopub - 1,
-           "real_ms_per_update": breakdown, "bare_ms_per_update": 1000 / bare,
+    out = {"rounds": rounds, "real_updates_per_s": real, "bare_updates_per_s": bare, "overhead": overhead,
+           "overhead_cpu_time": overhead_cpu, "added_ms_per_update": added, "added_share_of_bare": added * bare / 1000,
+           "real_ms_per_update": breakdown, "bare_ms_per_update": 1000 / bare, "publish_every": cfg.train.publish_every,
            "amortized_ms_per_update": amort, "learner_rss_bytes": rss, "replay_bytes": replay_bytes,
            "learner_baseline_rss_bytes": rss - replay_bytes}
-    b = breakdown
-    print(f"  real {real:.1f} updates/s vs bare {bare:.1f} updates/s: overhead {100 * out['overhead']:.1f}% "
-          f"(target <= 10%); with publishing off {nopub:.1f} updates/s, overhead {100 * out['overhead_no_publish']:.1f}%")
+    print(f"  real {real:.1f} updates/s vs bare {bare:.1f} updates/s (medians of {len(rounds)} rounds each); overhead, "
+          f"median of paired rounds: {100 * overhead:.1f}% wall time, {100 * overhead_cpu:.1f}% CPU time (target <= 10%)")
+    out["minor_faults_per_update"] = {k: med(lambda r: r[k]["minor_faults_per_update"]) for k in ("real", "bare")}
+    print(f"  minor page faults per update: real {out['minor_faults_per_update']['real']:.0f}, "
+          f"bare {out['minor_faults_per_update']['bare']:.0f}")
     print(f"  ms/update: step {b['step']:.2f} = update {b['update']:.2f} (sample {b['sample']:.2f}, priorities "
           f"{b['priorities']:.2f}, compute {b['compute']:.2f}) + ingest {b['ingest_recv_decode'] + b['ingest_handle']:.2f} "
           f"(recv+decode {b['ingest_recv_decode']:.2f}, replay.add {b['ingest_handle']:.2f}) + publish {b['publish']:.2f} "
-          f"+ other {b['other']:.2f}; bare {1000 / bare:.2f}; amortized target sync {amort['target_sync']:.3f}, "
-          f"checkpoint {amort['checkpoint']:.3f} (every {checkpoint_every}; timed once, not in the rounds)", flush=True)
+          f"+ other {b['other']:.2f}; bare {1000 / bare:.2f}. Added by the real path besides the arithmetic: "
+          f"{added:.2f} ms = {100 * out['added_share_of_bare']:.1f}% of a bare update (publish every "
+          f"{cfg.train.publish_every}); zmq I/O threads (both ends) {b['zmq_io_threads_cpu']:.2f} ms CPU; amortized "
+          f"target sync {amort['target_sync']:.3f}, checkpoint {amort['checkpoint']:.3f} (every {checkpoint_every}; "
+          f"timed once, not in the rounds)", flush=True)
     return out
 
 
@@ -557,34 +577,56 @@ def cmd_apex(args: argparse.Namespace) -> int:
     from dist_tlc import bench_util
     results: dict[str, Any] = {"command": " ".join(sys.argv), "machine": bench_util.machine(),
                                "seconds": args.seconds, "learner_seconds": args.learner_seconds,
+                               "learner_rounds": args.learner_rounds,
                                "repeats": args.repeats, "warmup_s": args.warmup}
     # checkpoint_every: huge, so no checkpoint lands in one round and not the other (its cost is timed once)
     cfg = bench_config(args, {"train.algo": "apex", "apex.capacity": args.capacity, "train.checkpoint_every": 10**9})
-    print("Ape-X replay memory:")
-    results["memory"] = mem = apex_memory(args, cfg)
-    print(f"Ape-X learner, real path vs bare PyTorch ({args.repeats} x {args.learner_seconds:.0f} s each, alternating):")
-    ckpt_every = bench_config(args, {"train.algo": "apex"}).train.checkpoint_every  # the run's own setting
-    results["learner"] = lrn = apex_learner(args, cfg, ckpt_every)
+    if "memory" in args.parts:
+        print("Ape-X replay memory:")
+        results["memory"] = apex_memory(args, cfg)
+    if "learner" in args.parts:
+        print(f"Ape-X learner, real path vs bare PyTorch ({args.learner_rounds} x {args.learner_seconds:g} s each, "
+              "alternating):")
+        ckpt_every = bench_config(args, {"train.algo": "apex"}).train.checkpoint_every  # the run's own setting
+        results["learner"] = apex_learner(args, cfg, ckpt_every)
+        results["capacity"] = apex_capacity(args, cfg, results["learner"]["learner_baseline_rss_bytes"])
+    if "scaling" in args.parts:
+        print(f"Ape-X whole system, {args.seconds:g} s per run, 1 and 2 workers alternating (min_replay {args.min_replay}):")
+        results["scaling"] = scaling(args, {"train.algo": "apex", "apex.min_replay": args.min_replay,
+                                            "apex.capacity": args.capacity})
+    results["load_average_end"] = bench_util.load_average()
+    write_json(args, results)
+    return 0
+
+
+def apex_capacity(args: argparse.Namespace, cfg: Config, baseline: float) -> dict:
+    """Largest replay capacity that fits in --budget-gib next to the learner's other memory."""
+    from dist_tlc.replay import PrioritizedReplay
     budget, margin = int(args.budget_gib * GIB), int(args.margin_gib * GIB)
-    base = max(lrn["learner_baseline_rss_bytes"], 0)
+    base = int(max(baseline, 0))
     frame_shape, stack = (cfg.env.frame_size,) * 2, cfg.env.frame_stack
     cap = max_capacity(budget, base, margin, frame_shape, stack)
     avail = _mem_available()
     # ApexLearnerCore refuses a capacity whose estimate exceeds 0.8 x MemAvailable at start
     accepted_here = max_capacity(int(0.8 * avail), 0, 0, frame_shape, stack)
-    results["capacity"] = {"budget_bytes": budget, "baseline_bytes": base, "margin_bytes": margin, "max_capacity": cap,
-                           "formula": "largest c with PrioritizedReplay.estimate_bytes(c) + learner baseline RSS "
-                                      "+ margin <= budget", "mem_available_bytes": avail,
-                           "max_capacity_learner_accepts_here": accepted_here}
+    bpt = PrioritizedReplay.estimate_bytes(cap, frame_shape, stack) / cap
+    out = {"budget_bytes": budget, "baseline_bytes": base, "margin_bytes": margin, "max_capacity": cap,
+           "formula": "largest c with PrioritizedReplay.estimate_bytes(c) + learner baseline RSS + margin <= budget",
+           "bytes_per_transition_at_max": bpt, "mem_available_bytes": avail,
+           "max_capacity_learner_accepts_here": accepted_here}
     print(f"  capacity in {args.budget_gib:g} GiB: {cap} transitions (learner baseline RSS {base / GIB:.2f} GiB, margin "
-          f"{args.margin_gib:g} GiB; ~ ({args.budget_gib:g} GiB - baseline - margin) / {mem['bytes_per_transition']:.0f} B); "
+          f"{args.margin_gib:g} GiB; ~ ({args.budget_gib:g} GiB - baseline - margin) / {bpt:.0f} B); "
           f"the learner's start-up check (0.8 x MemAvailable {avail / GIB:.1f} GiB) accepts up to {accepted_here} here")
-    print(f"Ape-X whole system, {args.seconds:.0f} s per run, 1 and 2 workers alternating (min_replay {args.min_replay}):")
-    results["scaling"] = scaling(args, {"train.algo": "apex", "apex.min_replay": args.min_replay,
-                                        "apex.capacity": args.capacity})
-    results["load_average_end"] = bench_util.load_average()
-    write_json(args, results)
-    return 0
+    return out
+
+
+def parts_of(*known: str):
+    def parse(text: str) -> set[str]:
+        parts = {x.strip() for x in text.split(",") if x.strip()}
+        if not parts or parts - set(known):
+            raise argparse.ArgumentTypeError(f"expected a comma-separated subset of {', '.join(known)}, got {text!r}")
+        return parts
+    return parse
 
 
 def positive_int(text: str) -> int:
@@ -620,14 +662,19 @@ def main(argv: list[str] | None = None) -> int:
     a3c.add_argument("--rollouts", type=positive_int, default=60, help="rollouts timed in the actor-cost part (default 60)")
     a3c.add_argument("--profile", type=int, default=0, metavar="N",
                      help="also cProfile the actor's collect and print its N costliest functions")
+    a3c.add_argument("--parts", type=parts_of("costs", "scaling"), default="costs,scaling",
+                     help="comma-separated subset of: costs, scaling (default both)")
     a3c.set_defaults(run=cmd_a3c)
     apex = sub.add_parser("apex", help="Ape-X: replay bytes/transition; learner overhead vs bare PyTorch; decisions/s")
     trainer_args(apex, 45.0, "apex_paper.toml")
-    apex.add_argument("--learner-seconds", type=float, default=15.0, help="seconds per real / bare learner round")
+    apex.add_argument("--learner-seconds", type=float, default=8.0, help="seconds per real / bare learner round")
+    apex.add_argument("--learner-rounds", type=positive_int, default=5, help="real, bare pairs of learner rounds")
     apex.add_argument("--capacity", type=int, default=20000, help="replay capacity of the memory and learner parts")
     apex.add_argument("--min-replay", type=int, default=200, help="apex.min_replay of the trainer runs")
     apex.add_argument("--budget-gib", type=float, default=24.0, help="memory of the capacity figure (default 24 GiB)")
     apex.add_argument("--margin-gib", type=float, default=2.0, help="safety margin kept free in the capacity figure")
+    apex.add_argument("--parts", type=parts_of("memory", "learner", "scaling"), default="memory,learner,scaling",
+                      help="comma-separated subset of: memory, learner (with the capacity figure), scaling")
     apex.set_defaults(run=cmd_apex)
     args = ap.parse_args(argv)
     return args.run(args)
