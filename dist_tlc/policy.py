@@ -117,7 +117,7 @@ class CheckpointController:
 def _register() -> None:
     from .baselines import register_controller
     register_controller("checkpoint", lambda arg, cfg: CheckpointController(arg, cfg),
-                        usage="checkpoint:PATH (a .pt file or a run directory)")
+                        usage="checkpoint:PATH")  # PATH: a .pt file or a run directory
 
 
 _register()

@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
         cfg = load_config(args.config, parse_overrides(args.set))
         load_scenario(cfg.scenario)  # a user's broken files fail here, before any episode
         controllers = [make_controller(spec, cfg) for spec in specs]
-    except (ConfigError, ScenarioError, ValueError, NotImplementedError) as e:
+    except (ConfigError, ScenarioError, ValueError, NotImplementedError, FileNotFoundError) as e:
         return fail(e)
     seed = cfg.train.eval_seed if args.seed is None else args.seed
     rows_by_controller: dict[str, list[dict]] = {}

@@ -94,8 +94,8 @@ def test_bad_specs_raise_value_error(spec, message):
         make_controller(spec, Config())
 
 
-def test_checkpoint_is_a_placeholder_until_the_trainer_registers_it(monkeypatch):
-    with pytest.raises(NotImplementedError, match="checkpoint controllers arrive with the A3C trainer"):
+def test_checkpoint_controller_is_registered_and_replaceable_only_explicitly(monkeypatch):
+    with pytest.raises(FileNotFoundError, match="no such file or run directory"):
         make_controller("checkpoint:runs/x/model.pt", Config())
     monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
     seen = {}
@@ -103,12 +103,11 @@ def test_checkpoint_is_a_placeholder_until_the_trainer_registers_it(monkeypatch)
     def factory(arg, cfg):
         seen["arg"] = arg
         return MaxPressure()
-    register_controller("checkpoint", factory)  # replacing the placeholder needs no flag
-    assert isinstance(make_controller("checkpoint:runs/x/model.pt", Config()), MaxPressure)
-    assert seen["arg"] == "runs/x/model.pt"
-    with pytest.raises(ValueError, match="already registered"):
+    with pytest.raises(ValueError, match="already registered"):  # the real one is no placeholder
         register_controller("checkpoint", factory)
     register_controller("checkpoint", factory, replace=True)
+    assert isinstance(make_controller("checkpoint:runs/x/model.pt", Config()), MaxPressure)
+    assert seen["arg"] == "runs/x/model.pt"
     assert "checkpoint:PATH" in registered_controllers(), "the replacement keeps the usage text"
     register_controller("my-plugin", lambda arg, cfg: Actuated(), usage="my-plugin:KNOB")
     assert "my-plugin:KNOB" in registered_controllers()

@@ -79,7 +79,7 @@ def test_cli_compares_controllers_in_one_table(tmp_path):
     (("--config", "no/such.toml", "--controller", "fixed-time"), "config file not found"),
     (("--controller", "fixed-time", "--set", "env.delta_t=2"), "env.yellow_time"),
     (("--controller", "greedy"), "unknown controller 'greedy'"),
-    (("--controller", "checkpoint:model.pt"), "arrive with the A3C trainer"),
+    (("--controller", "checkpoint:model.pt"), "no such file or run directory"),
     (("--controller", "actuated", "--set", "scenario.kind='files'", "--set", "scenario.sumocfg='/no/x.sumocfg'"),
      "x.sumocfg"),
 ])

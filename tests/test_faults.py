@@ -59,3 +59,100 @@ def test_sigkill_of_an_actor_mid_run_is_restarted(tmp_path):
     c = load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]
     assert c["steps"] >= 1500 and c["updates"] > updates_before
     assert set(c["contributions"]) == {"0", "1"}
+
+
+def test_a_simulation_error_ends_the_episode_not_the_actor(tmp_path, monkeypatch):
+    import libsumo
+
+    from dist_tlc.config import load_config
+    from dist_tlc.env import make_env
+    cfg = load_config(SMOKE)
+    with make_env(cfg) as env:
+        env.reset(seed=3)
+        real_step = libsumo.simulationStep
+        calls = {"n": 0}
+
+        def failing_step(*a):
+            calls["n"] += 1
+            if calls["n"] == 7:
+                raise libsumo.TraCIException("injected teleport storm")
+            return real_step(*a)
+
+        monkeypatch.setattr(libsumo, "simulationStep", failing_step)
+        infos = []
+        for _ in range(3):
+            _, _, term, trunc, info = env.step(0)
+            infos.append(info)
+            if trunc:
+                break
+        assert trunc and "injected" in infos[-1]["sim_error"] and "episode" in infos[-1]
+        monkeypatch.setattr(libsumo, "simulationStep", real_step)
+        obs, info = env.reset(seed=4)  # the same env goes on with a new episode
+        _, _, _, trunc, _ = env.step(1)
+        assert not trunc
+
+
+def test_a_truncated_checkpoint_falls_back_to_the_previous_one(tmp_path):
+    import torch
+    rd = RunDir(tmp_path / "run")
+    for updates in (10, 20):
+        rd.save_checkpoint({"model": {"w": torch.ones(3) * updates}, "counters": {"updates": updates}}, updates)
+    newest = rd.checkpoints()[-1]
+    newest.write_bytes(newest.read_bytes()[:50])  # a crash mid-write on a filesystem without atomic rename
+    state, path = rd.load_latest_checkpoint()
+    assert state["counters"]["updates"] == 10 and path.name.endswith("000000010.pt")
+    assert "unreadable" in (tmp_path / "run" / "log.txt").read_text()
+
+
+def test_a_port_in_use_is_one_clear_error(tmp_path):
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        proc = subprocess.run([sys.executable, str(ROOT / "launch" / "train.py"), "--config", str(SMOKE),
+                               "--workers", "1", "--max-steps", "10", "--run-dir", str(tmp_path / "r"),
+                               "--set", f"transport.data_port={port}"],
+                              capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert proc.returncode == 2
+    assert "error:" in proc.stderr and str(port) in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_learner_drops_bad_messages_and_keeps_training(tmp_path):
+    import numpy as np
+
+    from dist_tlc.config import load_config
+    from dist_tlc.transport import InProcHub, Message, encode
+    from dist_tlc.wiring import make_actor, make_learner
+    cfg = load_config(SMOKE, {"train.algo": "a3c", "a3c.rollout_steps": 8, "train.eval_every_episodes": 0,
+                              "train.log_every_seconds": 600.0})
+    hub = InProcHub("run-x")
+    learner = make_learner(cfg, hub.learner_side(), RunDir(tmp_path / "r"), "run-x", echo=False)
+    actor = make_actor(cfg, 0, hub.actor_side(0), "run-x", n_actors=1)
+    try:
+        learner.publish(force=True)
+        actor.step()
+        learner.step(timeout_ms=0)
+        assert learner.core.updates == 1
+        grads = {k: np.zeros_like(v.detach().numpy()) for k, v in learner.core.model.named_parameters()}
+        nan = {k: v.copy() for k, v in grads.items()}
+        next(iter(nan.values())).flat[0] = np.nan
+        bad = [
+            [b"garbage"],
+            encode(Message("gradients", "run-x", 0, 1, meta={"seq": 99}, arrays=grads))[:2],  # truncated
+            encode(Message("gradients", "other-run", 0, 1, meta={"seq": 100}, arrays=grads)),
+            encode(Message("gradients", "run-x", 0, 1, meta={"seq": 101}, arrays=nan)),
+            encode(Message("gradients", "run-x", 0, 1, meta={"seq": 102},
+                           arrays={k: np.zeros((2, 2), np.float32) for k in grads})),  # wrong shapes
+        ]
+        for frames in bad:
+            hub.inject([bytes(f) for f in frames])
+        learner.step(timeout_ms=0)
+        assert learner.core.updates == 1  # none of them was applied
+        dropped = sum(hub.learner_side().dropped.values()) + sum(learner.dropped.values())
+        assert dropped == len(bad)
+        actor.step()
+        learner.step(timeout_ms=0)
+        assert learner.core.updates == 2  # and training goes on
+    finally:
+        actor.runner.env.close()

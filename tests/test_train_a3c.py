@@ -52,12 +52,18 @@ def test_debug_first_update_matches_hand_computed_loss(tmp_path):
     value_loss = 0.5 * ((returns - values) ** 2).mean()
     entropy = -(logp.exp() * logp).sum(1).mean()
     loss = policy_loss + 0.5 * value_loss - 0.02 * entropy
-    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
-    opt.zero_grad()
     loss.backward()
+    applied = {n: p.grad for n, p in learner.core.model.named_parameters()}  # what the learner applied
+    for name, p in model.named_parameters():
+        assert torch.allclose(p.grad, applied[name], rtol=1e-4, atol=1e-8), name
+    # Adam's first step is lr * g / (|g| + eps): it amplifies float noise in near-zero gradients, so the
+    # parameter check applies the learner's gradient to the initial weights by hand
+    for name, p in model.named_parameters():
+        p.grad = applied[name].clone()
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
     opt.step()
     for (name, want), got in zip(model.state_dict().items(), learner.core.model.state_dict().values()):
-        assert torch.allclose(want, got, atol=1e-6), name
+        assert torch.allclose(want, got, atol=1e-7), name
 
 
 def test_debug_mode_is_deterministic(tmp_path):

@@ -167,8 +167,11 @@ def _no_arg(name: str, make: Callable[[], Controller]) -> Factory:
 
 
 def _checkpoint_placeholder(arg: str, cfg: Config) -> Controller:
-    raise NotImplementedError(f"controller 'checkpoint:{arg}': checkpoint controllers arrive with the A3C trainer "
-                              "(it registers them with dist_tlc.baselines.register_controller)")
+    """Trained policies live in dist_tlc.policy (torch); importing it registers the real factory."""
+    from .. import policy  # noqa: F401  (registers "checkpoint" on import)
+    if _REGISTRY["checkpoint"].factory is _checkpoint_placeholder:  # pragma: no cover - import did not register
+        raise NotImplementedError("controller 'checkpoint:...': dist_tlc.policy did not register it")
+    return _REGISTRY["checkpoint"].factory(arg, cfg)
 
 
 register_controller("fixed-time", lambda arg, cfg: FixedTime(_number("fixed-time:" + arg, arg, float) if arg else 30.0),

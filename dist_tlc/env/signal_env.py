@@ -232,7 +232,7 @@ class SignalEnv:
                 self._ep["queue_sum"] += queue
                 self._ep["seconds"] += 1
             self._vehicles = libsumo.junction.getContextSubscriptionResults(self.junction_id)
-        except (libsumo.TraCIException, libsumo.FatalError) as e:  # end the episode, keep the actor alive
+        except (libsumo.TraCIException, libsumo.FatalTraCIError) as e:  # end the episode, keep the actor alive
             sim_error = str(e) or type(e).__name__
         prev = self._delay
         self._delay = self._current_delay()
