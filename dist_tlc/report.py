@@ -579,7 +579,10 @@ BASELINE_STYLES = [("black", "--"), ("tab:brown", ":"), ("tab:purple", "-."), ("
 
 
 def plot_all(ms: list[Method], out: Path) -> list[str]:
-    import matplotlib
+    try:
+        import matplotlib
+    except ImportError:
+        raise ReportError("the report's plots need matplotlib: pip install -e '.[plot]'") from None
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

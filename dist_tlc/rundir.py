@@ -41,6 +41,7 @@ class RunDir:
     # ------------------------------------------------------------- config and log
     def write_config(self, cfg: Config) -> None:
         (self.path / "config.toml").write_text(cfg.to_toml())
+        self.log(f"code: {code_version()}", echo=False)
 
     def read_config(self) -> Config:
         return load_config(self.path / "config.toml")
@@ -102,6 +103,20 @@ class RunDir:
             except Exception as e:  # noqa: BLE001 - any unreadable file means: try the previous one
                 self.log(f"checkpoint {path.name} is unreadable ({type(e).__name__}: {e}); trying the previous one")
         return None
+
+
+def code_version() -> str:
+    """The git commit the package runs from (with '+changes' when the tree is dirty), or 'unknown'."""
+    import subprocess
+    root = Path(__file__).resolve().parent.parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True,
+                              text=True, timeout=5).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                               capture_output=True, text=True, timeout=5).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return (head + ("+changes" if dirty else "")) if head else "unknown"
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
