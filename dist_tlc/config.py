@@ -121,6 +121,7 @@ class ApexConfig:
     eps_base: float = doc("Ape-X epsilon ladder base: eps_i = eps_base^(1 + eps_alpha * i/(N-1))", 0.4)
     eps_alpha: float = doc("Ape-X epsilon ladder exponent", 7.0)
     send_every: int = doc("an actor sends its transitions in batches of this many decisions", 32)
+    max_replay_ratio: float = doc("the learner samples at most this many transitions per transition received (0: no cap); caps learner CPU on small machines", 0.0)
     max_grad_norm: float = doc("gradient clipping norm of the learner", 40.0)
     huber: bool = doc("Huber loss on the TD error (squared error if false, as in the paper)", True)
     save_replay: bool = doc("checkpoints also hold the replay contents and priorities", False)
@@ -139,6 +140,7 @@ class ApexConfig:
         _range("apex.eps_base", self.eps_base, 0.0, 1.0)
         _range("apex.eps_alpha", self.eps_alpha, 0.0, 100.0)
         _positive("apex.send_every", self.send_every)
+        _range("apex.max_replay_ratio", self.max_replay_ratio, 0.0, 1e6)
         _positive("apex.max_grad_norm", self.max_grad_norm)
 
 

@@ -84,3 +84,28 @@ def test_apex_resume_restores_replay_when_configured(tmp_path):
     assert second.steps >= 96
     assert len(second.core.replay) > size  # started from the saved contents, then grew
     assert second.core.updates > first.core.updates
+
+
+def test_replay_ratio_cap_limits_learner_updates_per_transition():
+    import numpy as np
+    import torch
+
+    from dist_tlc.learner import ApexLearnerCore
+    from dist_tlc.policy import build_policy
+    from dist_tlc.transport import Message
+    cfg = load_config(SMOKE, {**APEX, "env.observation": "vector", "apex.max_replay_ratio": 1.0,
+                              "apex.min_replay": 10})
+    core = ApexLearnerCore(cfg, build_policy(cfg, (6,), 2), torch.device("cpu"), (6,))
+    rng = np.random.default_rng(0)
+    serials = np.arange(40, dtype=np.int64)
+    refs = serials[:, None]
+    arrays = {"frame_serials": serials, "frames": rng.random((40, 6)).astype(np.float32),
+              "obs_refs": refs[:-1], "next_obs_refs": refs[1:], "actions": rng.integers(0, 2, 39),
+              "returns": rng.random(39).astype(np.float32), "discounts": np.full(39, 0.9, np.float32),
+              "dones": np.zeros(39, bool), "priorities": np.ones(39, np.float32)}
+    assert core.on_message(Message("transitions", "r", 0, 0, arrays=arrays)) is None
+    assert core.inserted == 39
+    done = 0
+    while core.update():
+        done += 1
+    assert done == 39 // 8  # batch 8, at most 1 sample per received transition

@@ -60,7 +60,8 @@ def test_debug_first_update_matches_hand_computed_loss(tmp_path):
     # parameter check applies the learner's gradient to the initial weights by hand
     for name, p in model.named_parameters():
         p.grad = applied[name].clone()
-    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+    from dist_tlc.learner import make_adam
+    opt = make_adam(model.parameters(), 1e-3)  # the learner's optimizer (fused where available)
     opt.step()
     for (name, want), got in zip(model.state_dict().items(), learner.core.model.state_dict().values()):
         assert torch.allclose(want, got, atol=1e-7), name
