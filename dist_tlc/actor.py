@@ -62,10 +62,6 @@ class EpisodeRunner:
             self.obs = obs
         return obs, r, term, trunc, info
 
-    def abandon_episode(self) -> None:
-        """Discard the episode in progress (its partial rollout is never sent)."""
-        self.obs = None
-
 
 class A3CActorCore:
     """Paper Algorithm 2 on one actor: up to M steps with the current policy, then one gradient."""
@@ -139,9 +135,6 @@ class ApexActorCore:
         self.q_of[serial] = action_scores(self.model, obs).numpy()
         while len(self.q_of) > 4 * (self.cfg.n_step + self.stack + self.cfg.send_every):
             self.q_of.popitem(last=False)
-
-    def discard_partial(self) -> None:
-        self.nstep.reset()
 
     def collect(self, runner: EpisodeRunner) -> tuple[dict[str, np.ndarray], dict[str, Any], int]:
         out = []

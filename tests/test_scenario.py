@@ -169,6 +169,7 @@ def left_turn_junction(tmp: Path) -> Path:
 @pytest.mark.sumo
 def test_user_left_turn_junction_runs_through_make_env(tmp_path):
     from dist_tlc.env import make_env
+    from dist_tlc.scenario import signal_layout
 
     sumocfg = left_turn_junction(tmp_path)
     tls = ET.parse(tmp_path / "j.net.xml").getroot().find("tlLogic")
@@ -181,6 +182,8 @@ def test_user_left_turn_junction_runs_through_make_env(tmp_path):
     with make_env(cfg) as env:
         assert env.n_actions == len(greens) and env.greens == greens
         assert len(env.incoming) == 8
+        # the learner builds its network from the XML alone: it must agree with libsumo
+        assert signal_layout(load_scenario(cfg.scenario)) == (env.greens, env.incoming)
         obs, info = env.reset(seed=0)
         assert obs.shape == (cfg.env.frame_stack, cfg.env.frame_size, cfg.env.frame_size)
         steps, shown = 0, set()
@@ -191,3 +194,15 @@ def test_user_left_turn_junction_runs_through_make_env(tmp_path):
     assert steps == 150 // cfg.env.delta_t
     assert shown == set(range(len(greens))), "every green phase, left turns included, was reached"
     assert info["episode"]["vehicles_finished"] > 0
+
+
+@pytest.mark.sumo
+def test_paper_signal_layout_from_xml_matches_libsumo():
+    from dist_tlc.config import Config
+    from dist_tlc.env import make_env
+    from dist_tlc.policy import policy_spec
+    from dist_tlc.scenario import signal_layout
+    cfg = Config()
+    with make_env(cfg) as env:
+        assert signal_layout(load_scenario(cfg.scenario)) == (env.greens, env.incoming)
+        assert policy_spec(cfg) == (env.observation_space.shape, env.n_actions)

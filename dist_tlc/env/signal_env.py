@@ -22,7 +22,7 @@ from libsumo import constants as tc
 
 from ..camera import Camera, RoadGeometry, Snapshot, stop_bars_for_lanes
 from ..config import Config, EnvConfig
-from ..scenario import Scenario, load_scenario
+from ..scenario import Scenario, load_scenario, signal_layout
 from .phases import PhaseMachine, green_phases, yellow_between
 from .rewards import StepMeasures, reward
 from .spaces import Box, Discrete
@@ -142,7 +142,7 @@ class SignalEnv:
         """SUMO's actuated controller over the network's own green phases (built in `program order`)."""
         path = self.workdir / "actuated.add.xml"
         if not path.exists():
-            greens = self._greens_from_net()  # read from the file: the simulation may not be loaded yet
+            greens = signal_layout(self.scenario)[0]  # from the file: the simulation may not be loaded yet
             min_dur = max(self.cfg.min_green, 5)
             rows = []
             for i, g in enumerate(greens):
@@ -154,13 +154,6 @@ class SignalEnv:
                 f'<additional>\n  <tlLogic id="{self.scenario.tls_id}" programID="{_ACTUATED_ID}" type="actuated" offset="0">\n'
                 + "\n".join(rows) + "\n  </tlLogic>\n</additional>\n")
         return path
-
-    def _greens_from_net(self) -> list[str]:
-        import xml.etree.ElementTree as ET
-        for el in ET.parse(self.scenario.net_file).getroot().iter("tlLogic"):
-            if el.get("id") == self.scenario.tls_id:
-                return green_phases([p.get("state", "") for p in el.iter("phase")])
-        raise SimulationError(f"{self.scenario.net_file} has no tlLogic {self.scenario.tls_id!r}")
 
     def close(self) -> None:
         global _owner
