@@ -93,6 +93,10 @@ def run_debug(cfg: Config, rundir: RunDir, resume: dict[str, Any] | None = None,
             if not running:
                 break
         learner.finish()
+    except KeyboardInterrupt:  # Ctrl-C keeps what was learned
+        rundir.log("interrupted: writing a final checkpoint", echo=echo)
+        learner.finish()
+        raise
     finally:
         actor.runner.env.close()
     learner.debug_actor = actor  # type: ignore[attr-defined]  # for tests and post-mortems
@@ -119,6 +123,8 @@ def actor_main(cfg_text: str, actor_id: int, data_address: str, param_address: s
     actor = make_actor(cfg, actor_id, transport, run_id, first_episode, n_actors=n_actors)
     try:
         actor.run(should_stop=(lambda: not _parent_alive(parent_pid)) if parent_pid else (lambda: False))
+    except KeyboardInterrupt:  # Ctrl-C reaches the whole process group; the learner checkpoints
+        pass
     finally:
         actor.runner.env.close()
         transport.close()
@@ -135,6 +141,8 @@ def evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id:
     try:
         Evaluator(cfg, model, env, transport, run_id, last_epoch=last_epoch).run(
             should_stop=lambda: not _parent_alive(parent_pid))
+    except KeyboardInterrupt:
+        pass
     finally:
         env.close()
         transport.close()
@@ -232,6 +240,10 @@ def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: dict[str,
             sup.check()
         learner.finish()
         sup.stop()
+    except KeyboardInterrupt:  # Ctrl-C keeps what was learned
+        rundir.log("interrupted: writing a final checkpoint", echo=echo)
+        learner.finish()
+        raise
     finally:
         for proc in sup.procs.values():
             if proc.is_alive():

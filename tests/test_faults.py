@@ -188,3 +188,28 @@ def test_sigkill_of_the_learner_then_resume_continues_the_step_counter(tmp_path)
     assert final["steps"] >= saved["steps"] + 200
     assert final["updates"] > saved["updates"]
     assert "resuming from" in (run / "log.txt").read_text()
+
+
+def test_ctrl_c_writes_a_final_checkpoint(tmp_path):
+    run = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, str(ROOT / "launch" / "train.py"), "--config", str(SMOKE),
+                             "--workers", "1", "--run-dir", str(run), "--set", "a3c.rollout_steps=8",
+                             "--set", "train.eval_every_episodes=0", "--set", "train.checkpoint_every=1000000",
+                             "--set", "train.log_every_seconds=0.5"],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:  # wait until it has learned something
+            rows = RunDir(run, create=False).read_rows("metrics") if run.exists() else []
+            if rows and int(rows[-1]["train/updates"]) > 0:
+                break
+            time.sleep(0.5)
+        assert not RunDir(run, create=False).checkpoints()  # none yet: checkpoint_every is huge
+        os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err[-2000:]
+    assert "interrupted: writing a final checkpoint" in (run / "log.txt").read_text()
+    assert load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]["updates"] > 0
