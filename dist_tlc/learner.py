@@ -9,11 +9,12 @@ the algorithm is a core with `on_message(msg) -> reason | None`, `update() -> bo
 """
 from __future__ import annotations
 
+import contextlib
 import copy
 import hashlib
 import time
 from collections import Counter, deque
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 import torch
@@ -398,6 +399,17 @@ class Learner:
         self.eval_history = list(state.get("eval_history", []))
         if "torch_rng" in state:
             torch.set_rng_state(state["torch_rng"])
+
+    @contextlib.contextmanager
+    def finishing(self) -> Iterator[None]:
+        """Wrap the training loop: finish() after it, and on Ctrl-C too, so nothing learned is lost."""
+        try:
+            yield
+        except KeyboardInterrupt:
+            self.rundir.log("interrupted: writing a final checkpoint", echo=self.echo)
+            self.finish()
+            raise
+        self.finish()
 
     def finish(self) -> None:
         """Final checkpoint and a stop broadcast (actors exit when they see it)."""

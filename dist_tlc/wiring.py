@@ -83,20 +83,16 @@ def run_debug(cfg: Config, rundir: RunDir, resume: dict[str, Any] | None = None,
     rundir.log(f"debug run {run_id}: {cfg.train.algo}, one actor, in-process transport", echo=echo)
     learner.publish(force=True)
     try:
-        while True:
-            actor.step()
-            running = learner.step(timeout_ms=0)
-            if evaluator is not None:
-                evaluator.step()
-                while (m := hub.learner_side().recv(0)) is not None:  # take the eval rows now
-                    learner.handle(m)
-            if not running:
-                break
-        learner.finish()
-    except KeyboardInterrupt:  # Ctrl-C keeps what was learned
-        rundir.log("interrupted: writing a final checkpoint", echo=echo)
-        learner.finish()
-        raise
+        with learner.finishing():
+            while True:
+                actor.step()
+                running = learner.step(timeout_ms=0)
+                if evaluator is not None:
+                    evaluator.step()
+                    while (m := hub.learner_side().recv(0)) is not None:  # take the eval rows now
+                        learner.handle(m)
+                if not running:
+                    break
     finally:
         actor.runner.env.close()
     learner.debug_actor = actor  # type: ignore[attr-defined]  # for tests and post-mortems
@@ -236,14 +232,10 @@ def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: dict[str,
     sup.start_all()
     learner.supervisor = sup  # type: ignore[attr-defined]
     try:
-        while learner.step(timeout_ms=20):
-            sup.check()
-        learner.finish()
+        with learner.finishing():
+            while learner.step(timeout_ms=20):
+                sup.check()
         sup.stop()
-    except KeyboardInterrupt:  # Ctrl-C keeps what was learned
-        rundir.log("interrupted: writing a final checkpoint", echo=echo)
-        learner.finish()
-        raise
     finally:
         for proc in sup.procs.values():
             if proc.is_alive():
