@@ -190,6 +190,7 @@ class SignalEnv:
             libsumo.lane.subscribe(lane, _LANE_VARS)
         libsumo.simulationStep()  # t = 1: subscriptions now hold values
         self._green_idx = 0
+        self._read_shown_state()
         self._halting = np.zeros(len(self._lane_index))
         self._counts = np.zeros(len(self._lane_index))
         self._read_lanes()
@@ -225,6 +226,7 @@ class SignalEnv:
                 self._ep["queue_sum"] += queue
                 self._ep["seconds"] += 1
             self._vehicles = libsumo.junction.getContextSubscriptionResults(self.junction_id)
+            self._read_shown_state()
         except (libsumo.TraCIException, libsumo.FatalTraCIError) as e:  # end the episode, keep the actor alive
             sim_error = str(e) or type(e).__name__
         prev = self._delay
@@ -253,7 +255,7 @@ class SignalEnv:
     # ---------------------------------------------------------------- measurements
     def _subscribe_vehicles(self) -> None:
         """Vehicles near the junction, for the coming simulated second only: SUMO evaluates a context
-        subscription every step it is active, and we read it once per decision (halves step cost)."""
+        subscription every step it is active, and we read it once per decision (SUMO's step: -25%)."""
         now = libsumo.simulation.getTime()
         libsumo.junction.subscribeContext(self.junction_id, tc.CMD_GET_VEHICLE_VARIABLE, self._radius,
                                           _VEH_VARS, now, now + 1)
@@ -284,27 +286,27 @@ class SignalEnv:
         n_in = len(self.incoming)
         return float(self._counts[:n_in].sum() - self._counts[n_in:].sum())
 
+    def _read_shown_state(self) -> None:
+        """Under SUMO's own program, read once per decision which state the signal shows."""
+        if self.program == "actuated":
+            self._shown = libsumo.trafficlight.getRedYellowGreenState(self.tls_id)
+
     def _current_green(self) -> int:
         if self.program == "agent":
             return self.phase.green
-        state = libsumo.trafficlight.getRedYellowGreenState(self.tls_id)
-        if state in self.greens:
-            self._green_idx = self.greens.index(state)
+        if self._shown in self.greens:
+            self._green_idx = self.greens.index(self._shown)
         return self._green_idx
 
     def _snapshot(self) -> Snapshot:
         vs = list(self._vehicles.values())
         if not vs:
-            return Snapshot.empty(self._signal_state())
+            return Snapshot.empty(self._shown)
         pos = np.array([v[tc.VAR_POSITION] for v in vs], np.float64)
         return Snapshot(pos[:, 0], pos[:, 1], np.array([v[tc.VAR_ANGLE] for v in vs], np.float64),
                         np.array([v[tc.VAR_LENGTH] for v in vs], np.float64),
-                        np.array([v[tc.VAR_WIDTH] for v in vs], np.float64), self._signal_state())
+                        np.array([v[tc.VAR_WIDTH] for v in vs], np.float64), self._shown)
 
-    def _signal_state(self) -> str:
-        if self.program == "agent":
-            return self._shown
-        return libsumo.trafficlight.getRedYellowGreenState(self.tls_id)
 
     def _frame(self) -> np.ndarray:
         if self.cfg.observation != "camera":
