@@ -108,9 +108,19 @@ def _parent_alive(parent_pid: int) -> bool:
     return os.getppid() == parent_pid
 
 
+def _name_process(name: str) -> None:
+    """Show `name` in ps/top (Linux comm, 15 bytes), so people and tools can tell actors from the evaluator."""
+    try:
+        with open("/proc/self/comm", "w") as f:
+            f.write(name[:15])
+    except OSError:  # not Linux, or /proc read-only: cosmetic only
+        pass
+
+
 def actor_main(cfg_text: str, actor_id: int, data_address: str, param_address: str, run_id: str | None,
                first_episode: int, n_actors: int, keys_dir: str, parent_pid: int) -> None:
     """Entry point of an actor process (spawned locally, or started on another host via --connect)."""
+    _name_process(f"dtlc-actor-{actor_id}")
     torch.set_num_threads(1)
     cfg = _config_from_text(cfg_text)
     _seed_everything(cfg.train.seed * 1000 + actor_id)
@@ -128,6 +138,7 @@ def actor_main(cfg_text: str, actor_id: int, data_address: str, param_address: s
 
 def evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id: str, last_epoch: int,
                    keys_dir: str, parent_pid: int) -> None:
+    _name_process("dtlc-evaluator")
     torch.set_num_threads(1)
     cfg = _config_from_text(cfg_text)
     curve = ClientKeys.load(keys_dir) if keys_dir else None
@@ -217,6 +228,7 @@ class Supervisor:
 def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: dict[str, Any] | None = None,
                     echo: bool = True) -> Learner:
     torch.set_num_threads(1)  # 2-core machines: actors need the cores more than the learner's BLAS
+    _name_process("dtlc-learner")
     _seed_everything(cfg.train.seed)
     t = cfg.transport
     run_id = resume["run_id"] if resume else uuid.uuid4().hex[:12]
