@@ -9,6 +9,7 @@ The same classes run in the single-process debug mode and in actor processes.
 """
 from __future__ import annotations
 
+import logging
 import time
 from collections import OrderedDict, deque
 from typing import Any, Callable
@@ -23,6 +24,8 @@ from .config import Config
 from .models import grads_to_arrays, load_arrays
 from .policy import action_scores, as_batch
 from .transport import Message
+
+LOG = logging.getLogger("dist_tlc.actor")
 
 
 def train_seed(master_seed: int, actor_id: int, episode: int, eval_seed: int) -> int:
@@ -71,6 +74,10 @@ class A3CActorCore:
         self.model = model
         self.gen = torch.Generator().manual_seed(seed)
         self.last_rollout: dict[str, Any] | None = None  # kept for tests and debugging
+
+    def rejoin(self, runner: EpisodeRunner) -> None:
+        """A new learner incarnation: nothing to discard, since every rollout starts after a
+        parameter sync and the learner drops gradients stamped with another incarnation."""
 
     def collect(self, runner: EpisodeRunner) -> tuple[dict[str, np.ndarray], dict[str, Any], int]:
         obs_l, actions, rewards = [], [], []
@@ -136,6 +143,22 @@ class ApexActorCore:
         while len(self.q_of) > 4 * (self.cfg.n_step + self.stack + self.cfg.send_every):
             self.q_of.popitem(last=False)
 
+    def rejoin(self, runner: EpisodeRunner) -> None:
+        """A new learner incarnation: it may never have seen our frames (a resume without the saved
+        replay, or frames sent after its checkpoint). Drop the n-step window, whose transitions
+        reference them, and send the current observation's frames again under new serials."""
+        self.nstep = NStepAccumulator(self.cfg.n_step, self.cfg.gamma)
+        self.new_frames, self.q_of = [], OrderedDict()
+        self.refs.clear()
+        if runner.obs is None:
+            return  # between episodes: the next reset starts a fresh stack anyway
+        obs = runner.obs
+        for frame in (obs if self.stack > 1 else [obs]):
+            self.new_frames.append((self.next_serial, np.array(frame)))
+            self.refs.append(self.next_serial)
+            self.next_serial += 1
+        self.q_of[self.refs[-1]] = action_scores(self.model, obs).numpy()
+
     def collect(self, runner: EpisodeRunner) -> tuple[dict[str, np.ndarray], dict[str, Any], int]:
         out = []
         steps = 0
@@ -189,11 +212,14 @@ class Actor:
         self.steps = 0
         self._last_heartbeat = 0.0
         self._last_params = time.monotonic()
+        self.learner_token: str | None = None  # the learner incarnation whose parameters we act with
+        self.paused = False  # no parameters for transport.pause_after_seconds: wait, don't act
+        self.rejoins = 0  # times a restarted learner was joined
         self.kind = "gradients" if isinstance(core, A3CActorCore) else "transitions"
 
     def _message(self, kind: str, arrays: dict | None = None, meta: dict | None = None) -> Message:
         self.seq += 1
-        meta = {**(meta or {}), "seq": self.seq, "incarnation": self.incarnation}
+        meta = {**(meta or {}), "seq": self.seq, "incarnation": self.incarnation, "learner": self.learner_token}
         return Message(kind=kind, run_id=self.run_id, actor_id=self.actor_id,
                        param_version=self.param_version, meta=meta, arrays=arrays or {})
 
@@ -201,11 +227,31 @@ class Actor:
         """Load the newest published parameters; True if they changed."""
         msg = self.transport.poll_params(timeout_ms)
         now = time.monotonic()
+        t = self.cfg.transport
         if msg is None:
-            if now - self._last_params > self.cfg.transport.learner_timeout_seconds:
+            silent = now - self._last_params
+            if silent > t.learner_timeout_seconds:
+                LOG.warning("actor %d: no parameters for %.0f s; the learner is gone, exiting", self.actor_id, silent)
                 self.stopped = True  # the learner re-publishes every second: this long means it is gone
+            elif silent > t.pause_after_seconds and not self.paused:
+                # Acting on would only fill the send queue with work no learner will take (and a full
+                # queue times out); wait for a learner to come back on the same address instead.
+                LOG.warning("actor %d: no parameters for %.0f s; pausing until the learner is back (giving up "
+                            "after %.0f s)", self.actor_id, silent, t.learner_timeout_seconds)
+                self.paused = True
             return False
         self._last_params = now
+        if self.paused:
+            LOG.warning("actor %d: parameters again after a pause; acting on", self.actor_id)
+            self.paused = False
+        token = msg.meta.get("learner")
+        if token != self.learner_token:
+            if self.learner_token is not None:  # a restarted learner (--resume) on the same address
+                self.rejoins += 1
+                LOG.warning("actor %d: a new learner incarnation (%s, at update %d); discarding unsent work "
+                            "and rejoining", self.actor_id, token, msg.param_version)
+                self.core.rejoin(self.runner)
+            self.learner_token = token
         theirs = msg.meta.get("config_hash", "")
         if self.config_hash and theirs and theirs != self.config_hash:
             raise RuntimeError(f"actor {self.actor_id}: the learner runs a different config (hash {theirs} != "
@@ -237,6 +283,9 @@ class Actor:
             self.heartbeat()
             return 0
         if self.stopped:
+            return 0
+        if self.paused:  # the learner is away: wait for its parameters without acting or sending
+            self.sync_params(timeout_ms=500)
             return 0
         arrays, meta, steps = self.core.collect(self.runner)
         self.steps += steps

@@ -184,6 +184,7 @@ class TransportConfig:
     actor_timeout_seconds: float = doc("an actor silent this long is restarted by the launcher", 60.0)
     max_restarts: int = doc("an actor restarted this many times within restart_window_seconds is left down", 5)
     restart_window_seconds: float = doc("the window over which max_restarts counts", 600.0)
+    pause_after_seconds: float = doc("an actor that has heard no parameters this long stops acting and waits for the learner to come back (it re-publishes every second)", 10.0)
     learner_timeout_seconds: float = doc("an actor that has heard no parameters this long assumes the learner is gone and exits", 120.0)
 
     def validate(self) -> None:
@@ -192,6 +193,10 @@ class TransportConfig:
         _positive("transport.heartbeat_seconds", self.heartbeat_seconds)
         _positive("transport.actor_timeout_seconds", self.actor_timeout_seconds)
         _positive("transport.learner_timeout_seconds", self.learner_timeout_seconds)
+        _positive("transport.pause_after_seconds", self.pause_after_seconds)
+        if self.pause_after_seconds > self.learner_timeout_seconds:
+            raise ConfigError(f"transport.pause_after_seconds = {self.pause_after_seconds} must not exceed "
+                              f"transport.learner_timeout_seconds = {self.learner_timeout_seconds}")
         _range("transport.max_restarts", self.max_restarts, 0, 10**6)
         _positive("transport.restart_window_seconds", self.restart_window_seconds)
 

@@ -12,7 +12,10 @@ from __future__ import annotations
 import contextlib
 import copy
 import hashlib
+import json
+import random
 import time
+import uuid
 from collections import Counter, deque
 from typing import Any, Iterator
 
@@ -230,11 +233,16 @@ class Learner:
         self.actor_episodes: dict[int, int] = {}
         self.eval_history: list[dict] = []
         self.elapsed_before = 0.0  # wall-clock seconds of earlier segments of a resumed run
+        self.contributions: Counter[int] = Counter()  # actor id -> messages applied, over the whole run
+        # A fresh token per learner process, sent with the parameters and echoed by actors in their
+        # messages: after a restart (--resume) the update counter goes back to the checkpoint, so a
+        # gradient an actor computed against the dead learner's parameters can carry a version the
+        # new learner also reaches. The token tells them apart; such gradients are dropped.
+        self.incarnation = uuid.uuid4().hex[:12]
         if resume is not None:
             self._restore(resume)
         self.t0 = time.monotonic()
         self.last_seen: dict[int, float] = {}
-        self.contributions: Counter[int] = Counter()
         self.dropped: Counter[str] = Counter()
         self._last_seq: dict[int, tuple[int, int]] = {}
         self.recent: deque[dict] = deque(maxlen=20)
@@ -252,7 +260,8 @@ class Learner:
         if not (force or stop or due or now - self._published_at >= self.PUBLISH_EVERY_SECONDS):
             return
         meta = {"steps": self.steps, "episodes": self.episodes, "eval_epoch": self.eval_epoch,
-                "elapsed_s": round(self.elapsed, 2), "stop": stop, "config_hash": self.hash}
+                "elapsed_s": round(self.elapsed, 2), "stop": stop, "config_hash": self.hash,
+                "learner": self.incarnation}
         self.transport.publish(Message("params", self.run_id, 0, self.core.updates, meta=meta,
                                        arrays=state_to_arrays(self.core.model)))
         self._published_version, self._published_at = self.core.updates, now
@@ -268,6 +277,11 @@ class Learner:
         self._last_seq[msg.actor_id] = seq
         if msg.kind == self.core.kind:
             self.steps += int(msg.meta.get("steps", 0))
+            # transitions are off-policy data and stay valid across a learner restart; a gradient
+            # is only meaningful against the parameters of the learner that published them
+            if msg.kind == "gradients" and msg.meta.get("learner") != self.incarnation:
+                self._drop("other_learner", msg)
+                return
             reason = self.core.on_message(msg)
             if reason is None:
                 self.contributions[msg.actor_id] += 1
@@ -386,7 +400,7 @@ class Learner:
                               "actor_episodes": {str(k): v for k, v in self.actor_episodes.items()},
                               "contributions": {str(k): v for k, v in self.contributions.items()}},
                  "run_id": self.run_id, "config": self.cfg.to_toml(), "eval_history": self.eval_history,
-                 "torch_rng": torch.get_rng_state()}
+                 "torch_rng": torch.get_rng_state(), "rng": self._rng_states()}
         self.rundir.save_checkpoint(state, self.core.updates)
         self._last_ckpt_updates = self.core.updates
 
@@ -397,8 +411,34 @@ class Learner:
         self.elapsed_before = float(c.get("elapsed_s", 0.0))
         self.actor_episodes = {int(k): int(v) for k, v in c.get("actor_episodes", {}).items()}
         self.eval_history = list(state.get("eval_history", []))
+        self.contributions = Counter({int(k): int(v) for k, v in c.get("contributions", {}).items()})
         if "torch_rng" in state:
             torch.set_rng_state(state["torch_rng"])
+        if "rng" in state:
+            self._set_rng_states(state["rng"])
+
+    def _rng_states(self) -> dict[str, str]:
+        """Every random stream the learner draws from, as JSON text (a weights_only checkpoint holds
+        strings, not numpy arrays or pickled objects). torch's state is stored beside it as a tensor."""
+        py = random.getstate()
+        name, keys, pos, has_gauss, cached = np.random.get_state()
+        out = {"python": json.dumps([py[0], list(py[1]), py[2]]),
+               "numpy": json.dumps([name, keys.tolist(), int(pos), int(has_gauss), float(cached)])}
+        replay = getattr(self.core, "replay", None)
+        if replay is not None:  # prioritized sampling; saved even when the replay contents are not
+            out["replay"] = json.dumps(replay._rng.bit_generator.state)
+        return out
+
+    def _set_rng_states(self, states: dict[str, str]) -> None:
+        if "python" in states:
+            v, internal, gauss = json.loads(states["python"])
+            random.setstate((v, tuple(internal), gauss))
+        if "numpy" in states:
+            name, keys, pos, has_gauss, cached = json.loads(states["numpy"])
+            np.random.set_state((name, np.array(keys, dtype=np.uint32), pos, has_gauss, cached))
+        replay = getattr(self.core, "replay", None)
+        if replay is not None and "replay" in states:
+            replay._rng.bit_generator.state = json.loads(states["replay"])
 
     @contextlib.contextmanager
     def finishing(self) -> Iterator[None]:

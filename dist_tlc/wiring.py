@@ -11,6 +11,7 @@ own spawned process with its own libsumo, and supervises them from the learner's
 """
 from __future__ import annotations
 
+import logging
 import multiprocessing as mp
 import os
 import time
@@ -121,6 +122,7 @@ def actor_main(cfg_text: str, actor_id: int, data_address: str, param_address: s
                first_episode: int, n_actors: int, keys_dir: str, parent_pid: int) -> None:
     """Entry point of an actor process (spawned locally, or started on another host via --connect)."""
     _name_process(f"dtlc-actor-{actor_id}")
+    logging.basicConfig(level=logging.WARNING, format="[%(asctime)s] %(message)s", datefmt="%H:%M:%S")
     torch.set_num_threads(1)
     cfg = _config_from_text(cfg_text)
     _seed_everything(cfg.train.seed * 1000 + actor_id)

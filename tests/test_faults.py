@@ -137,13 +137,16 @@ def test_learner_drops_bad_messages_and_keeps_training(tmp_path):
         grads = {k: np.zeros_like(v.detach().numpy()) for k, v in learner.core.model.named_parameters()}
         nan = {k: v.copy() for k, v in grads.items()}
         next(iter(nan.values())).flat[0] = np.nan
+        me = learner.incarnation  # a valid learner token, so each message fails only its own check
         bad = [
             [b"garbage"],
-            encode(Message("gradients", "run-x", 0, 1, meta={"seq": 99}, arrays=grads))[:2],  # truncated
-            encode(Message("gradients", "other-run", 0, 1, meta={"seq": 100}, arrays=grads)),
-            encode(Message("gradients", "run-x", 0, 1, meta={"seq": 101}, arrays=nan)),
-            encode(Message("gradients", "run-x", 0, 1, meta={"seq": 102},
+            encode(Message("gradients", "run-x", 0, 1, meta={"seq": 99, "learner": me}, arrays=grads))[:2],  # truncated
+            encode(Message("gradients", "other-run", 0, 1, meta={"seq": 100, "learner": me}, arrays=grads)),
+            encode(Message("gradients", "run-x", 0, 1, meta={"seq": 101, "learner": me}, arrays=nan)),
+            encode(Message("gradients", "run-x", 0, 1, meta={"seq": 102, "learner": me},
                            arrays={k: np.zeros((2, 2), np.float32) for k in grads})),  # wrong shapes
+            encode(Message("gradients", "run-x", 0, 1, meta={"seq": 103, "learner": "a-dead-one"},
+                           arrays=grads)),  # computed against another learner incarnation's parameters
         ]
         for frames in bad:
             hub.inject([bytes(f) for f in frames])
@@ -151,6 +154,7 @@ def test_learner_drops_bad_messages_and_keeps_training(tmp_path):
         assert learner.core.updates == 1  # none of them was applied
         dropped = sum(hub.learner_side().dropped.values()) + sum(learner.dropped.values())
         assert dropped == len(bad)
+        assert learner.dropped["other_learner"] == 1
         actor.step()
         learner.step(timeout_ms=0)
         assert learner.core.updates == 2  # and training goes on
@@ -213,3 +217,130 @@ def test_ctrl_c_writes_a_final_checkpoint(tmp_path):
     assert proc.returncode == 130, err[-2000:]
     assert "interrupted: writing a final checkpoint" in (run / "log.txt").read_text()
     assert load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]["updates"] > 0
+
+
+@pytest.mark.parametrize("algo", ["a3c", "apex"])
+def test_an_actor_rejoins_a_restarted_learner(tmp_path, algo):
+    """The learner dies and comes back from its checkpoint (--resume) on the same address: the
+    actor keeps running, its in-flight work against the dead learner is not applied, and it goes
+    on contributing to the new one (Ape-X: re-sending the frames the new learner never saw)."""
+    from dist_tlc.config import load_config
+    from dist_tlc.transport import InProcHub
+    from dist_tlc.wiring import make_actor, make_learner
+    cfg = load_config(SMOKE, {"train.algo": algo, "a3c.rollout_steps": 8, "train.eval_every_episodes": 0,
+                              "train.log_every_seconds": 600.0, "apex.send_every": 8, "apex.min_replay": 50000})
+    hub = InProcHub("run-x")
+    rd = RunDir(tmp_path / "r")
+    first = make_learner(cfg, hub.learner_side(), rd, "run-x", echo=False)
+    actor = make_actor(cfg, 0, hub.actor_side(0), "run-x", n_actors=1)
+    try:
+        first.publish(force=True)
+        for _ in range(2):
+            actor.step()
+            first.step(timeout_ms=0)
+        first.checkpoint()
+        applied = first.contributions[0]
+        assert applied == 2
+        actor.step()
+        first.step(timeout_ms=0)  # applied after the checkpoint: lost with the first learner
+        if algo == "a3c":
+            actor.step()  # computed against the first learner, still in flight when it dies
+        second = make_learner(cfg, hub.learner_side(), rd, "run-x", resume=rd.load_latest_checkpoint()[0],
+                              echo=False)
+        assert second.incarnation != first.incarnation
+        second.publish(force=True)
+        second.step(timeout_ms=0)
+        if algo == "a3c":
+            assert second.dropped["other_learner"] == 1  # never applied against the new parameters
+            assert second.core.updates == applied
+        for _ in range(2):
+            actor.step()
+            second.step(timeout_ms=0)
+        assert actor.rejoins == 1 and actor.learner_token == second.incarnation
+        assert second.contributions[0] == applied + 2  # the checkpoint's count, then the new work
+        if algo == "apex":
+            # the new learner's replay is empty (no saved replay) and the frames of the current stack went
+            # to the dead learner; re-sent, every transition after the rejoin resolves its frames
+            assert second.core.replay.skipped == 0 and len(second.core.replay) == 16
+    finally:
+        actor.runner.env.close()
+
+
+def test_an_actor_pauses_while_no_learner_publishes(tmp_path):
+    from dist_tlc.config import load_config
+    from dist_tlc.transport import InProcHub
+    from dist_tlc.wiring import make_actor, make_learner
+    cfg = load_config(SMOKE, {"a3c.rollout_steps": 8, "train.eval_every_episodes": 0,
+                              "transport.pause_after_seconds": 0.5, "transport.learner_timeout_seconds": 2.5})
+    hub = InProcHub("run-x")
+    learner = make_learner(cfg, hub.learner_side(), RunDir(tmp_path / "r"), "run-x", echo=False)
+    actor = make_actor(cfg, 0, hub.actor_side(0), "run-x", n_actors=1)
+    try:
+        learner.publish(force=True)
+        assert actor.step() == 8
+        learner.publish(force=True)
+        actor.sync_params()  # silence counts from the newest parameters
+        time.sleep(0.6)  # the learner goes quiet
+        actor.step()
+        assert actor.paused and not actor.stopped
+        assert actor.step() == 0  # paused: no decisions, nothing queued for a learner that is away
+        learner.publish(force=True)
+        assert actor.step() == 8 and not actor.paused  # it is back: act on
+        time.sleep(2.6)
+        actor.step()
+        actor.step()
+        assert actor.stopped  # past learner_timeout_seconds: give up
+    finally:
+        actor.runner.env.close()
+
+
+def test_a_remote_actor_survives_a_learner_restart(tmp_path):
+    """SIGKILL the learner, --resume it on the same ports: the remote (--connect) actor process
+    pauses, rejoins the new learner on its own, and its gradients are applied again."""
+    import socket
+
+    def free_port() -> int:
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            return s.getsockname()[1]
+
+    data_port, param_port = free_port(), free_port()
+    ports = ["--set", f"transport.data_port={data_port}", "--set", f"transport.param_port={param_port}"]
+    common = ["--config", str(SMOKE), "--set", "a3c.rollout_steps=8", "--set", "train.eval_every_episodes=0",
+              "--set", "train.checkpoint_every=10"]
+    run = tmp_path / "learner"
+    train = [sys.executable, str(ROOT / "launch" / "train.py")]
+    learner = subprocess.Popen([*train, *common, *ports, "--workers", "1", "--max-steps", "1000000",
+                                "--run-dir", str(run)], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    remote = subprocess.Popen([*train, *common, *ports, "--workers", "1", "--connect", f"tcp://127.0.0.1:{data_port}",
+                               "--actor-id-offset", "1"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True)
+    resumed = None
+    try:
+        deadline = time.monotonic() + 150
+        saved = None
+        while time.monotonic() < deadline:  # until a checkpoint holds work from the remote actor
+            ckpts = RunDir(run, create=False).checkpoints() if run.exists() else []
+            saved = load_checkpoint(ckpts[-1])["counters"] if ckpts else None
+            if saved and saved["contributions"].get("1", 0) > 0:
+                break
+            time.sleep(0.5)
+        assert saved and saved["contributions"].get("1", 0) > 0, saved
+        os.kill(learner.pid, signal.SIGKILL)
+        learner.wait(10)
+        time.sleep(1.0)
+        assert remote.poll() is None  # the remote actor waits for a learner to come back
+        saved = load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]
+        resumed = subprocess.run([*train, "--resume", str(run), "--max-steps", str(saved["steps"] + 400)], cwd=ROOT,
+                                 capture_output=True, text=True, timeout=240)
+        assert resumed.returncode == 0, resumed.stderr[-3000:]
+        _, err = remote.communicate(timeout=60)  # the same process, stopped by the new learner's broadcast
+        assert remote.returncode == 0, err[-3000:]
+    finally:
+        for p in (learner, remote):
+            if p.poll() is None:
+                p.kill()
+    assert "rejoining" in err
+    final = load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]
+    assert final["contributions"]["1"] > saved["contributions"]["1"], (saved, final)
+    assert final["steps"] >= saved["steps"] + 400
