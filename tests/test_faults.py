@@ -344,3 +344,29 @@ def test_a_remote_actor_survives_a_learner_restart(tmp_path):
     final = load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]
     assert final["contributions"]["1"] > saved["contributions"]["1"], (saved, final)
     assert final["steps"] >= saved["steps"] + 400
+
+
+def test_a_checkpoint_restores_every_random_stream(tmp_path):
+    import random
+
+    import numpy as np
+    import torch
+
+    from dist_tlc.config import load_config
+    from dist_tlc.transport import InProcHub
+    from dist_tlc.wiring import make_learner
+    cfg = load_config(SMOKE, {"train.algo": "apex", "train.eval_every_episodes": 0})
+    rd = RunDir(tmp_path / "r")
+    learner = make_learner(cfg, InProcHub("run-x").learner_side(), rd, "run-x", echo=False)
+    random.seed(1), np.random.seed(2), torch.manual_seed(3)
+    learner.core.replay._rng = np.random.default_rng(4)
+    learner.checkpoint()
+
+    def draws(replay) -> tuple:
+        return random.random(), float(np.random.rand()), float(torch.rand(())), float(replay._rng.random())
+
+    expected = draws(learner.core.replay)
+    random.seed(9), np.random.seed(9), torch.manual_seed(9)  # what a fresh process would have
+    resumed = make_learner(cfg, InProcHub("run-x").learner_side(), rd, "run-x",
+                           resume=rd.load_latest_checkpoint()[0], echo=False)
+    assert draws(resumed.core.replay) == expected
