@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import pytest
 
@@ -83,3 +84,12 @@ def test_describe_lists_every_key():
     for section in ("scenario", "env", "a3c", "apex", "train", "transport"):
         assert f"[{section}]" in text
     assert "rollout_steps" in text and "fov_m" in text
+
+
+@pytest.mark.parametrize("path", sorted((Path(__file__).resolve().parent.parent / "configs").glob("*.toml")),
+                         ids=lambda p: p.name)
+def test_every_shipped_config_loads_and_says_how_to_run_it(path):
+    cfg = load_config(path)  # raises ConfigError naming the key if a shipped config went stale
+    assert path.read_text().lstrip().startswith("#"), f"{path.name}: start with a comment saying what it is for"
+    if cfg.env.observation == "vector" and cfg.train.algo in ("a3c", "apex") and "snn" in path.name:
+        assert cfg.model.snn_hidden == 64  # the paper's SNN width
