@@ -195,6 +195,16 @@ def test_learner_recv_times_out_empty(learner):
     assert 0.08 < time.monotonic() - t0 < 1.0
 
 
+def test_no_zmtp_heartbeats_but_tcp_keepalive_on_every_socket(learner):
+    """ZMTP heartbeats + a reader whose pipe is full (the evaluator, busy evaluating while params
+    keep coming) make libzmq abort the process ("Assertion failed: _input_stopped", libzmq #3937);
+    it killed our evaluator under load. Dead peers are found by TCP keepalive instead."""
+    with ActorEndpoint(RUN, learner.data_address, learner.param_address) as actor:
+        for sock in (actor._push, actor._sub, learner._pull, learner._pub):
+            assert sock.getsockopt(zmq.HEARTBEAT_IVL) == 0
+            assert sock.getsockopt(zmq.TCP_KEEPALIVE) == 1 and 0 < sock.getsockopt(zmq.TCP_KEEPALIVE_IDLE) <= 60
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

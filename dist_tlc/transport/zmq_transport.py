@@ -23,8 +23,16 @@ DATA_HWM = 16  # messages queued per actor pipe; gradients are MBs, and a short 
 PARAM_HWM = 4  # params are newest-wins: a deep queue only holds stale weights
 RECONNECT_IVL_MS = 100  # first retry soon: a restarted learner is back within seconds
 RECONNECT_IVL_MAX_MS = 5000  # then back off so a dead learner is not hammered
-HEARTBEAT_IVL_MS = 2000  # ZMTP pings notice a peer host that vanished without closing TCP
-HEARTBEAT_TIMEOUT_MS = 10000
+# A peer host that vanished without closing TCP is noticed by kernel TCP keepalive (about
+# IDLE + INTVL * CNT = 60 s), not by ZMTP heartbeats: with ZMTP heartbeats on, a receiver whose
+# pipe is full (our evaluator, busy for seconds while params keep coming) stops reading, misses
+# the pings, is disconnected, and libzmq then aborts the whole process with
+# "Assertion failed: _input_stopped (src/stream_engine_base.cpp)" (libzmq issues #3937, #4767,
+# fix proposed in PR #4830). It killed our evaluator five times in two minutes under load.
+# Keepalive probes are answered by the peer's kernel even while its application is not reading.
+TCP_KEEPALIVE_IDLE_S = 30
+TCP_KEEPALIVE_INTVL_S = 10
+TCP_KEEPALIVE_CNT = 3
 ACTOR_LINGER_MS = 500  # on close, try briefly to flush the last heartbeat/episode, never hang
 
 
@@ -64,6 +72,10 @@ def _url(host: str, port: int | None = None) -> str:
 
 def _set_common(sock: zmq.Socket, ipv6: bool) -> None:
     sock.setsockopt(zmq.IPV6, int(ipv6))
+    sock.setsockopt(zmq.TCP_KEEPALIVE, 1)
+    sock.setsockopt(zmq.TCP_KEEPALIVE_IDLE, TCP_KEEPALIVE_IDLE_S)
+    sock.setsockopt(zmq.TCP_KEEPALIVE_INTVL, TCP_KEEPALIVE_INTVL_S)
+    sock.setsockopt(zmq.TCP_KEEPALIVE_CNT, TCP_KEEPALIVE_CNT)
     sock.setsockopt(zmq.MAXMSGSIZE, MAX_ARRAY_BYTES + (1 << 20))  # libzmq drops peers sending larger frames
 
 
@@ -193,8 +205,6 @@ class ActorEndpoint:
         _set_common(sock, ipv6=address.startswith("tcp://["))
         sock.setsockopt(zmq.RECONNECT_IVL, RECONNECT_IVL_MS)
         sock.setsockopt(zmq.RECONNECT_IVL_MAX, RECONNECT_IVL_MAX_MS)
-        sock.setsockopt(zmq.HEARTBEAT_IVL, HEARTBEAT_IVL_MS)
-        sock.setsockopt(zmq.HEARTBEAT_TIMEOUT, HEARTBEAT_TIMEOUT_MS)
         if curve is not None:
             sock.curve_secretkey, sock.curve_publickey = curve.secret, curve.public
             sock.curve_serverkey = curve.server_public
