@@ -1,0 +1,130 @@
+#!/usr/bin/env python
+"""Soak benchmark (not in CI): a long training run with actors SIGKILLed at random intervals.
+
+    python launch/soak.py --config configs/a3c_tuned.toml --minutes 30 --workers 2 \
+        --kill-every 60:180 --seed 0 --out runs/soak-a3c [--set section.key=value ...]
+    python launch/soak.py --out runs/soak-a3c --reanalyze     # redo the report from soak.json
+
+Starts launch/train.py (its own process group) with --max-minutes, samples the RSS of the learner
+and each child and the learner's metrics.csv every --sample-every s, SIGKILLs one random actor
+(never the learner; the evaluator too with --kill-evaluator) at gaps drawn uniformly from
+--kill-every (seeded), none in the last --quiet-tail s. Afterwards it reads log.txt, metrics.csv
+and the final checkpoint and writes soak.json, soak.md and soak.png into --report-dir (default
+RUN_DIR/soak). transport.max_restarts is raised to what the schedule needs unless --set gives it.
+
+Exit code: 0 pass; 1 when train.py failed, an applied update is lost (A3C: sum(contributions) !=
+updates) or a killed actor never came back; 2 for bad input (one error line); 130 interrupted.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import _path  # noqa: F401  (launch/_path.py: lets `python launch/...` run from a checkout without installing)
+
+from dist_tlc.config import ConfigError, load_config
+from dist_tlc.soak import (Soak, SoakError, analyze, kill_schedule, parse_range, restarts_needed,
+                           write_outputs)
+from train import parse_set  # launch/train.py: --set is parsed exactly as the run will parse it
+
+TRAIN = Path(__file__).resolve().parent / "train.py"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--config", help="TOML config for the run (required unless --reanalyze)")
+    ap.add_argument("--out", required=True, type=Path, metavar="RUN_DIR", help="run directory to create")
+    ap.add_argument("--minutes", type=float, default=30.0, help="train.py --max-minutes (default 30)")
+    ap.add_argument("--workers", type=int, default=2, help="actor processes (default 2)")
+    ap.add_argument("--kill-every", default="60:180", metavar="LO:HI", help="seconds between kills (default 60:180)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the kill schedule and victims (not of training)")
+    ap.add_argument("--kill-evaluator", action="store_true", help="the evaluator may be a victim too")
+    ap.add_argument("--quiet-tail", type=float, default=120.0, help="no kills in the last this many s (default 120)")
+    ap.add_argument("--sample-every", type=float, default=5.0, help="seconds between RSS samples (default 5)")
+    ap.add_argument("--warmup", type=float, help="memory growth counts from this many s on (default 120)")
+    ap.add_argument("--window", type=float, help="throughput window before/after a kill, s (default 60)")
+    ap.add_argument("--mem-tolerance-mib", type=float, help="RSS growth tolerated on top of replay (default 64)")
+    ap.add_argument("--grace", type=float, default=300.0, help="s past --minutes before train.py is stopped (default 300)")
+    ap.add_argument("--report-dir", type=Path, help="where soak.json/.md/.png go (default RUN_DIR/soak)")
+    ap.add_argument("--reanalyze", action="store_true", help="only rebuild the report from REPORT_DIR/soak.json")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help="passed on to train.py")
+    args = ap.parse_args(argv)
+    report_dir = args.report_dir or args.out / "soak"
+    try:
+        if args.reanalyze:  # the soak's own settings unless given again now
+            return reanalyze(args.out, report_dir, args.warmup, args.mem_tolerance_mib, args.window)
+        args.warmup = 120.0 if args.warmup is None else args.warmup
+        args.window = 60.0 if args.window is None else args.window
+        args.mem_tolerance_mib = 64.0 if args.mem_tolerance_mib is None else args.mem_tolerance_mib
+        lo, hi = parse_range(args.kill_every)
+        if args.config is None:
+            raise SoakError("--config is required (e.g. configs/a3c_tuned.toml)")
+        if args.minutes <= 0 or args.workers < 1 or args.sample_every <= 0:
+            raise SoakError("--minutes and --sample-every must be > 0 and --workers >= 1")
+        if args.out.exists() and any(args.out.iterdir()):
+            raise SoakError(f"--out {args.out} exists and is not empty; a soak needs a fresh run directory")
+        overrides = parse_set(args.set)
+        cfg = load_config(args.config, {**overrides, "train.workers": args.workers,
+                                        "train.max_minutes": args.minutes})
+        duration = 60.0 * args.minutes
+        schedule = kill_schedule(lo, hi, duration, args.quiet_tail, args.seed)
+        if not schedule:
+            raise SoakError(f"no kill fits: first gap >= {lo:g} s but killing stops at "
+                            f"{duration - args.quiet_tail:g} s; raise --minutes or lower --quiet-tail")
+    except (SoakError, ConfigError, ValueError) as e:
+        print(f"error: {e}".replace("\n", " "), file=sys.stderr)
+        return 2
+    sets = list(args.set)
+    needed = restarts_needed(lo, duration, args.quiet_tail, cfg.transport.restart_window_seconds)
+    if "transport.max_restarts" not in overrides and cfg.transport.max_restarts < needed:
+        sets.append(f"transport.max_restarts={needed}")  # a soak tests restarts, not the give-up bound
+    cmd = [sys.executable, str(TRAIN), "--config", args.config, "--workers", str(args.workers),
+           "--max-minutes", f"{args.minutes:g}", "--run-dir", str(args.out)]
+    for s in sets:
+        cmd += ["--set", s]
+    settings = {"kill_every": args.kill_every, "minutes": args.minutes, "workers": args.workers,
+                "quiet_tail_s": args.quiet_tail, "sample_s": args.sample_every, "warmup_s": args.warmup,
+                "window_s": args.window, "mem_tolerance_mib": args.mem_tolerance_mib,
+                "kill_evaluator": args.kill_evaluator, "sets": sets,
+                "max_restarts": cfg.transport.max_restarts if "transport.max_restarts" in overrides
+                else max(needed, cfg.transport.max_restarts)}
+    print(f"soak: {len(schedule)} kills at {', '.join(f'{t:.0f}' for t in schedule)} s; "
+          f"transport.max_restarts = {settings['max_restarts']}")
+    print("train.py:", " ".join(cmd), flush=True)
+    soak = Soak(cmd, args.out, report_dir, schedule, args.seed, duration, args.quiet_tail,
+                kill_evaluator=args.kill_evaluator, sample_s=args.sample_every, grace_s=args.grace,
+                settings=settings, echo=lambda line: print(line, flush=True))
+    raw = soak.run()
+    return report(raw, args.out, report_dir, args.window)
+
+
+def report(raw: dict, run_dir: Path, report_dir: Path, window: float) -> int:
+    summary = analyze(raw, run_dir, window_s=window)
+    files = write_outputs(raw, summary, report_dir)
+    print(f"wrote {', '.join(files)} to {report_dir}")
+    print((report_dir / "soak.md").read_text())
+    if raw["interrupted"]:
+        return 130
+    return 1 if summary["failures"] else 0
+
+
+def reanalyze(run_dir: Path, report_dir: Path, warmup: float | None, tolerance_mib: float | None,
+              window: float | None) -> int:
+    import json
+    path = report_dir / "soak.json"
+    if not path.is_file():
+        raise SoakError(f"{path} not found: --reanalyze needs a soak's soak.json")
+    raw = json.loads(path.read_text())["raw"]
+    if raw.get("exit_code") is None:
+        raise SoakError(f"{path} is from a soak that did not finish (no exit code)")
+    st = raw["settings"]
+    if warmup is not None:
+        st["warmup_s"] = warmup
+    if tolerance_mib is not None:
+        st["mem_tolerance_mib"] = tolerance_mib
+    return report(raw, run_dir, report_dir, st["window_s"] if window is None else window)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
