@@ -245,6 +245,7 @@ class Learner:
         self.last_seen: dict[int, float] = {}
         self.dropped: Counter[str] = Counter()
         self._last_seq: dict[int, tuple[int, int]] = {}
+        self.seq_gaps = int(resume["counters"].get("seq_gaps", 0)) if resume else 0  # see handle()
         self.recent: deque[dict] = deque(maxlen=20)
         self._published_version = -1
         self._published_at = 0.0
@@ -271,9 +272,13 @@ class Learner:
         self.last_seen[msg.actor_id] = time.monotonic()
         seq = (int(msg.meta.get("incarnation", 0)), int(msg.meta.get("seq", 0)))
         prev = self._last_seq.get(msg.actor_id)
-        if prev is not None and seq[0] == prev[0] and seq[1] <= prev[1]:
-            self._drop("duplicate", msg)
-            return
+        if prev is not None and seq[0] == prev[0]:
+            if seq[1] <= prev[1]:
+                self._drop("duplicate", msg)
+                return
+            # one actor process, one ordered TCP stream: a skipped number is a message lost in
+            # transit (or dropped undecodable by the transport), which should never happen
+            self.seq_gaps += seq[1] - prev[1] - 1
         self._last_seq[msg.actor_id] = seq
         if msg.kind == self.core.kind:
             self.steps += int(msg.meta.get("steps", 0))
@@ -398,7 +403,8 @@ class Learner:
                  "counters": {"steps": self.steps, "episodes": self.episodes, "updates": self.core.updates,
                               "eval_epoch": self.eval_epoch, "elapsed_s": self.elapsed,
                               "actor_episodes": {str(k): v for k, v in self.actor_episodes.items()},
-                              "contributions": {str(k): v for k, v in self.contributions.items()}},
+                              "contributions": {str(k): v for k, v in self.contributions.items()},
+                              "seq_gaps": self.seq_gaps},
                  "run_id": self.run_id, "config": self.cfg.to_toml(), "eval_history": self.eval_history,
                  "torch_rng": torch.get_rng_state(), "rng": self._rng_states()}
         self.rundir.save_checkpoint(state, self.core.updates)
@@ -459,4 +465,5 @@ class Learner:
             self.publish(stop=True)
             time.sleep(0.05)
         self.rundir.log(f"done: {self.steps} steps, {self.episodes} episodes, {self.core.updates} updates in "
-                        f"{self.elapsed:.1f} s; dropped {dict(self.dropped) or 'none'}", echo=self.echo)
+                        f"{self.elapsed:.1f} s; dropped {dict(self.dropped) or 'none'}; "
+                        f"messages missing in sequence {self.seq_gaps}", echo=self.echo)

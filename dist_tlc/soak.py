@@ -195,7 +195,8 @@ def read_metrics(path: Path) -> list[dict[str, float]]:
 
 _LOG_TIME = re.compile(r"^(\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d) (.*)$")
 _WHO = re.compile(r"^(?:actor (-?\d+)|(evaluator)) (exited with code (-?\d+|None)|silent for [\d.]+ s)")
-_DONE = re.compile(r"^done: (\d+) steps, (\d+) episodes, (\d+) updates in ([\d.]+) s; dropped (.*)$")
+_DONE = re.compile(r"^done: (\d+) steps, (\d+) episodes, (\d+) updates in ([\d.]+) s; dropped (.*?)"
+                   r"(?:; messages missing in sequence (\d+))?$")
 
 
 def _log_epoch(stamp: str) -> float:
@@ -227,7 +228,8 @@ def parse_log(text: str) -> dict[str, Any]:
             except (ValueError, SyntaxError, AttributeError):
                 dropped = {"(unparsed)": -1}
             done = {"steps": int(d.group(1)), "episodes": int(d.group(2)), "updates": int(d.group(3)),
-                    "seconds": float(d.group(4)), "dropped": dropped}
+                    "seconds": float(d.group(4)), "dropped": dropped,
+                    "seq_gaps": int(d.group(6)) if d.group(6) is not None else None}
     return {"restarts": restarts, "left_down": left_down, "done": done}
 
 
@@ -376,6 +378,8 @@ def update_accounting(counters: dict[str, Any] | None, algo: str, done: dict[str
                            "episodes": int(counters["episodes"]),
                            "dropped": (done or {}).get("dropped"),
                            "dropped_total": sum((done or {}).get("dropped", {}).values()) if done else None,
+                           # messages an actor numbered but the learner never saw (lost in transit)
+                           "seq_gaps": (int(counters["seq_gaps"]) if "seq_gaps" in counters else None),
                            "final_matches_done": (done is not None and done["updates"] == updates
                                                   and done["steps"] == int(counters["steps"]))}
     if algo == "a3c":
@@ -489,6 +493,9 @@ def verdict(s: dict[str, Any]) -> tuple[list[str], list[str]]:
     else:
         if u["lost"]:
             fail.append(f"{u['lost']} applied updates not accounted for (sum(contributions) - updates)")
+        if u.get("seq_gaps"):
+            fail.append(f"{u['seq_gaps']} messages from live actors never reached the learner (gaps in their "
+                        "sequence numbers)")
         if s["done"] is not None and not u["final_matches_done"]:
             fail.append("the newest checkpoint is not the final one (its counters differ from the 'done:' line)")
     for k in s["kills"]:
@@ -749,6 +756,8 @@ def render_md(raw: dict[str, Any], s: dict[str, Any]) -> str:
               f"({', '.join(f'actor {k}: {v}' for k, v in sorted(u.get('contributions', {}).items()))}) |",
               f"| lost = contributions - updates | {'-' if u.get('lost') is None else u['lost']} ({u.get('check')}) |",
               f"| dropped, by reason | {dropped if dropped else ('none' if dropped == {} else '-')} |",
+              f"| messages lost in transit (gaps in a live actor's sequence numbers) | "
+              f"{'-' if u.get('seq_gaps') is None else u['seq_gaps']} |",
               f"| decisions / episodes | {u.get('steps', '-')} / {u.get('episodes', '-')} |"]
     if u.get("transitions") is not None:
         lines.append(f"| transitions in replay (Ape-X) | {u['transitions']} |")

@@ -370,3 +370,23 @@ def test_a_checkpoint_restores_every_random_stream(tmp_path):
     resumed = make_learner(cfg, InProcHub("run-x").learner_side(), rd, "run-x",
                            resume=rd.load_latest_checkpoint()[0], echo=False)
     assert draws(resumed.core.replay) == expected
+
+
+def test_the_learner_counts_messages_missing_from_an_actors_sequence(tmp_path):
+    from dist_tlc.config import load_config
+    from dist_tlc.transport import InProcHub, Message
+    from dist_tlc.wiring import make_learner
+    cfg = load_config(SMOKE, {"train.eval_every_episodes": 0})
+    rd = RunDir(tmp_path / "r")
+    learner = make_learner(cfg, InProcHub("run-x").learner_side(), rd, "run-x", echo=False)
+
+    def beat(incarnation: int, seq: int) -> Message:
+        return Message("heartbeat", "run-x", 0, 0, meta={"incarnation": incarnation, "seq": seq})
+
+    for inc, seq in [(7, 1), (7, 2), (7, 5), (7, 5), (8, 1), (8, 2)]:  # 3 and 4 lost; 5 repeated; a restart
+        learner.handle(beat(inc, seq))
+    assert learner.seq_gaps == 2 and learner.dropped["duplicate"] == 1
+    learner.checkpoint()
+    resumed = make_learner(cfg, InProcHub("run-x").learner_side(), rd, "run-x",
+                           resume=rd.load_latest_checkpoint()[0], echo=False)
+    assert resumed.seq_gaps == 2

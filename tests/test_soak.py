@@ -138,7 +138,10 @@ def test_parse_log():
     assert r[1]["wall"] - r[0]["wall"] == 59.0
     assert [x["name"] for x in log["left_down"]] == ["dtlc-evaluator"]
     assert log["done"] == {"steps": 5000, "episodes": 25, "updates": 300, "seconds": 180.2,
-                           "dropped": {"stale": 3, "duplicate": 1}}
+                           "dropped": {"stale": 3, "duplicate": 1}, "seq_gaps": None}
+    newer = LOG.replace("'duplicate': 1}", "'duplicate': 1}; messages missing in sequence 2")
+    assert parse_log(newer)["done"]["dropped"] == {"stale": 3, "duplicate": 1}
+    assert parse_log(newer)["done"]["seq_gaps"] == 2
     assert parse_log(LOG.replace("{'stale': 3, 'duplicate': 1}", "none"))["done"]["dropped"] == {}
     assert parse_log("2026-01-05T10:00:00 steps 10 (1.0/s)\n")["done"] is None
 
@@ -193,6 +196,11 @@ def test_verdict_fails_on_exit_code_lost_update_and_missing_comeback():
     fails, _ = verdict(_summary(kills=kills))
     assert len(fails) == 1 and "dtlc-actor-0" in fails[0] and "never came back" in fails[0]
     assert "no final 'done:' line" in verdict(_summary(done=None))[0][0]
+    gaps = update_accounting({"steps": 5000, "episodes": 25, "updates": 300, "contributions": {"0": 150, "1": 150},
+                              "seq_gaps": 3}, "a3c", {"steps": 5000, "updates": 300, "dropped": {}})
+    assert gaps["seq_gaps"] == 3
+    assert verdict(_summary(updates=gaps))[0] == ["3 messages from live actors never reached the learner "
+                                                  "(gaps in their sequence numbers)"]
 
 
 def test_verdict_warns_on_memory_and_foreign_restarts():
