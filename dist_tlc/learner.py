@@ -221,6 +221,7 @@ class Learner:
     """Shell: receive, apply, publish, evaluate-on-schedule, log, checkpoint, stop at the budget."""
 
     PUBLISH_EVERY_SECONDS = 1.0  # also re-publish on a timer so late or restarted actors get parameters
+    EVAL_REPEAT_SECONDS = 3.0  # re-send an unanswered evaluation request (PUB/SUB may drop; a restarted evaluator)
 
     def __init__(self, cfg: Config, core: Any, transport: Any, rundir: RunDir, run_id: str,
                  resume: dict[str, Any] | None = None, echo: bool = True):
@@ -249,6 +250,10 @@ class Learner:
         self.recent: deque[dict] = deque(maxlen=20)
         self._published_version = -1
         self._published_at = 0.0
+        # the evaluation request of the newest epoch: parameters as they were when it ended
+        self._eval_request: Message | None = None
+        self._eval_requested_at = 0.0
+        self.eval_answered = max((int(h.get("epoch") or 0) for h in self.eval_history), default=0)
         self._last_log = time.monotonic()
         self._log_mark = (self.steps, self.core.updates, time.monotonic())
         self._last_ckpt_updates = self.core.updates
@@ -263,9 +268,28 @@ class Learner:
         meta = {"steps": self.steps, "episodes": self.episodes, "eval_epoch": self.eval_epoch,
                 "elapsed_s": round(self.elapsed, 2), "stop": stop, "config_hash": self.hash,
                 "learner": self.incarnation}
-        self.transport.publish(Message("params", self.run_id, 0, self.core.updates, meta=meta,
-                                       arrays=state_to_arrays(self.core.model)))
+        msg = Message("params", self.run_id, 0, self.core.updates, meta=meta, arrays=state_to_arrays(self.core.model))
+        self.transport.publish(msg, channel="actors")
+        if stop:  # the evaluator listens on its own channel
+            self.transport.publish(msg, channel="evaluator")
         self._published_version, self._published_at = self.core.updates, now
+
+    def request_eval(self, new_epoch: bool = False) -> None:
+        """Send the evaluator the parameters of the epoch that just ended (new_epoch), or send the
+        pending request again if no result for it has come back within EVAL_REPEAT_SECONDS. The
+        evaluator takes the newest request it holds, so when it falls behind it skips epochs."""
+        now = time.monotonic()
+        if new_epoch:
+            meta = {"steps": self.steps, "episodes": self.episodes, "eval_epoch": self.eval_epoch,
+                    "elapsed_s": round(self.elapsed, 2), "stop": False, "config_hash": self.hash,
+                    "learner": self.incarnation}
+            self._eval_request = Message("params", self.run_id, 0, self.core.updates, meta=meta,
+                                         arrays=state_to_arrays(self.core.model))
+        elif (self._eval_request is None or self.eval_answered >= self.eval_epoch
+              or now - self._eval_requested_at < self.EVAL_REPEAT_SECONDS):
+            return
+        self.transport.publish(self._eval_request, channel="evaluator")
+        self._eval_requested_at = now
 
     # ------------------------------------------------------------- messages
     def handle(self, msg: Message) -> None:
@@ -319,13 +343,14 @@ class Learner:
         every = self.cfg.train.eval_every_episodes
         if every and self.episodes // every > self.eval_epoch:
             self.eval_epoch = self.episodes // every
-            self.publish(force=True)
+            self.request_eval(new_epoch=True)
 
     def _on_eval(self, msg: Message) -> None:
         rows = msg.meta.get("rows", [])
         for r in rows:  # time_s: the run's wall-clock when these parameters were published (learning speed)
             self.rundir.append_row("eval", {"time_s": r.pop("params_elapsed_s", round(self.elapsed, 2)),
                                             "eval_seconds": round(float(msg.meta.get("seconds", 0.0)), 2), **r})
+        self.eval_answered = max(self.eval_answered, int(msg.meta.get("epoch") or 0))
         if rows:
             summary = {"epoch": msg.meta.get("epoch"), "param_version": msg.param_version,
                        **{k: float(np.mean([r[k] for r in rows])) for k in ("mean_waiting_time", "mean_queue", "mean_reward")}}
@@ -361,6 +386,7 @@ class Learner:
             if msg is not None:
                 self.handle(msg)
         self.publish()
+        self.request_eval()
         if self.core.updates - self._last_ckpt_updates >= self.cfg.train.checkpoint_every:
             self.checkpoint()
         self._maybe_log()

@@ -79,7 +79,7 @@ def run_debug(cfg: Config, rundir: RunDir, resume: dict[str, Any] | None = None,
     evaluator = None
     if cfg.train.eval_every_episodes:
         evaluator = Evaluator(cfg, build_policy(cfg, actor.runner.env.observation_space.shape, actor.runner.env.n_actions),
-                              actor.runner.env, hub.actor_side(EVALUATOR_ID), run_id,
+                              actor.runner.env, hub.actor_side(EVALUATOR_ID, channel="evaluator"), run_id,
                               env_free=lambda: actor.runner.at_boundary, last_epoch=learner.eval_epoch)
     rundir.log(f"debug run {run_id}: {cfg.train.algo}, one actor, in-process transport", echo=echo)
     learner.publish(force=True)
@@ -144,7 +144,7 @@ def evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id:
     torch.set_num_threads(1)
     cfg = _config_from_text(cfg_text)
     curve = ClientKeys.load(keys_dir) if keys_dir else None
-    transport = ActorEndpoint(run_id, data_address, param_address, curve=curve)
+    transport = ActorEndpoint(run_id, data_address, param_address, curve=curve, channel="evaluator")
     env = make_env(cfg)
     model = build_policy(cfg, env.observation_space.shape, env.n_actions)
     try:
@@ -171,8 +171,9 @@ class Supervisor:
 
     def start(self, actor_id: int) -> None:
         if actor_id == EVALUATOR_ID:
+            # last answered epoch, not the newest: a restarted evaluator picks up a pending request
             args = (self.text, self.endpoint.data_address, self.endpoint.param_address, self.learner.run_id,
-                    self.learner.eval_epoch, self.keys_dir, os.getpid())
+                    self.learner.eval_answered, self.keys_dir, os.getpid())
             proc = self.ctx.Process(target=evaluator_main, args=args, name="dist_tlc-evaluator", daemon=True)
         else:
             args = (self.text, actor_id, self.endpoint.data_address, self.endpoint.param_address,

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import zmq
 
-from dist_tlc.transport import (DTYPES, PROTOCOL_VERSION, ActorEndpoint, ClientKeys, InProcHub,
+from dist_tlc.transport import (CHANNEL_TOPICS, DTYPES, PROTOCOL_VERSION, ActorEndpoint, ClientKeys, InProcHub,
                                 InsecureBindError, LearnerEndpoint, Message, MessageError,
                                 PortInUseError, ServerKeys, TransportError, TransportTimeout,
                                 check_bind_policy, check_finite, decode, encode, generate_keys)
@@ -254,16 +254,20 @@ def test_actor_drops_bad_params():
     addr = f"tcp://127.0.0.1:{port}"
     try:
         with ActorEndpoint(RUN, addr, addr) as actor:
-            assert wait_params(actor, lambda v: pub.send_multipart(encode(params_msg(v)))) is not None
+            topic = CHANNEL_TOPICS["actors"]
+            assert wait_params(actor, lambda v: pub.send_multipart([topic, *encode(params_msg(v))])) is not None
             actor.poll_params(timeout_ms=100)
-            pub.send_multipart([b"garbage"])
-            pub.send_multipart(encode(Message("params", "other-run", -1, 8, {}, {})))
-            pub.send_multipart(encode(Message("heartbeat", RUN, -1, 8, {}, {})))
-            pub.send_multipart(encode(params_msg(5)))
+            pub.send_multipart([topic, b"garbage"])
+            pub.send_multipart([topic, *encode(Message("params", "other-run", -1, 8, {}, {}))])
+            pub.send_multipart([topic, *encode(Message("heartbeat", RUN, -1, 8, {}, {}))])
+            pub.send_multipart([topic])  # a topic and nothing else
+            time.sleep(0.3)
+            pub.send_multipart([topic, *encode(params_msg(5))])
+            pub.send_multipart(encode(params_msg(6)))  # protocol 1 had no topic frame: filtered out by the SUB
             time.sleep(0.3)
             got = actor.poll_params(timeout_ms=1000)
             assert got is not None and got.param_version == 5
-            assert actor.dropped == {"bad_header": 1, "run_id": 1, "unexpected_kind": 1}
+            assert actor.dropped == {"bad_header": 1, "run_id": 1, "unexpected_kind": 1, "topic": 1}
     finally:
         pub.close(linger=0)
         ctx.term()
@@ -426,3 +430,32 @@ def test_inproc_drops_bad_like_zmq(case):
     got = learner.recv()
     assert got is not None and got.param_version == 5
     assert learner.dropped == {reason: 1}
+
+
+# ---------------------------------------------------------------- channels
+def test_broadcast_channels_reach_only_their_subscribers(learner):
+    """Actors get every parameter version; the evaluator only its requests (the PUB filters)."""
+    with ActorEndpoint(RUN, learner.data_address, learner.param_address) as actor, \
+            ActorEndpoint(RUN, learner.data_address, learner.param_address, channel="evaluator") as evaluator:
+        got = wait_params(actor, lambda v: learner.publish(params_msg(v)), version=1)
+        assert got is not None and got.param_version == 1
+        for v in (2, 3):  # fewer than the PUB's high-water mark, so none is dropped
+            learner.publish(params_msg(v))
+        got = wait_params(evaluator, lambda v: learner.publish(params_msg(v), channel="evaluator"), version=77)
+        assert got is not None and got.param_version == 77  # never one of the actors' versions
+        time.sleep(0.2)
+        assert actor.poll_params().param_version == 3  # and the actor never saw 77
+        assert evaluator.poll_params() is None or evaluator.poll_params().param_version == 77
+    with pytest.raises(ValueError, match="channel"):
+        learner.publish(params_msg(1), channel="everyone")
+
+
+def test_inproc_channels_like_zmq():
+    hub = InProcHub(RUN)
+    learner, actor, evaluator = hub.learner_side(), hub.actor_side(0), hub.actor_side(-1, channel="evaluator")
+    learner.publish(params_msg(1))
+    learner.publish(params_msg(2), channel="evaluator")
+    assert actor.poll_params().param_version == 1 and actor.poll_params() is None
+    assert evaluator.poll_params().param_version == 2 and evaluator.poll_params() is None
+    with pytest.raises(ValueError, match="channel"):
+        hub.actor_side(3, channel="nobody")

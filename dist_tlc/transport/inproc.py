@@ -9,7 +9,7 @@ import collections
 import logging
 from typing import Any
 
-from .messages import FINITE_KINDS, Message, decode_or_drop, encode
+from .messages import CHANNEL_TOPICS, FINITE_KINDS, Message, decode_or_drop, encode
 
 LOG = logging.getLogger("dist_tlc.transport")
 Frames = list[bytes]
@@ -37,10 +37,13 @@ class InProcLearner:
                 return msg
         return None
 
-    def publish(self, msg: Message) -> None:
+    def publish(self, msg: Message, channel: str = "actors") -> None:
+        if channel not in CHANNEL_TOPICS:
+            raise ValueError(f"unknown channel {channel!r}; expected one of {sorted(CHANNEL_TOPICS)}")
         frames = _wire(msg)
-        for queue in self._hub._to_actors.values():  # like PUB: only actors attached now receive it
-            queue.append(frames)
+        for their_channel, queue in self._hub._to_actors.values():  # like PUB: only subscribers attached now
+            if their_channel == channel:
+                queue.append(frames)
 
     def close(self) -> None:
         self._hub._to_learner.clear()
@@ -53,12 +56,14 @@ class InProcLearner:
 
 
 class InProcActor:
-    def __init__(self, hub: "InProcHub", actor_id: int) -> None:
+    def __init__(self, hub: "InProcHub", actor_id: int, channel: str = "actors") -> None:
+        if channel not in CHANNEL_TOPICS:
+            raise ValueError(f"unknown channel {channel!r}; expected one of {sorted(CHANNEL_TOPICS)}")
         self._hub, self.actor_id = hub, actor_id
         self.run_id: str | None = hub.run_id  # settable, as on ActorEndpoint
         self.dropped: collections.Counter[str] = collections.Counter()
         self._inbox: collections.deque[Frames] = collections.deque()
-        hub._to_actors[actor_id] = self._inbox
+        hub._to_actors[actor_id] = (channel, self._inbox)
 
     def send(self, msg: Message) -> None:
         self._hub._to_learner.append(_wire(msg))
@@ -76,7 +81,8 @@ class InProcActor:
         return newest
 
     def close(self) -> None:
-        if self._hub._to_actors.get(self.actor_id) is self._inbox:
+        mine = self._hub._to_actors.get(self.actor_id)
+        if mine is not None and mine[1] is self._inbox:
             del self._hub._to_actors[self.actor_id]
 
     def __enter__(self) -> "InProcActor":
@@ -93,15 +99,15 @@ class InProcHub:
                  finite_kinds: frozenset[str] = FINITE_KINDS) -> None:
         self.run_id, self.log, self.finite_kinds = run_id, log, finite_kinds
         self._to_learner: collections.deque[Frames] = collections.deque()
-        self._to_actors: dict[int, collections.deque[Frames]] = {}
+        self._to_actors: dict[int, tuple[str, collections.deque[Frames]]] = {}  # id -> (channel, inbox)
         self._learner = InProcLearner(self)
 
     def learner_side(self) -> InProcLearner:
         return self._learner  # one learner per run, as with the bound zmq endpoint
 
-    def actor_side(self, actor_id: int) -> InProcActor:
+    def actor_side(self, actor_id: int, channel: str = "actors") -> InProcActor:
         """A fresh actor side; reusing an id replaces the old one (like a restarted actor)."""
-        return InProcActor(self, actor_id)
+        return InProcActor(self, actor_id, channel)
 
     def inject(self, frames: list[Any]) -> None:
         """Queue raw frames for the learner, as a foreign or broken sender would (for tests)."""

@@ -14,7 +14,11 @@ from typing import Any, Collection, Protocol, Sequence
 
 import numpy as np
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2  # 2: parameter broadcasts travel under a channel topic (CHANNEL_TOPICS)
+# Parameter broadcasts go to one of two channels. Actors need every version; the evaluator needs
+# one snapshot per epoch. A ZeroMQ PUB filters by topic on the sending side, so the evaluator
+# no longer receives (and copies, and queues) the ~20 broadcasts a second meant for actors.
+CHANNEL_TOPICS = {"actors": b"dtlc.p", "evaluator": b"dtlc.e"}  # neither is a prefix of the other
 KINDS = frozenset({"gradients", "transitions", "params", "heartbeat", "episode", "eval"})
 DTYPES = frozenset({"uint8", "int8", "int32", "int64", "float16", "float32", "float64", "bool"})
 MAX_ARRAY_BYTES = 2**31  # one array may declare at most 2 GiB; stops a header from forcing huge allocations
@@ -176,7 +180,7 @@ class LearnerTransport(Protocol):
     dropped: collections.Counter
 
     def recv(self, timeout_ms: int | None = 0) -> Message | None: ...
-    def publish(self, msg: Message) -> None: ...
+    def publish(self, msg: Message, channel: str = "actors") -> None: ...
     def close(self) -> None: ...
 
 

@@ -13,7 +13,7 @@ from typing import Any
 import zmq
 from zmq.auth.thread import ThreadAuthenticator
 
-from .messages import FINITE_KINDS, MAX_ARRAY_BYTES, Message, decode_or_drop, encode
+from .messages import CHANNEL_TOPICS, FINITE_KINDS, MAX_ARRAY_BYTES, Message, decode_or_drop, encode
 from .security import ClientKeys, ServerKeys
 
 LOG = logging.getLogger("dist_tlc.transport")
@@ -68,6 +68,13 @@ def check_bind_policy(host: str, curve: ServerKeys | None, allow_insecure: bool,
 def _url(host: str, port: int | None = None) -> str:
     base = f"tcp://[{host}]" if ":" in host else f"tcp://{host}"  # IPv6 literals need brackets
     return base if port is None else f"{base}:{port}"
+
+
+def _topic(channel: str) -> bytes:
+    try:
+        return CHANNEL_TOPICS[channel]
+    except KeyError:
+        raise ValueError(f"unknown channel {channel!r}; expected one of {sorted(CHANNEL_TOPICS)}") from None
 
 
 def _set_common(sock: zmq.Socket, ipv6: bool) -> None:
@@ -148,9 +155,10 @@ class LearnerEndpoint:
                 self.received += 1
                 return msg
 
-    def publish(self, msg: Message) -> None:
+    def publish(self, msg: Message, channel: str = "actors") -> None:
+        """Broadcast to the subscribers of `channel` ("actors" or "evaluator"), newest wins."""
         # copy=True: the learner updates its weights in place right after; zero-copy would race that.
-        self._pub.send_multipart(encode(msg), copy=True)
+        self._pub.send_multipart([_topic(channel), *encode(msg)], copy=True)
 
     def close(self) -> None:
         for sock in (self._pull, self._pub):
@@ -174,13 +182,15 @@ class ActorEndpoint:
     """PUSH to the learner's data address, SUB to its param address.
 
     run_id=None accepts params of any run (a remote actor learns it from the first params);
-    `run_id` is read on every poll, so the caller may set it later.
+    `run_id` is read on every poll, so the caller may set it later. `channel` picks which
+    broadcasts arrive: "actors" (every parameter version) or "evaluator" (evaluation requests).
     """
 
     def __init__(self, run_id: str | None, data_address: str, param_address: str,
                  curve: ClientKeys | None = None, log: logging.Logger = LOG, *,
-                 send_timeout_ms: int = 10_000, sndhwm: int = DATA_HWM) -> None:
+                 send_timeout_ms: int = 10_000, sndhwm: int = DATA_HWM, channel: str = "actors") -> None:
         self.run_id, self.log, self.data_address = run_id, log, data_address
+        self._topic = _topic(channel)
         self.send_timeout_ms = send_timeout_ms
         self.dropped: collections.Counter[str] = collections.Counter()
         self._ctx = zmq.Context()
@@ -193,7 +203,7 @@ class ActorEndpoint:
             self._push.setsockopt(zmq.LINGER, ACTOR_LINGER_MS)
             self._sub.setsockopt(zmq.RCVHWM, PARAM_HWM)
             self._sub.setsockopt(zmq.LINGER, 0)
-            self._sub.setsockopt(zmq.SUBSCRIBE, b"")  # every message on this PUB is params for this run
+            self._sub.setsockopt(zmq.SUBSCRIBE, self._topic)  # the PUB filters: other channels never arrive
             self._push.connect(data_address)
             self._sub.connect(param_address)
         except zmq.ZMQError as e:
@@ -234,7 +244,10 @@ class ActorEndpoint:
                     frames = self._sub.recv_multipart(zmq.NOBLOCK, copy=False)
                 except zmq.Again:
                     break
-                msg = decode_or_drop(frames, self.run_id, self.dropped, self.log, "actor", ())
+                if len(frames) < 2 or frames[0].bytes != self._topic:  # a peer of another protocol version
+                    self.dropped["topic"] += 1
+                    continue
+                msg = decode_or_drop(frames[1:], self.run_id, self.dropped, self.log, "actor", ())
                 if msg is not None and msg.kind != "params":
                     self.dropped["unexpected_kind"] += 1
                 elif msg is not None:

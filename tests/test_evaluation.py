@@ -1,0 +1,70 @@
+"""Evaluation requests: the learner sends the evaluator one parameter snapshot per epoch on its
+own channel, repeats it until answered, and actors never receive it."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from dist_tlc.config import load_config
+from dist_tlc.evaluator import EVALUATOR_ID
+from dist_tlc.rundir import RunDir
+from dist_tlc.transport import InProcHub, Message
+from dist_tlc.wiring import make_learner
+
+SMOKE = Path(__file__).resolve().parent.parent / "configs" / "smoke.toml"
+pytestmark = pytest.mark.sumo
+
+
+def _episode(seq: int) -> Message:
+    return Message("episode", "run-x", 0, 0, meta={"seq": seq, "incarnation": 1, "episode_index": seq - 1,
+                                                    "mean_waiting_time": 1.0, "mean_queue": 0.5,
+                                                    "mean_reward": -0.1})
+
+
+def test_one_snapshot_per_epoch_on_the_evaluator_channel(tmp_path):
+    cfg = load_config(SMOKE, {"train.eval_every_episodes": 3})
+    hub = InProcHub("run-x")
+    learner = make_learner(cfg, hub.learner_side(), RunDir(tmp_path / "r"), "run-x", echo=False)
+    actor, evaluator = hub.actor_side(0), hub.actor_side(EVALUATOR_ID, channel="evaluator")
+    for seq in (1, 2):
+        learner.handle(_episode(seq))
+    assert evaluator.poll_params() is None  # no epoch has ended
+    learner.handle(_episode(3))
+    request = evaluator.poll_params()
+    assert request is not None and request.meta["eval_epoch"] == 1 and request.meta["episodes"] == 3
+    assert actor.poll_params() is None  # actors get their own broadcasts, never the request
+    snapshot = {k: v.copy() for k, v in request.arrays.items()}
+
+    with torch.no_grad():  # the learner trains on...
+        for p in learner.core.model.parameters():
+            p.add_(1.0)
+    learner.request_eval()
+    assert evaluator.poll_params() is None  # ...and does not repeat the request at once
+    learner._eval_requested_at -= learner.EVAL_REPEAT_SECONDS + 0.1
+    again = learner.request_eval() or evaluator.poll_params()
+    assert again is not None and again.meta["eval_epoch"] == 1
+    for k, v in snapshot.items():  # the same snapshot: parameters as they were when the epoch ended
+        np.testing.assert_array_equal(again.arrays[k], v)
+
+    learner.handle(Message("eval", "run-x", EVALUATOR_ID, request.param_version,
+                           meta={"seq": 1, "incarnation": 5, "epoch": 1, "rows": []}))
+    learner._eval_requested_at -= learner.EVAL_REPEAT_SECONDS + 0.1
+    learner.request_eval()
+    assert evaluator.poll_params() is None  # answered: no more repeats
+    learner.finish()
+    assert evaluator.poll_params().meta["stop"]  # the stop broadcast reaches the evaluator too
+
+
+def test_no_evaluation_no_requests(tmp_path):
+    cfg = load_config(SMOKE, {"train.eval_every_episodes": 0})
+    hub = InProcHub("run-x")
+    learner = make_learner(cfg, hub.learner_side(), RunDir(tmp_path / "r"), "run-x", echo=False)
+    evaluator = hub.actor_side(EVALUATOR_ID, channel="evaluator")
+    for seq in range(1, 30):
+        learner.handle(_episode(seq))
+    learner._eval_requested_at -= 100
+    learner.request_eval()
+    assert evaluator.poll_params() is None
