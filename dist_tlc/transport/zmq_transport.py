@@ -156,9 +156,12 @@ class LearnerEndpoint:
                 return msg
 
     def publish(self, msg: Message, channel: str = "actors") -> None:
-        """Broadcast to the subscribers of `channel` ("actors" or "evaluator"), newest wins."""
-        # copy=True: the learner updates its weights in place right after; zero-copy would race that.
-        self._pub.send_multipart([_topic(channel), *encode(msg)], copy=True)
+        """Broadcast to the subscribers of `channel` ("actors" or "evaluator"), newest wins.
+
+        Zero-copy: zmq sends straight from msg's arrays, so the caller must not change them
+        afterwards. The learner hands over fresh copies (`state_to_arrays`), which it never
+        touches again, so its in-place weight updates cannot race a send still in progress."""
+        self._pub.send_multipart([_topic(channel), *encode(msg)], copy=False)
 
     def close(self) -> None:
         for sock in (self._pull, self._pub):
