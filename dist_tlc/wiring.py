@@ -109,6 +109,23 @@ def _parent_alive(parent_pid: int) -> bool:
     return os.getppid() == parent_pid
 
 
+def _keep_freed_memory() -> None:
+    """Tell glibc to keep freed memory instead of handing it back to the kernel at once.
+
+    A rollout's batched forward and backward allocate tens of MB of fresh tensors; with glibc's
+    defaults each one is a new mmap, so every rollout took 3000-4400 minor page faults, and the
+    forward + backward took 32-36 ms instead of 19-21 ms (docs/benchmarks.md, "Where the time
+    goes"). The same as MALLOC_MMAP_THRESHOLD_=256 MiB, MALLOC_TRIM_THRESHOLD_=1 GiB; RSS then
+    stays near its peak instead of breathing. Not glibc (macOS, musl): nothing to do."""
+    try:
+        import ctypes
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt(-3, 256 << 20)  # M_MMAP_THRESHOLD
+        libc.mallopt(-1, 1 << 30)  # M_TRIM_THRESHOLD
+    except (OSError, AttributeError):
+        pass
+
+
 def _name_process(name: str) -> None:
     """Show `name` in ps/top (Linux comm, 15 bytes), so people and tools can tell actors from the evaluator."""
     try:
@@ -122,6 +139,7 @@ def actor_main(cfg_text: str, actor_id: int, data_address: str, param_address: s
                first_episode: int, n_actors: int, keys_dir: str, parent_pid: int) -> None:
     """Entry point of an actor process (spawned locally, or started on another host via --connect)."""
     _name_process(f"dtlc-actor-{actor_id}")
+    _keep_freed_memory()
     logging.basicConfig(level=logging.WARNING, format="[%(asctime)s] %(message)s", datefmt="%H:%M:%S")
     torch.set_num_threads(1)
     cfg = _config_from_text(cfg_text)
@@ -141,6 +159,7 @@ def actor_main(cfg_text: str, actor_id: int, data_address: str, param_address: s
 def evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id: str, last_epoch: int,
                    keys_dir: str, parent_pid: int) -> None:
     _name_process("dtlc-evaluator")
+    _keep_freed_memory()
     torch.set_num_threads(1)
     cfg = _config_from_text(cfg_text)
     curve = ClientKeys.load(keys_dir) if keys_dir else None
@@ -232,6 +251,7 @@ def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: dict[str,
                     echo: bool = True) -> Learner:
     torch.set_num_threads(1)  # 2-core machines: actors need the cores more than the learner's BLAS
     _name_process("dtlc-learner")
+    _keep_freed_memory()
     _seed_everything(cfg.train.seed)
     t = cfg.transport
     run_id = resume["run_id"] if resume else uuid.uuid4().hex[:12]
