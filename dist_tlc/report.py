@@ -435,8 +435,11 @@ def _f(x: float | None, nd: int = 2) -> str:
 
 
 def _v(x: float) -> str:
-    """2 decimals, or 3 significant digits for small values (scaled rewards are ~0.05)."""
-    return f"{x:.2f}" if x == 0 or abs(x) >= 0.995 else f"{x:.3g}"
+    """2 decimals, or 3 significant digits for small values (scaled rewards are ~0.05); float
+    noise (a converged greedy policy repeats its epochs exactly: std ~1e-15) is shown as 0."""
+    if abs(x) < 1e-9:
+        return "0"
+    return f"{x:.2f}" if abs(x) >= 0.995 else f"{x:.3g}"
 
 
 def _ranges(values: Sequence[int]) -> str:

@@ -116,7 +116,10 @@ def _keep_freed_memory() -> None:
     defaults each one is a new mmap, so every rollout took 3000-4400 minor page faults, and the
     forward + backward took 32-36 ms instead of 19-21 ms (docs/benchmarks.md, "Where the time
     goes"). The same as MALLOC_MMAP_THRESHOLD_=256 MiB, MALLOC_TRIM_THRESHOLD_=1 GiB; RSS then
-    stays near its peak instead of breathing. Not glibc (macOS, musl): nothing to do."""
+    stays near its peak instead of breathing. Not glibc (macOS, musl): nothing to do.
+    DIST_TLC_MALLOPT=0 in the environment turns it off (for measuring it)."""
+    if os.environ.get("DIST_TLC_MALLOPT", "1") == "0":
+        return
     try:
         import ctypes
         libc = ctypes.CDLL("libc.so.6")

@@ -276,3 +276,9 @@ def test_baselines_measure_the_same_with_vector_and_camera_observations():
                      for r in evaluate(cfg, spec, 1, 1_000_000)]
     assert rows["camera"] == rows["vector"]
     assert len({r["mean_waiting_time"] for r in rows["vector"]}) > 1, "the controllers differ"
+
+
+def test_table_numbers_show_float_noise_as_zero():
+    from dist_tlc.report import _v
+    assert _v(4.46e-15) == "0" and _v(0.0) == "0"  # a converged greedy policy: identical epochs
+    assert _v(0.0566) == "0.0566" and _v(-0.0589) == "-0.0589" and _v(2.8) == "2.80"
