@@ -156,12 +156,11 @@ class LearnerEndpoint:
                 return msg
 
     def publish(self, msg: Message, channel: str = "actors") -> None:
-        """Broadcast to the subscribers of `channel` ("actors" or "evaluator"), newest wins.
-
-        Zero-copy: zmq sends straight from msg's arrays, so the caller must not change them
-        afterwards. The learner hands over fresh copies (`state_to_arrays`), which it never
-        touches again, so its in-place weight updates cannot race a send still in progress."""
-        self._pub.send_multipart([_topic(channel), *encode(msg)], copy=False)
+        """Broadcast to the subscribers of `channel` ("actors" or "evaluator"), newest wins."""
+        # copy=True although state_to_arrays already copies: with zero-copy sends pending, pyzmq's
+        # garbage-collector thread and Context.term() can hang at shutdown (pyzmq #65); a 1-in-N hang
+        # of the Ctrl-C test under load appeared with copy=False. A 6.5 MB memcpy is ~1 ms.
+        self._pub.send_multipart([_topic(channel), *encode(msg)], copy=True)
 
     def close(self) -> None:
         for sock in (self._pull, self._pub):
