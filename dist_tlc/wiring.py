@@ -275,9 +275,13 @@ def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: dict[str,
                 sup.check()
         sup.stop()
     finally:
-        for proc in sup.procs.values():
+        # every child, not only sup.procs: a Ctrl-C can land while the supervisor is starting a
+        # replacement, before it is recorded; a survivor would keep the launcher's stdout open
+        for proc in {*sup.procs.values(), *mp.active_children()}:
             if proc.is_alive():
                 proc.kill()
+        for proc in mp.active_children():
+            proc.join(2)
         endpoint.close()
     return learner
 

@@ -33,6 +33,13 @@ def _spawned_children(pid: int) -> list[int]:
     return out
 
 
+def _group_of(entry: Path) -> int | None:
+    try:
+        return int((entry / "stat").read_text().rsplit(")", 1)[1].split()[2])
+    except (OSError, IndexError, ValueError):
+        return None
+
+
 def test_sigkill_of_an_actor_mid_run_is_restarted(tmp_path):
     run = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, str(ROOT / "launch" / "train.py"), "--config", str(SMOKE),
@@ -210,7 +217,13 @@ def test_ctrl_c_writes_a_final_checkpoint(tmp_path):
             time.sleep(0.5)
         assert not RunDir(run, create=False).checkpoints()  # none yet: checkpoint_every is huge
         os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
-        _, err = proc.communicate(timeout=60)
+        try:
+            _, err = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:  # say who is still there, for whoever debugs a hang
+            alive = [(e.name, (e / "comm").read_text().strip()) for e in Path("/proc").iterdir()
+                     if e.name.isdigit() and _group_of(e) == proc.pid]
+            log = (run / "log.txt").read_text()[-1500:] if (run / "log.txt").exists() else ""
+            pytest.fail(f"still running 60 s after SIGINT: {alive}; learner exit code {proc.poll()}; log tail:\n{log}")
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
