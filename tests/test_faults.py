@@ -207,7 +207,10 @@ def test_ctrl_c_writes_a_final_checkpoint(tmp_path):
                              "--workers", "1", "--run-dir", str(run), "--set", "a3c.rollout_steps=8",
                              "--set", "train.eval_every_episodes=0", "--set", "train.checkpoint_every=1000000",
                              "--set", "train.log_every_seconds=0.5"],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            # a terminal's Ctrl-C: restore SIGINT, which a shell ignores in background
+                            # jobs (`.ci/run &`) and children inherit; Python then never raises KeyboardInterrupt
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:  # wait until it has learned something
