@@ -265,14 +265,18 @@ class Learner:
         due = self.core.updates - self._published_version >= self.cfg.train.publish_every
         if not (force or stop or due or now - self._published_at >= self.PUBLISH_EVERY_SECONDS):
             return
-        meta = {"steps": self.steps, "episodes": self.episodes, "eval_epoch": self.eval_epoch,
-                "elapsed_s": round(self.elapsed, 2), "stop": stop, "config_hash": self.hash,
-                "learner": self.incarnation}
-        msg = Message("params", self.run_id, 0, self.core.updates, meta=meta, arrays=state_to_arrays(self.core.model))
+        msg = self._params_message(stop)
         self.transport.publish(msg, channel="actors")
         if stop:  # the evaluator listens on its own channel
             self.transport.publish(msg, channel="evaluator")
         self._published_version, self._published_at = self.core.updates, now
+
+    def _params_message(self, stop: bool) -> Message:
+        """The current parameters (a fresh copy) with the run's counters, as actors and the evaluator read them."""
+        meta = {"steps": self.steps, "episodes": self.episodes, "eval_epoch": self.eval_epoch,
+                "elapsed_s": round(self.elapsed, 2), "stop": stop, "config_hash": self.hash,
+                "learner": self.incarnation}
+        return Message("params", self.run_id, 0, self.core.updates, meta=meta, arrays=state_to_arrays(self.core.model))
 
     def request_eval(self, new_epoch: bool = False) -> None:
         """Send the evaluator the parameters of the epoch that just ended (new_epoch), or send the
@@ -280,11 +284,7 @@ class Learner:
         evaluator takes the newest request it holds, so when it falls behind it skips epochs."""
         now = time.monotonic()
         if new_epoch:
-            meta = {"steps": self.steps, "episodes": self.episodes, "eval_epoch": self.eval_epoch,
-                    "elapsed_s": round(self.elapsed, 2), "stop": False, "config_hash": self.hash,
-                    "learner": self.incarnation}
-            self._eval_request = Message("params", self.run_id, 0, self.core.updates, meta=meta,
-                                         arrays=state_to_arrays(self.core.model))
+            self._eval_request = self._params_message(stop=False)
         elif (self._eval_request is None or self.eval_answered >= self.eval_epoch
               or now - self._eval_requested_at < self.EVAL_REPEAT_SECONDS):
             return

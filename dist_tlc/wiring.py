@@ -277,9 +277,8 @@ def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: dict[str,
     finally:
         # every child, not only sup.procs: a Ctrl-C can land while the supervisor is starting a
         # replacement, before it is recorded; a survivor would keep the launcher's stdout open
-        for proc in {*sup.procs.values(), *mp.active_children()}:
-            if proc.is_alive():
-                proc.kill()
+        for proc in mp.active_children():  # includes every process in sup.procs that is still alive
+            proc.kill()
         for proc in mp.active_children():
             proc.join(2)
         endpoint.close()

@@ -9,7 +9,7 @@ import collections
 import logging
 from typing import Any
 
-from .messages import CHANNEL_TOPICS, FINITE_KINDS, Message, decode_or_drop, encode
+from .messages import FINITE_KINDS, Message, channel_topic, decode_or_drop, encode
 
 LOG = logging.getLogger("dist_tlc.transport")
 Frames = list[bytes]
@@ -38,8 +38,7 @@ class InProcLearner:
         return None
 
     def publish(self, msg: Message, channel: str = "actors") -> None:
-        if channel not in CHANNEL_TOPICS:
-            raise ValueError(f"unknown channel {channel!r}; expected one of {sorted(CHANNEL_TOPICS)}")
+        channel_topic(channel)  # raises on an unknown channel
         frames = _wire(msg)
         for their_channel, queue in self._hub._to_actors.values():  # like PUB: only subscribers attached now
             if their_channel == channel:
@@ -57,8 +56,7 @@ class InProcLearner:
 
 class InProcActor:
     def __init__(self, hub: "InProcHub", actor_id: int, channel: str = "actors") -> None:
-        if channel not in CHANNEL_TOPICS:
-            raise ValueError(f"unknown channel {channel!r}; expected one of {sorted(CHANNEL_TOPICS)}")
+        channel_topic(channel)  # raises on an unknown channel
         self._hub, self.actor_id = hub, actor_id
         self.run_id: str | None = hub.run_id  # settable, as on ActorEndpoint
         self.dropped: collections.Counter[str] = collections.Counter()

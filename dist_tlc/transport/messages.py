@@ -19,6 +19,14 @@ PROTOCOL_VERSION = 2  # 2: parameter broadcasts travel under a channel topic (CH
 # one snapshot per epoch. A ZeroMQ PUB filters by topic on the sending side, so the evaluator
 # no longer receives (and copies, and queues) the ~20 broadcasts a second meant for actors.
 CHANNEL_TOPICS = {"actors": b"dtlc.p", "evaluator": b"dtlc.e"}  # neither is a prefix of the other
+
+
+def channel_topic(channel: str) -> bytes:
+    """The ZeroMQ topic of a broadcast channel; a clear error for an unknown one."""
+    try:
+        return CHANNEL_TOPICS[channel]
+    except KeyError:
+        raise ValueError(f"unknown channel {channel!r}; expected one of {sorted(CHANNEL_TOPICS)}") from None
 KINDS = frozenset({"gradients", "transitions", "params", "heartbeat", "episode", "eval"})
 DTYPES = frozenset({"uint8", "int8", "int32", "int64", "float16", "float32", "float64", "bool"})
 MAX_ARRAY_BYTES = 2**31  # one array may declare at most 2 GiB; stops a header from forcing huge allocations

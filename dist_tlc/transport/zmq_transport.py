@@ -13,7 +13,7 @@ from typing import Any
 import zmq
 from zmq.auth.thread import ThreadAuthenticator
 
-from .messages import CHANNEL_TOPICS, FINITE_KINDS, MAX_ARRAY_BYTES, Message, decode_or_drop, encode
+from .messages import FINITE_KINDS, MAX_ARRAY_BYTES, Message, channel_topic, decode_or_drop, encode
 from .security import ClientKeys, ServerKeys
 
 LOG = logging.getLogger("dist_tlc.transport")
@@ -68,13 +68,6 @@ def check_bind_policy(host: str, curve: ServerKeys | None, allow_insecure: bool,
 def _url(host: str, port: int | None = None) -> str:
     base = f"tcp://[{host}]" if ":" in host else f"tcp://{host}"  # IPv6 literals need brackets
     return base if port is None else f"{base}:{port}"
-
-
-def _topic(channel: str) -> bytes:
-    try:
-        return CHANNEL_TOPICS[channel]
-    except KeyError:
-        raise ValueError(f"unknown channel {channel!r}; expected one of {sorted(CHANNEL_TOPICS)}") from None
 
 
 def _set_common(sock: zmq.Socket, ipv6: bool) -> None:
@@ -160,7 +153,7 @@ class LearnerEndpoint:
         # copy=True although state_to_arrays already copies: with zero-copy sends pending, pyzmq's
         # garbage-collector thread and Context.term() can hang at shutdown (pyzmq #65); a 1-in-N hang
         # of the Ctrl-C test under load appeared with copy=False. A 6.5 MB memcpy is ~1 ms.
-        self._pub.send_multipart([_topic(channel), *encode(msg)], copy=True)
+        self._pub.send_multipart([channel_topic(channel), *encode(msg)], copy=True)
 
     def close(self) -> None:
         for sock in (self._pull, self._pub):
@@ -192,7 +185,7 @@ class ActorEndpoint:
                  curve: ClientKeys | None = None, log: logging.Logger = LOG, *,
                  send_timeout_ms: int = 10_000, sndhwm: int = DATA_HWM, channel: str = "actors") -> None:
         self.run_id, self.log, self.data_address = run_id, log, data_address
-        self._topic = _topic(channel)
+        self._topic = channel_topic(channel)
         self.send_timeout_ms = send_timeout_ms
         self.dropped: collections.Counter[str] = collections.Counter()
         self._ctx = zmq.Context()
