@@ -1,0 +1,89 @@
+"""The shipped four-phase junction: it is what its build script writes, and it trains like a user's files."""
+from __future__ import annotations
+
+import importlib.util
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dist_tlc.config import load_config
+from dist_tlc.env.phases import green_phases
+from dist_tlc.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+NET_DIR = ROOT / "configs" / "nets" / "four_phase"
+CONFIG = ROOT / "configs" / "a3c_four_phase.toml"
+
+
+def _build_module():
+    spec = importlib.util.spec_from_file_location("build_four_phase", ROOT / "launch" / "build_four_phase.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _net_summary(path: Path) -> tuple:
+    """What the trainer depends on, not netconvert's formatting (which may change across SUMO versions)."""
+    root = ET.parse(path).getroot()
+    phases = tuple((p.get("state"), p.get("duration")) for p in root.find("tlLogic").iter("phase"))
+    conns = sorted((c.get("from"), c.get("to"), c.get("fromLane"), c.get("toLane"), c.get("linkIndex"))
+                   for c in root.iter("connection") if c.get("tl"))
+    lanes = sorted((l.get("id"), l.get("length")) for l in root.iter("lane") if not l.get("id").startswith(":"))
+    return phases, conns, lanes
+
+
+def test_shipped_files_are_what_the_build_script_writes(tmp_path):
+    _build_module().build(tmp_path)
+    assert _net_summary(NET_DIR / "four_phase.net.xml") == _net_summary(tmp_path / "four_phase.net.xml"), \
+        "rerun launch/build_four_phase.py"
+    for name in ("four_phase.rou.xml", "four_phase.sumocfg", "four_phase.con.xml"):
+        assert (NET_DIR / name).read_text() == (tmp_path / name).read_text(), f"{name}: rerun launch/build_four_phase.py"
+
+
+def test_four_greens_with_protected_lefts_and_asymmetric_flows():
+    scenario = load_scenario(load_config(CONFIG).scenario)
+    states = [p.get("state") for p in ET.parse(scenario.net_file).getroot().find("tlLogic").iter("phase")]
+    greens = green_phases(states)
+    assert len(greens) == 4, greens
+    protected_left_only = [g for g in greens if g.count("G") == 2 and "g" not in g]
+    assert len(protected_left_only) == 2, "one protected-left phase per road"
+    rates = {f.get("id"): float(f.get("probability")) for f in ET.parse(scenario.route_files[0]).getroot().iter("flow")}
+    assert len(rates) == 12  # 4 arms x (through, right, left)
+    main = sum(p for k, p in rates.items() if k[0] in "EW")
+    side = sum(p for k, p in rates.items() if k[0] in "NS")
+    assert main > 1.5 * side, "the main road carries more than the side road"
+
+
+@pytest.mark.sumo
+def test_episode_seeds_draw_different_arrivals_from_the_same_flows():
+    from dist_tlc.env import make_env
+
+    cfg = load_config(CONFIG, overrides={"scenario.episode_seconds": 200, "env.observation": "vector"})
+    inserted = []
+    with make_env(cfg) as env:
+        assert env.n_actions == 4
+        for seed in (0, 0, 1):
+            _, info = env.reset(seed=seed)
+            while "episode" not in info:
+                _, _, _, _, info = env.step(int(info["green"]))
+            inserted.append((info["episode"]["vehicles_finished"], info["episode"]["mean_waiting_time"]))
+    assert inserted[0] == inserted[1], "one seed, one episode"
+    assert inserted[0] != inserted[2], "another seed, other arrivals"
+
+
+@pytest.mark.sumo
+def test_camera_episode_on_the_four_phase_junction_shows_vehicles():
+    from dist_tlc.camera import VEHICLE
+    from dist_tlc.env import make_env
+
+    cfg = load_config(CONFIG, overrides={"scenario.episode_seconds": 120})
+    rng = np.random.default_rng(0)
+    with make_env(cfg) as env:
+        obs, info = env.reset(seed=3)
+        while "episode" not in info:
+            obs, _, _, _, info = env.step(int(rng.integers(env.n_actions)))
+    assert obs.shape == (cfg.env.frame_stack, cfg.env.frame_size, cfg.env.frame_size)
+    assert len(env.incoming) == 8, env.incoming
+    assert (obs[-1] == VEHICLE).sum() > 0, "vehicles queue on the approaches after two minutes"
