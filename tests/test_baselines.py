@@ -7,7 +7,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from dist_tlc.baselines import (Actuated, Controller, FixedTime, MaxPressure, Random, make_controller,
+from dist_tlc.baselines import (Actuated, Controller, FixedTime, MaxPressure, NetworkProgram, Random, make_controller,
                                 register_controller, registered_controllers)
 from dist_tlc.baselines import controllers as registry
 from dist_tlc.config import Config, load_config
@@ -74,6 +74,7 @@ def test_actuated_leaves_the_signal_to_sumo():
 def test_make_controller_specs():
     cfg = Config()
     for spec, cls, program in [("fixed-time", FixedTime, "agent"), ("actuated", Actuated, "actuated"),
+                               ("network-program", NetworkProgram, "network"),
                                ("max-pressure", MaxPressure, "agent"), ("random", Random, "agent")]:
         c = make_controller(spec, cfg)
         assert isinstance(c, cls) and isinstance(c, Controller) and c.program == program and c.name == spec
@@ -119,7 +120,7 @@ def test_checkpoint_controller_is_registered_and_replaceable_only_explicitly(mon
 
 # ------------------------------------------------------------------ real episodes
 @pytest.mark.sumo
-@pytest.mark.parametrize("spec", ["fixed-time", "actuated", "max-pressure", "random"])
+@pytest.mark.parametrize("spec", ["fixed-time", "actuated", "network-program", "max-pressure", "random"])
 def test_one_short_episode_of_each_baseline(spec):
     from dist_tlc.evaluate import evaluate
 
@@ -129,6 +130,8 @@ def test_one_short_episode_of_each_baseline(spec):
     assert row["vehicles_finished"] > 20 and row["teleports"] == 0
     if spec == "fixed-time":
         assert row["switches"] == 6, "6 steps per green: switches at decisions 7, 13, ..., 37"
+    if spec == "network-program":
+        assert row["switches"] == 4, "the paper net's own plan: a new green every 45 s"
 
 
 @pytest.mark.sumo

@@ -125,6 +125,17 @@ def test_actuated_program_is_stepped_with_none_and_changes_green_itself():
     assert {i["green"] for i in infos} == {NS, EW}
 
 
+def test_network_program_runs_the_plan_in_the_net_file():
+    """The paper net's own plan: 42 s of each green, 3 s of yellow, so the green changes every 45 s."""
+    with make(cfg_with(env__observation="vector"), program="network") as env:
+        rewards, infos = run_episode(env, [None] * 1000, seed=0)
+    greens = [i["green"] for i in infos]
+    assert len(rewards) == 300 // 5 and set(greens) == {NS, EW}
+    changes = [k for k in range(1, len(greens)) if greens[k] != greens[k - 1]]
+    assert infos[-1]["episode"]["switches"] == len(changes) == 6  # at t = 45, 90, ..., 270
+    assert all(b - a == 9 for a, b in zip(changes, changes[1:])), "45 s apart: 9 decisions of 5 s"
+
+
 def test_agent_program_rejects_none_and_a_second_env_in_the_process():
     with make(cfg_with()) as env:
         env.reset(seed=0)

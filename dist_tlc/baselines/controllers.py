@@ -1,11 +1,12 @@
 """Baseline signal controllers behind one small protocol, and a registry that builds them from specs.
 
 A controller is driven by the same loop as a learned policy: `reset(env)` after `env.reset`, then
-`act(obs, info)` before each `env.step`. A controller whose `program` is "actuated" lets SUMO's
-own actuated signal program run, and the env is stepped with `None`.
+`act(obs, info)` before each `env.step`. A controller whose `program` is "actuated" or "network"
+lets SUMO run a signal program (an actuated one built over the network's greens, or the one in the
+network file), and the env is stepped with `None`.
 
 Specs are strings, so a command line or a config can name any controller: "fixed-time",
-"fixed-time:20" (green seconds), "actuated", "max-pressure", "random", "random:7" (seed),
+"fixed-time:20" (green seconds), "actuated", "network-program", "max-pressure", "random", "random:7" (seed),
 "checkpoint:PATH". Code that brings a new kind (the trainer's checkpoints) plugs it in with
 `register_controller(prefix, factory)` instead of editing this file.
 """
@@ -22,13 +23,13 @@ from ..config import Config
 @runtime_checkable
 class Controller(Protocol):
     name: str
-    program: str  # "agent": act() picks the green; "actuated": SUMO's actuated program drives it
+    program: str  # "agent": act() picks the green; "actuated" / "network": a SUMO program drives it
 
     def reset(self, env: Any) -> None:
         """Called after env.reset(); may read env.n_actions, env.cfg.delta_t, env.greens."""
 
     def act(self, obs: np.ndarray, info: dict) -> int | None:
-        """The green phase index to request for the next decision step (None when actuated)."""
+        """The green phase index to request for the next decision step (None when SUMO drives)."""
 
 
 class FixedTime:
@@ -66,6 +67,21 @@ class Actuated:
 
     name = "actuated"
     program = "actuated"
+
+    def reset(self, env: Any) -> None:
+        pass
+
+    def act(self, obs: np.ndarray, info: dict) -> None:
+        return None
+
+
+class NetworkProgram:
+    """The signal program the network file ships with, run by SUMO as it is: the plan a junction
+    has today (netconvert writes a fixed-time plan: e.g. 33 s through greens and 6 s protected
+    lefts), against which a user's own network is usually judged."""
+
+    name = "network-program"
+    program = "network"
 
     def reset(self, env: Any) -> None:
         pass
@@ -177,6 +193,7 @@ def _checkpoint_placeholder(arg: str, cfg: Config) -> Controller:
 register_controller("fixed-time", lambda arg, cfg: FixedTime(_number("fixed-time:" + arg, arg, float) if arg else 30.0),
                     usage="fixed-time[:GREEN_SECONDS]")
 register_controller("actuated", _no_arg("actuated", Actuated))
+register_controller("network-program", _no_arg("network-program", NetworkProgram))
 register_controller("max-pressure", _no_arg("max-pressure", MaxPressure))
 register_controller("random", lambda arg, cfg: Random(_number("random:" + arg, arg, int) if arg else cfg.train.seed),
                     usage="random[:SEED]")

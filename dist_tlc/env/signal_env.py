@@ -27,7 +27,10 @@ from .phases import PhaseMachine, green_phases, yellow_between
 from .rewards import StepMeasures, reward
 from .spaces import Box, Discrete
 
-PROGRAMS = ("agent", "actuated")
+# "agent": step(action) picks the green; "actuated": SUMO's actuated program over the network's greens
+# (built by _actuated_file); "network": the signal program in the network file, as it is (for
+# netconvert's default type, a fixed-time plan). Under the last two, step(None) lets SUMO drive.
+PROGRAMS = ("agent", "actuated", "network")
 _VEH_VARS = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_LENGTH, tc.VAR_WIDTH, tc.VAR_LANE_ID,
              tc.VAR_ACCUMULATED_WAITING_TIME, tc.VAR_TIMELOSS]
 _LANE_VARS = [tc.LAST_STEP_VEHICLE_HALTING_NUMBER, tc.LAST_STEP_VEHICLE_NUMBER]
@@ -181,7 +184,7 @@ class SignalEnv:
         self._start(seed)
         if self.program == "actuated":
             libsumo.trafficlight.setProgram(self.tls_id, _ACTUATED_ID)
-        else:
+        elif self.program == "agent":
             self.phase.reset(0)
             self._shown = self.phase.state()
             libsumo.trafficlight.setRedYellowGreenState(self.tls_id, self._shown)
@@ -205,7 +208,7 @@ class SignalEnv:
         switched = False
         if self.program == "agent":
             if action is None:
-                raise ValueError("step(None) is only valid with program='actuated'")
+                raise ValueError("step(None) is only valid when SUMO drives the signal (program 'actuated' or 'network')")
             switched = self.phase.request(int(action))
         wait_added = 0.0
         sim_error = ""
@@ -236,7 +239,7 @@ class SignalEnv:
         r = reward(self.cfg.reward, measures) * self.cfg.reward_scale
         self._ep["reward_sum"] += r
         self._ep["decisions"] += 1
-        if self.program == "actuated":  # SUMO switched on its own: count changes of the green shown
+        if self.program != "agent":  # SUMO switched on its own: count changes of the green shown
             green_before = self._green_idx
             switched = self._current_green() != green_before
         self._ep["switches"] += int(switched)
@@ -288,7 +291,7 @@ class SignalEnv:
 
     def _read_shown_state(self) -> None:
         """Under SUMO's own program, read once per decision which state the signal shows."""
-        if self.program == "actuated":
+        if self.program != "agent":
             self._shown = libsumo.trafficlight.getRedYellowGreenState(self.tls_id)
 
     def _current_green(self) -> int:
