@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers import free_port, proc_parent_and_group
 
 from dist_tlc.rundir import RunDir, load_checkpoint
 
@@ -23,21 +24,19 @@ def _spawned_children(pid: int) -> list[int]:
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
             continue
+        stat = proc_parent_and_group(entry)
         try:
-            ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
             cmd = (entry / "cmdline").read_bytes()
-        except (OSError, IndexError, ValueError):
+        except OSError:
             continue
-        if ppid == pid and b"spawn_main" in cmd:
+        if stat is not None and stat[0] == pid and b"spawn_main" in cmd:
             out.append(int(entry.name))
     return out
 
 
 def _group_of(entry: Path) -> int | None:
-    try:
-        return int((entry / "stat").read_text().rsplit(")", 1)[1].split()[2])
-    except (OSError, IndexError, ValueError):
-        return None
+    stat = proc_parent_and_group(entry)
+    return None if stat is None else stat[1]
 
 
 def test_sigkill_of_an_actor_mid_run_is_restarted(tmp_path):
@@ -313,13 +312,6 @@ def test_an_actor_pauses_while_no_learner_publishes(tmp_path):
 def test_a_remote_actor_survives_a_learner_restart(tmp_path):
     """SIGKILL the learner, --resume it on the same ports: the remote (--connect) actor process
     pauses, rejoins the new learner on its own, and its gradients are applied again."""
-    import socket
-
-    def free_port() -> int:
-        with socket.socket() as s:
-            s.bind(("127.0.0.1", 0))
-            return s.getsockname()[1]
-
     data_port, param_port = free_port(), free_port()
     ports = ["--set", f"transport.data_port={data_port}", "--set", f"transport.param_port={param_port}"]
     common = ["--config", str(SMOKE), "--set", "a3c.rollout_steps=8", "--set", "train.eval_every_episodes=0",

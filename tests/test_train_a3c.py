@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from helpers import free_port
 
 from dist_tlc.config import load_config
 from dist_tlc.policy import build_policy
@@ -134,16 +135,9 @@ def test_a3c_learns_one_axis_demand_better_than_random(tmp_path):
     assert trained < 0.5 * rand, (trained, rand)
 
 
-def _free_port() -> int:
-    import socket
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.mark.slow
 def test_remote_actor_joins_with_connect(tmp_path):
-    data_port, param_port = _free_port(), _free_port()
+    data_port, param_port = free_port(), free_port()
     ports = ["--set", f"transport.data_port={data_port}", "--set", f"transport.param_port={param_port}"]
     common = ["--config", str(SMOKE), "--set", "a3c.rollout_steps=8", "--set", "train.eval_every_episodes=0"]
     run = tmp_path / "learner"

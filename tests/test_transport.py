@@ -3,13 +3,13 @@ from __future__ import annotations
 
 import json
 import logging
-import socket
 import stat
 import time
 
 import numpy as np
 import pytest
 import zmq
+from helpers import free_port
 
 from dist_tlc.transport import (CHANNEL_TOPICS, DTYPES, PROTOCOL_VERSION, ActorEndpoint, ClientKeys, InProcHub,
                                 InsecureBindError, LearnerEndpoint, Message, MessageError,
@@ -203,12 +203,6 @@ def test_no_zmtp_heartbeats_but_tcp_keepalive_on_every_socket(learner):
         for sock in (actor._push, actor._sub, learner._pull, learner._pub):
             assert sock.getsockopt(zmq.HEARTBEAT_IVL) == 0
             assert sock.getsockopt(zmq.TCP_KEEPALIVE) == 1 and 0 < sock.getsockopt(zmq.TCP_KEEPALIVE_IDLE) <= 60
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def test_actor_to_learner_and_params_back(learner):
