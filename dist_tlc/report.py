@@ -358,6 +358,21 @@ def reduction(baseline: float, agent: float) -> float:
     return (baseline - agent) / baseline * 100.0
 
 
+def cut_at(run: Run, minutes: float) -> Run:
+    """The run as it stood after `minutes` of wall-clock: runs of different lengths compared at one budget."""
+    if any(e.time_s is None for e in run.epochs):
+        raise ReportError(f"{run.path}: no wall-clock time per epoch ({run.time_source}), so --until-minutes "
+                          "cannot cut it")
+    kept = [e for e in run.epochs if e.time_s <= minutes * 60.0]
+    if not kept:
+        raise ReportError(f"{run.path}: no epoch was evaluated within the first {minutes:g} minutes")
+    note = (f"cut at {minutes:g} min (--until-minutes): epochs up to {kept[-1].epoch} of {run.epochs[-1].epoch}"
+            if len(kept) < len(run.epochs) else f"--until-minutes {minutes:g}: the whole run is within it")
+    total_s = None if run.total_s is None else min(run.total_s, minutes * 60.0)
+    total_steps = kept[-1].train_steps if len(kept) < len(run.epochs) else run.total_steps
+    return dataclasses.replace(run, epochs=kept, total_s=total_s, total_steps=total_steps, notes=[*run.notes, note])
+
+
 def last_k(run: Run, k: int) -> list[Epoch]:
     return run.epochs[-k:] if k > 0 else list(run.epochs)
 
@@ -647,13 +662,20 @@ def git_commit() -> str:
 
 def make_report(run_dirs: Sequence[str | Path], out: str | Path, last_k: int = 10,
                 baselines: Sequence[str] = DEFAULT_BASELINES, baseline_json: str | Path | None = None,
-                command: str | None = None, evaluate_fn: Evaluate | None = None) -> dict[str, Any]:
-    """Write the report for these runs into `out`; returns {"methods", "runs", "baselines", "files"}."""
+                command: str | None = None, evaluate_fn: Evaluate | None = None,
+                until_minutes: float | None = None) -> dict[str, Any]:
+    """Write the report for these runs into `out`; returns {"methods", "runs", "baselines", "files"}.
+
+    until_minutes: use only the epochs evaluated within that much wall-clock of each run."""
     if last_k < 1:
         raise ReportError(f"--last-k must be >= 1, got {last_k}")
+    if until_minutes is not None and not until_minutes > 0:
+        raise ReportError(f"--until-minutes must be > 0, got {until_minutes}")
     if not run_dirs:
         raise ReportError("no run directory given")
     runs = [load_run(p) for p in run_dirs]
+    if until_minutes is not None:
+        runs = [cut_at(r, until_minutes) for r in runs]
     specs = list(dict.fromkeys(s.strip() for s in baselines if s.strip()))
     for spec in specs:
         controller_name(spec, runs[0].cfg)  # a bad spec fails before anything is evaluated
@@ -670,7 +692,7 @@ def make_report(run_dirs: Sequence[str | Path], out: str | Path, last_k: int = 1
     write_epochs_csv(runs, ms, out / "epochs.csv")
     images = plot_all(ms, out)
     command = command or f"dist_tlc.report.make_report({[str(p) for p in run_dirs]!r}, {str(out)!r}, last_k={last_k}, " \
-                         f"baselines={specs!r}, baseline_json={baseline_json!r})"
+                         f"baselines={specs!r}, baseline_json={baseline_json!r}, until_minutes={until_minutes!r})"
     sources = sorted({f"  - {spec}: {src}" for (_, spec), src in bl.source.items()})
     report = [f"# Training report: {', '.join(m.name for m in ms if m.kind == 'agent')}", "",
               f"- generated {time.strftime('%Y-%m-%d %H:%M:%S %Z')} at git commit `{git_commit()}`",

@@ -31,12 +31,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--baselines", default=",".join(DEFAULT_BASELINES),
                     help=f"comma-separated controller specs, or 'none' (default {','.join(DEFAULT_BASELINES)})")
     ap.add_argument("--baseline-json", type=Path, help="reuse baseline rows from this file instead of evaluating")
+    ap.add_argument("--until-minutes", type=float, metavar="M",
+                    help="use only the epochs each run evaluated within its first M minutes of wall-clock "
+                         "(compares runs of different lengths at one budget)")
     args = ap.parse_args(argv)
     specs = [] if args.baselines.strip().lower() == "none" else [s for s in args.baselines.split(",") if s.strip()]
     command = shlex.join([sys.executable, *(sys.argv if argv is None else ["launch/report.py", *argv])])
     try:
         result = make_report(args.run_dirs, args.out, last_k=args.last_k, baselines=specs,
-                             baseline_json=args.baseline_json, command=f"{command}  (in {os.getcwd()})")
+                             baseline_json=args.baseline_json, command=f"{command}  (in {os.getcwd()})",
+                             until_minutes=args.until_minutes)
     except ReportError as e:
         print(f"error: {e}".replace("\n", " "), file=sys.stderr)
         return 2

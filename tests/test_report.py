@@ -145,6 +145,22 @@ def test_last_k_larger_than_the_run_uses_every_epoch(runs, tmp_path):
     assert cam["n"] == "5" and float(cam["delay_mean"]) == pytest.approx((90 + 25 + 45 + 10 + 5) / 5)
 
 
+def test_until_minutes_compares_runs_at_one_wall_clock_budget(runs, tmp_path):
+    camera, snn, given = runs
+    out = tmp_path / "out"
+    make_report([camera], out, last_k=2, baseline_json=given, evaluate_fn=no_sumo, until_minutes=3.5)
+    cam = read_table1(out)["A3C camera"]
+    assert cam["epochs"] == "2-3", "epochs 4 and 5 came after 3.5 minutes (240 s, 300 s)"
+    mean, std = stats([25.0, 45.0])  # epoch means of waiting time, epochs 2 and 3
+    assert float(cam["delay_mean"]) == pytest.approx(mean) and float(cam["delay_std"]) == pytest.approx(std)
+    learning = (out / "learning.md").read_text()
+    assert "cut at 3.5 min" in learning and "3.50 min wall-clock, 3000 train steps" in learning
+    with pytest.raises(ReportError, match="no epoch was evaluated within the first 0.5 minutes"):
+        make_report([camera], out, baseline_json=given, evaluate_fn=no_sumo, until_minutes=0.5)
+    with pytest.raises(ReportError, match="must be > 0"):
+        make_report([camera], out, baseline_json=given, evaluate_fn=no_sumo, until_minutes=0)
+
+
 def test_learning_md_gives_time_and_steps_to_first_beat_each_baseline(runs, tmp_path):
     camera, snn, given = runs
     out = tmp_path / "out"
