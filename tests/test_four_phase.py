@@ -87,3 +87,36 @@ def test_camera_episode_on_the_four_phase_junction_shows_vehicles():
     assert obs.shape == (cfg.env.frame_stack, cfg.env.frame_size, cfg.env.frame_size)
     assert len(env.incoming) == 8, env.incoming
     assert (obs[-1] == VEHICLE).sum() > 0, "vehicles queue on the approaches after two minutes"
+
+
+@pytest.mark.sumo
+def test_launcher_trains_and_evaluates_on_the_four_phase_files(tmp_path):
+    """The multiprocess launcher on a user's files: actors and evaluator load the network from the
+    run's own config.toml, whose relative sumocfg was resolved against the config file."""
+    import json
+    import subprocess
+    import sys
+
+    from dist_tlc.rundir import load_checkpoint
+
+    run = tmp_path / "run"
+    proc = subprocess.run([sys.executable, str(ROOT / "launch" / "train.py"), "--config", str(CONFIG),
+                           "--workers", "2", "--max-steps", "240", "--run-dir", str(run),
+                           "--set", "scenario.episode_seconds=100", "--set", "a3c.rollout_steps=8",
+                           "--set", "train.eval_every_episodes=2", "--set", "train.eval_episodes=1"],
+                          capture_output=True, text=True, timeout=240, cwd=tmp_path)  # not the repo: paths must resolve
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    resolved = load_config(run / "config.toml")
+    assert Path(resolved.scenario.sumocfg).is_absolute() and Path(resolved.scenario.sumocfg).is_file()
+    ckpt = sorted((run / "checkpoints").glob("ckpt_*.pt"))[-1]
+    state = load_checkpoint(ckpt)
+    assert state["counters"]["updates"] > 0
+    assert (run / "eval.csv").read_text().count("\n") >= 2, "at least one evaluation episode"
+    out = tmp_path / "rows.json"
+    ev = subprocess.run([sys.executable, str(ROOT / "launch" / "evaluate.py"), "--config",
+                         str(ROOT / "configs" / "four_phase_baselines.toml"), "--set", "scenario.episode_seconds=100",
+                         "--controller", f"checkpoint:{run},network-program", "--episodes", "1", "--json", str(out)],
+                        capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert ev.returncode == 0, ev.stderr[-2000:]
+    rows = json.loads(out.read_text())
+    assert len(rows) == 2 and all(r["decisions"] == 20 for r in rows)
