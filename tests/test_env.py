@@ -102,7 +102,7 @@ def test_episode_length_and_metrics_on_the_last_step():
     assert all("episode" not in i for i in infos[:-1]) and "episode" in infos[-1]
     ep = infos[-1]["episode"]
     for key in ("mean_queue", "mean_waiting_time", "mean_time_loss", "vehicles_finished", "vehicles_unfinished",
-                "mean_reward", "teleports", "switches", "decisions", "seed"):
+                "vehicles_pending", "mean_reward", "teleports", "switches", "decisions", "seed"):
         assert key in ep, key
     assert ep["decisions"] == n and ep["seed"] == 2 and ep["vehicles_finished"] > 0
     assert ep["mean_reward"] == pytest.approx(np.mean(rewards))
@@ -123,6 +123,17 @@ def test_actuated_program_is_stepped_with_none_and_changes_green_itself():
         rewards, infos = run_episode(env, [None] * 1000, seed=0)
     assert len(rewards) == 300 // 5 and "episode" in infos[-1]
     assert {i["green"] for i in infos} == {NS, EW}
+
+
+def test_a_starved_approach_that_spills_back_shows_as_pending_vehicles():
+    """With 40 m arms an approach held red fills to its start within a minute; vehicles that SUMO
+    then cannot insert are not in the network, so only vehicles_pending shows them."""
+    cfg = cfg_with(scenario__arm_length=40.0, env__observation="vector")
+    with make(cfg) as env:
+        _, starved = run_episode(env, [NS] * 1000, seed=0)
+        _, served = run_episode(env, ([NS] * 3 + [EW] * 3) * 100, seed=0)
+    assert starved[-1]["episode"]["vehicles_pending"] >= 10, starved[-1]["episode"]  # measured: 39
+    assert served[-1]["episode"]["vehicles_pending"] == 0, served[-1]["episode"]
 
 
 def test_network_program_runs_the_plan_in_the_net_file():

@@ -12,7 +12,7 @@ from dist_tlc.evaluate import format_table, metric_names, summarize
 
 ROOT = Path(__file__).resolve().parents[1]
 EPISODE_KEYS = ("mean_queue", "mean_waiting_time", "mean_time_loss", "vehicles_finished", "vehicles_unfinished",
-                "mean_reward", "teleports", "switches", "decisions")
+                "vehicles_pending", "mean_reward", "teleports", "switches", "decisions")
 
 
 def rows(controller, waits):

@@ -345,10 +345,13 @@ class SignalEnv:
             teleports = int(libsumo.simulation.getParameter("", "stats.teleports.total"))
         except (libsumo.TraCIException, ValueError):
             teleports = 0
+        # Vehicles due to depart that SUMO could not insert because their lane is full back to its
+        # start: a spill-back the waiting time above cannot see (they are not in the network yet).
+        pending = len(libsumo.simulation.getPendingVehicles())
         ep = self._ep
         return {"mean_queue": ep["queue_sum"] / max(ep["seconds"], 1),
                 "mean_waiting_time": wait / n, "mean_time_loss": loss / n,
-                "vehicles_finished": finished, "vehicles_unfinished": len(running),
+                "vehicles_finished": finished, "vehicles_unfinished": len(running), "vehicles_pending": pending,
                 "mean_reward": ep["reward_sum"] / max(ep["decisions"], 1),
                 "teleports": teleports, "switches": ep["switches"], "decisions": ep["decisions"],
                 "seed": self.seed}
