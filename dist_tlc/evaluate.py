@@ -1,7 +1,8 @@
 """Any controller x K scenario seeds -> tidy rows (one dict per episode), summaries and a table.
 
-A row is {"controller", "seed", and every metric of the env's info["episode"]} (DESIGN.md,
-Definitions), so rows from baselines and from learned policies compare column by column.
+A row is {"controller", "seed", every metric of the env's info["episode"] (DESIGN.md,
+Definitions), and "green_share": the share of decision steps that ended on each green phase, in
+program order}, so rows from baselines and from learned policies compare column by column.
 """
 from __future__ import annotations
 
@@ -34,12 +35,15 @@ def evaluate(cfg: Config, controller_spec: str | Controller, episodes: int, seed
         for k in range(episodes):
             obs, info = env.reset(seed=seed + k)
             controller.reset(env)
+            decisions_in = [0] * env.n_actions  # which green each decision step ended on
             while "episode" not in info:
                 obs, _, terminated, truncated, info = env.step(controller.act(obs, info))
+                decisions_in[int(info["green"])] += 1
                 if (terminated or truncated) and "episode" not in info:  # pragma: no cover - env contract
                     raise RuntimeError("episode ended without info['episode']")
             row = {"controller": controller.name, "seed": seed + k,
-                   **{key: v for key, v in info["episode"].items() if key != "seed"}}
+                   **{key: v for key, v in info["episode"].items() if key != "seed"},
+                   "green_share": [n / max(sum(decisions_in), 1) for n in decisions_in]}
             if "sim_error" in info:  # the episode was cut short: keep the row, say why
                 row["sim_error"] = info["sim_error"]
             rows.append(row)
@@ -76,6 +80,8 @@ def format_table(rows_by_controller: dict[str, list[dict]]) -> str:
     metrics = metric_names(r for rows in rows_by_controller.values() for r in rows)
     header = ["metric", *(f"{name} (n={len(rows)})" for name, rows in rows_by_controller.items())]
     body = [[m, *(_cell(summaries[c].get(m)) for c in rows_by_controller)] for m in metrics]
+    if any("green_share" in r for rows in rows_by_controller.values() for r in rows):
+        body.append(["green_share (per phase)", *(_shares(rows) for rows in rows_by_controller.values())])
     widths = [max(len(line[i]) for line in [header, *body]) for i in range(len(header))]
 
     def fmt(cells: list[str]) -> str:
@@ -83,6 +89,14 @@ def format_table(rows_by_controller: dict[str, list[dict]]) -> str:
                                  for i, (c, w) in enumerate(zip(cells, widths))) + " |"
     rule = "|" + "|".join("-" * (w + 1) + (":" if i else "-") for i, w in enumerate(widths)) + "|"
     return "\n".join([fmt(header), rule, *map(fmt, body)])
+
+
+def _shares(rows: list[dict]) -> str:
+    """Mean share of decision steps ending on each green phase, in program order: '41/0/59/0%'."""
+    shares = [r["green_share"] for r in rows if "green_share" in r]
+    if not shares:
+        return "-"
+    return "/".join(f"{100 * sum(col) / len(shares):.0f}" for col in zip(*shares)) + "%"
 
 
 def _cell(stat: tuple[float, float] | None) -> str:

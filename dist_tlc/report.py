@@ -593,7 +593,8 @@ PLOTS = {"reward": ("reward.png", "mean reward per decision", "Average reward du
          "delay": ("delay.png", "mean waiting time per vehicle (s)",
                    "Average cumulative delay per vehicle during evaluation (paper Fig. 4)"),
          "queue": ("queue.png", "mean queue (vehicles)", "Average queue length during evaluation (paper Fig. 5)")}
-BASELINE_STYLES = [("black", "--"), ("tab:brown", ":"), ("tab:purple", "-."), ("tab:gray", (0, (5, 2, 1, 2)))]
+BASELINE_STYLES = [("black", "--"), ("tab:brown", ":"), ("tab:purple", "-."), ("tab:gray", (0, (5, 2, 1, 2))),
+                   ("tab:olive", (0, (1, 1))), ("tab:cyan", (0, (3, 1, 1, 1, 1, 1)))]
 
 
 def plot_all(ms: list[Method], out: Path) -> list[str]:

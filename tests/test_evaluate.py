@@ -44,6 +44,16 @@ def test_format_table_marks_a_metric_a_controller_lacks():
                                       "| y      |           - | 2.00 ± 0.00 |"]
 
 
+def test_format_table_shows_the_mean_share_of_each_green():
+    a = [{"controller": "a", "x": 1.0, "green_share": [0.25, 0.75, 0.0]},
+         {"controller": "a", "x": 1.0, "green_share": [0.75, 0.25, 0.0]}]
+    table = format_table({"a": a, "b": [{"controller": "b", "x": 2.0}]})
+    cells = [c.strip() for c in table.splitlines()[-1].split("|")[1:4]]
+    assert cells == ["green_share (per phase)", "50/50/0%", "-"]
+    assert len({len(line) for line in table.splitlines()}) == 1, "every line has the same width"
+    assert metric_names(a) == ["x"], "a list is not a metric"
+
+
 def cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, str(ROOT / "launch" / "evaluate.py"), *args], cwd=ROOT,
                           capture_output=True, text=True, timeout=120)
@@ -60,6 +70,8 @@ def test_cli_runs_fixed_time_on_smoke_and_writes_json_rows(tmp_path):
     for r in rows:
         assert all(k in r for k in EPISODE_KEYS), r
         assert r["decisions"] == 200 // 5
+        assert len(r["green_share"]) == 2 and sum(r["green_share"]) == pytest.approx(1.0)
+        assert abs(r["green_share"][0] - 0.5) <= 0.1, "fixed-time gives both greens the same time"
     assert proc.stderr.count("episode ") == 2, proc.stderr
     assert "| mean_waiting_time" in proc.stdout and "fixed-time (n=2)" in proc.stdout
 
