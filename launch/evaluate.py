@@ -80,7 +80,8 @@ def main(argv: list[str] | None = None) -> int:
             key += "'"
         try:
             rows_by_controller[key] = evaluate(cfg, controller, args.episodes, seed, progress)
-        except (ScenarioError, SimulationError) as e:  # the user's files, or SUMO refusing them
+        except (ScenarioError, SimulationError, ValueError) as e:  # the user's files, SUMO refusing them, or a
+            # controller that does not fit the junction (max-pressure:0+5 on a 4-phase signal)
             return fail(e)
     print(format_table(rows_by_controller))
     if args.json:

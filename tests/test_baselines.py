@@ -65,6 +65,16 @@ def test_random_is_uniform_and_reproducible():
     assert counts.min() > 400, counts  # 500 expected each; 5 sigma is ~97
 
 
+def test_max_pressure_restricted_to_some_greens_never_picks_another():
+    c = MaxPressure((0, 2))
+    c.reset(fake_env(4))
+    assert c.act(None, {"action_pressures": [1.0, 9.0, 2.0, 9.0], "green": 0}) == 2, "1 and 3 are never chosen"
+    assert c.act(None, {"action_pressures": [1.0, 9.0, 1.0, 9.0], "green": 1}) == 0, "leaves a green it may not hold"
+    assert MaxPressure().act(None, {"action_pressures": [1.0, 9.0, 2.0, 9.0], "green": 0}) == 1
+    with pytest.raises(ValueError, match="green phases 0..1"):
+        MaxPressure((0, 2)).reset(fake_env(2))
+
+
 def test_actuated_leaves_the_signal_to_sumo():
     c = Actuated()
     c.reset(fake_env())
@@ -81,6 +91,8 @@ def test_make_controller_specs():
     assert make_controller("fixed-time:20", cfg).green_seconds == 20.0
     assert make_controller("fixed-time:20", cfg).name == "fixed-time:20"
     assert make_controller("random:9", cfg).seed == 9
+    assert make_controller("max-pressure:2+0", cfg).greens == (0, 2)
+    assert make_controller("max-pressure:2+0", cfg).name == "max-pressure:0+2"
     assert make_controller("random", load_config(None, {"train.seed": 5})).seed == 5
 
 
@@ -89,6 +101,8 @@ def test_make_controller_specs():
     ("fixed-time:soon", "not a number"),
     ("random:1.5", "not an integer"),
     ("actuated:3", "takes no argument"),
+    ("max-pressure:1", "at least two green phases"),
+    ("max-pressure:0+x", "not an integer"),
 ])
 def test_bad_specs_raise_value_error(spec, message):
     with pytest.raises(ValueError, match=message):

@@ -6,7 +6,8 @@ lets SUMO run a signal program (an actuated one built over the network's greens,
 network file), and the env is stepped with `None`.
 
 Specs are strings, so a command line or a config can name any controller: "fixed-time",
-"fixed-time:20" (green seconds), "actuated", "network-program", "max-pressure", "random", "random:7" (seed),
+"fixed-time:20" (green seconds), "actuated", "network-program", "max-pressure", "max-pressure:0+2" (only
+those greens), "random", "random:7" (seed),
 "checkpoint:PATH". Code that brings a new kind (the trainer's checkpoints) plugs it in with
 `register_controller(prefix, factory)` instead of editing this file.
 """
@@ -91,16 +92,29 @@ class NetworkProgram:
 
 
 class MaxPressure:
-    """Greedy max-pressure (Varaiya 2013): the green whose links have the largest in-out imbalance."""
+    """Greedy max-pressure (Varaiya 2013): the green whose links have the largest in-out imbalance.
 
-    name = "max-pressure"
+    greens: only these green phases (indices in program order) are ever chosen, e.g. (0, 2) for the
+    two through phases of a junction with protected lefts ("max-pressure:0+2")."""
+
     program = "agent"
 
+    def __init__(self, greens: tuple[int, ...] | None = None):
+        self.greens = None if greens is None else tuple(sorted(set(greens)))
+        self.name = "max-pressure" if self.greens is None else "max-pressure:" + "+".join(map(str, self.greens))
+        if self.greens is not None and len(self.greens) < 2:
+            raise ValueError(f"controller {self.name!r}: name at least two green phases")
+
     def reset(self, env: Any) -> None:
-        pass
+        if self.greens is not None and (self.greens[0] < 0 or self.greens[-1] >= env.n_actions):
+            raise ValueError(f"controller {self.name!r}: the junction has green phases 0..{env.n_actions - 1}")
 
     def act(self, obs: np.ndarray, info: dict) -> int:
         pressures = np.asarray(info["action_pressures"], np.float64)
+        if self.greens is not None:
+            allowed = np.full(len(pressures), False)
+            allowed[list(self.greens)] = True
+            pressures = np.where(allowed, pressures, -np.inf)
         current = int(info["green"])
         if pressures[current] >= pressures.max():  # ties keep the current green: no needless yellow
             return current
@@ -194,7 +208,13 @@ register_controller("fixed-time", lambda arg, cfg: FixedTime(_number("fixed-time
                     usage="fixed-time[:GREEN_SECONDS]")
 register_controller("actuated", _no_arg("actuated", Actuated))
 register_controller("network-program", _no_arg("network-program", NetworkProgram))
-register_controller("max-pressure", _no_arg("max-pressure", MaxPressure))
+def _max_pressure(arg: str, cfg: Config) -> Controller:
+    if not arg:
+        return MaxPressure()
+    return MaxPressure(tuple(_number("max-pressure:" + arg, g, int) for g in arg.split("+")))
+
+
+register_controller("max-pressure", _max_pressure, usage="max-pressure[:G+G+...]")
 register_controller("random", lambda arg, cfg: Random(_number("random:" + arg, arg, int) if arg else cfg.train.seed),
                     usage="random[:SEED]")
 register_controller("checkpoint", _checkpoint_placeholder, usage="checkpoint:PATH", placeholder=True)
