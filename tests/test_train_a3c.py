@@ -141,8 +141,9 @@ def test_remote_actor_joins_with_connect(tmp_path):
     ports = ["--set", f"transport.data_port={data_port}", "--set", f"transport.param_port={param_port}"]
     common = ["--config", str(SMOKE), "--set", "a3c.rollout_steps=8", "--set", "train.eval_every_episodes=0"]
     run = tmp_path / "learner"
+    # 2000 steps: under a loaded -n 2 run one actor once made all of 600 before the other was up
     learner = subprocess.Popen([sys.executable, str(ROOT / "launch" / "train.py"), *common, *ports, "--workers", "1",
-                                "--max-steps", "600", "--run-dir", str(run)], cwd=ROOT,
+                                "--max-steps", "2000", "--run-dir", str(run)], cwd=ROOT,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     remote = subprocess.Popen([sys.executable, str(ROOT / "launch" / "train.py"), *common, *ports, "--workers", "1",
                                "--connect", f"tcp://127.0.0.1:{data_port}", "--actor-id-offset", "1"], cwd=ROOT,
