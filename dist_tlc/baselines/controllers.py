@@ -63,11 +63,11 @@ class FixedTime:
         return self.target
 
 
-class Actuated:
-    """SUMO's gap-based actuated controller over the network's green phases (the env builds it)."""
+class _SumoDriven:
+    """A controller that leaves the signal to a SUMO program (`program`): the env is stepped with None."""
 
-    name = "actuated"
-    program = "actuated"
+    name = ""
+    program = ""
 
     def reset(self, env: Any) -> None:
         pass
@@ -76,19 +76,20 @@ class Actuated:
         return None
 
 
-class NetworkProgram:
+class Actuated(_SumoDriven):
+    """SUMO's gap-based actuated controller over the network's green phases (the env builds it)."""
+
+    name = "actuated"
+    program = "actuated"
+
+
+class NetworkProgram(_SumoDriven):
     """The signal program the network file ships with, run by SUMO as it is: the plan a junction
     has today (netconvert writes a fixed-time plan: e.g. 33 s through greens and 6 s protected
     lefts), against which a user's own network is usually judged."""
 
     name = "network-program"
     program = "network"
-
-    def reset(self, env: Any) -> None:
-        pass
-
-    def act(self, obs: np.ndarray, info: dict) -> None:
-        return None
 
 
 class MaxPressure:
