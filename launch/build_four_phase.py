@@ -27,7 +27,15 @@ ARMS = {"N": (0.0, ARM_M), "S": (0.0, -ARM_M), "E": (ARM_M, 0.0), "W": (-ARM_M, 
 # arm -> (through, right, left) exit arm, for traffic driving on the right
 TURNS = {"N": ("S", "W", "E"), "S": ("N", "E", "W"), "E": ("W", "N", "S"), "W": ("E", "S", "N")}
 # vehicles per second entering from each arm, per movement (through, right, left): main road E-W
-RATES = {"E": (0.07, 0.02, 0.03), "W": (0.07, 0.02, 0.03), "N": (0.035, 0.015, 0.02), "S": (0.035, 0.015, 0.02)}
+DEMANDS = {
+    # the shipped junction: left turns find gaps in the oncoming traffic
+    "main-side": {"E": (0.07, 0.02, 0.03), "W": (0.07, 0.02, 0.03), "N": (0.035, 0.015, 0.02),
+                  "S": (0.035, 0.015, 0.02)},
+    # twice the main road's left turns against 1.25x its oncoming through traffic: protected lefts matter
+    "heavy-left": {"E": (0.0875, 0.02, 0.06), "W": (0.0875, 0.02, 0.06), "N": (0.035, 0.015, 0.02),
+                   "S": (0.035, 0.015, 0.02)},
+}
+RATES = DEMANDS["main-side"]
 HORIZON_S = 100000  # flows run longer than any episode; the episode length cuts them
 
 
@@ -40,7 +48,8 @@ def netconvert_binary() -> str:
     return str(Path(sumo.SUMO_HOME) / "bin" / "netconvert")
 
 
-def build(out: Path) -> Path:
+def build(out: Path, demand: str = "main-side") -> Path:
+    rates = DEMANDS[demand]
     out.mkdir(parents=True, exist_ok=True)
     nodes = ['<node id="C" x="0" y="0" type="traffic_light"/>']
     nodes += [f'<node id="{a}" x="{x}" y="{y}" type="priority"/>' for a, (x, y) in ARMS.items()]
@@ -61,7 +70,7 @@ def build(out: Path) -> Path:
                     "--output.street-names", "false"], check=True, capture_output=True)
     flows = []
     for arm, (through, right, left) in TURNS.items():
-        for exit_arm, p in zip((through, right, left), RATES[arm]):
+        for exit_arm, p in zip((through, right, left), rates[arm]):
             flows.append(f'<flow id="{arm}{exit_arm}" from="{arm}2C" to="C2{exit_arm}" begin="0" end="{HORIZON_S}" '
                          f'probability="{p}" departLane="best" departSpeed="max"/>')
     (out / "four_phase.rou.xml").write_text("<routes>\n  " + "\n  ".join(flows) + "\n</routes>\n")
@@ -74,8 +83,10 @@ def build(out: Path) -> Path:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", type=Path, default=Path("configs/nets/four_phase"))
+    ap.add_argument("--demand", choices=sorted(DEMANDS), default="main-side",
+                    help="main-side: the shipped junction; heavy-left: configs/nets/four_phase_heavy_left")
     args = ap.parse_args()
-    print(build(args.out))
+    print(build(args.out, args.demand))
 
 
 if __name__ == "__main__":

@@ -34,12 +34,20 @@ def _net_summary(path: Path) -> tuple:
     return phases, conns, lanes
 
 
-def test_shipped_files_are_what_the_build_script_writes(tmp_path):
-    _build_module().build(tmp_path)
-    assert _net_summary(NET_DIR / "four_phase.net.xml") == _net_summary(tmp_path / "four_phase.net.xml"), \
+@pytest.mark.parametrize("demand, shipped", [("main-side", NET_DIR), ("heavy-left", NET_DIR.parent / "four_phase_heavy_left")])
+def test_shipped_files_are_what_the_build_script_writes(tmp_path, demand, shipped):
+    _build_module().build(tmp_path, demand)
+    assert _net_summary(shipped / "four_phase.net.xml") == _net_summary(tmp_path / "four_phase.net.xml"), \
         "rerun launch/build_four_phase.py"
     for name in ("four_phase.rou.xml", "four_phase.sumocfg", "four_phase.con.xml"):
-        assert (NET_DIR / name).read_text() == (tmp_path / name).read_text(), f"{name}: rerun launch/build_four_phase.py"
+        assert (shipped / name).read_text() == (tmp_path / name).read_text(), \
+            f"{shipped / name}: rerun launch/build_four_phase.py --demand {demand}"
+
+
+def test_heavy_left_demand_doubles_the_main_road_lefts():
+    demands = _build_module().DEMANDS
+    assert demands["heavy-left"]["E"][2] == 2 * demands["main-side"]["E"][2]
+    assert demands["heavy-left"]["N"] == demands["main-side"]["N"], "the side road is the same"
 
 
 def test_four_greens_with_protected_lefts_and_asymmetric_flows():
