@@ -124,6 +124,11 @@ def load_run(path: str | Path) -> Run:
     if skipped:
         notes.append(f"{len(skipped)} epoch(s) never evaluated (the evaluator skips to the newest when it falls "
                      f"behind): {_ranges(skipped)}")
+    bad = gridlock_signs(rows)
+    if bad:
+        where = sorted({int(e) for e in (_num(r.get("epoch")) for r in bad) if e is not None})
+        notes.append(f"gridlock signs in {len(bad)} of {len(rows)} evaluation episodes of the whole run (more than "
+                     f"one vehicle never inserted, or a teleport), epochs {_ranges(where)}")
     total_s, total_steps = _totals(p, epochs)
     return Run(p, cfg, run_label(cfg), epochs, source, total_s, total_steps, notes)
 
@@ -141,6 +146,12 @@ def _num(value: Any) -> float | None:
     except (TypeError, ValueError):
         return None
     return x if math.isfinite(x) else None
+
+
+def gridlock_signs(rows: Iterable[dict]) -> list[dict]:
+    """Episodes that ended with more than one vehicle SUMO could not insert (its lane full back to
+    its start) or with a teleport: no waiting-time mean shows these for what they are."""
+    return [r for r in rows if (_num(r.get("vehicles_pending")) or 0) > 1 or (_num(r.get("teleports")) or 0) > 0]
 
 
 def epoch_means(rows: list[dict], times: dict[int, float]) -> list[Epoch]:
@@ -564,6 +575,14 @@ def learning_md(runs: list[Run], baselines: Baselines, specs: Sequence[str]) -> 
                  f"- wall-clock per epoch from: {run.time_source}"]
         text += [f"- note: {n}" for n in run.notes]
         text.append("")
+    for key, by_spec in baselines.rows.items():
+        at = next((f" @ {r.path.name}" for r in runs if baseline_key(r.cfg, r.seeds) == key), "") \
+            if len(baselines.rows) > 1 else ""
+        for spec, rows in by_spec.items():
+            bad = gridlock_signs(rows)
+            if spec in specs and bad:
+                text.append(f"- baseline {spec}{at}: gridlock signs in {len(bad)} of {len(rows)} episodes (more than "
+                            f"one vehicle never inserted, or a teleport), seeds {', '.join(str(r.get('seed')) for r in bad)}")
     return "\n".join(text)
 
 

@@ -161,6 +161,26 @@ def test_until_minutes_compares_runs_at_one_wall_clock_budget(runs, tmp_path):
         make_report([camera], out, baseline_json=given, evaluate_fn=no_sumo, until_minutes=0)
 
 
+def test_gridlock_signs_in_runs_and_baselines_are_named(runs, tmp_path):
+    camera, _, _ = runs
+    text = (camera / "eval.csv").read_text().splitlines()
+    cols = text[0].split(",")
+    row = text[7].split(",")  # epoch 4, first episode
+    row[cols.index("teleports")] = "3"
+    (camera / "eval.csv").write_text("\n".join([*text[:7], ",".join(row), *text[8:]]) + "\n")
+    rows = baseline_rows()
+    rows[2]["vehicles_pending"] = 55  # actuated, seed 1000000
+    rows[3]["vehicles_pending"] = 1  # one vehicle due in the last second is not a spill-back
+    given = tmp_path / "given.json"
+    given.write_text(json.dumps(rows))
+    out = tmp_path / "out"
+    make_report([camera], out, baseline_json=given, evaluate_fn=no_sumo)
+    learning = (out / "learning.md").read_text()
+    assert "gridlock signs in 1 of 10 evaluation episodes of the whole run" in learning and "epochs 4" in learning
+    assert "baseline actuated: gridlock signs in 1 of 2 episodes" in learning and "seeds 1000000" in learning
+    assert "baseline fixed-time: gridlock" not in learning
+
+
 def test_learning_md_gives_time_and_steps_to_first_beat_each_baseline(runs, tmp_path):
     camera, snn, given = runs
     out = tmp_path / "out"
