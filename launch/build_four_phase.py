@@ -16,10 +16,11 @@ rates. Nothing in the trainer knows about this network: it is loaded through
 from __future__ import annotations
 
 import argparse
-import shutil
-import subprocess
-import sys
 from pathlib import Path
+
+import _path  # noqa: F401  (launch/_path.py: lets `python launch/...` run from a checkout without installing)
+
+from dist_tlc.scenario.netconvert import run_netconvert
 
 ARM_M = 200.0
 SPEED = 13.89
@@ -35,17 +36,7 @@ DEMANDS = {
     "heavy-left": {"E": (0.0875, 0.02, 0.06), "W": (0.0875, 0.02, 0.06), "N": (0.035, 0.015, 0.02),
                    "S": (0.035, 0.015, 0.02)},
 }
-RATES = DEMANDS["main-side"]
 HORIZON_S = 100000  # flows run longer than any episode; the episode length cuts them
-
-
-def netconvert_binary() -> str:
-    found = shutil.which("netconvert") or shutil.which("netconvert", path=str(Path(sys.executable).parent))
-    if found:
-        return found
-    import sumo  # the eclipse-sumo wheel ships the binaries
-
-    return str(Path(sumo.SUMO_HOME) / "bin" / "netconvert")
 
 
 def build(out: Path, demand: str = "main-side") -> Path:
@@ -64,10 +55,10 @@ def build(out: Path, demand: str = "main-side") -> Path:
     (out / "four_phase.edg.xml").write_text("<edges>\n  " + "\n  ".join(edges) + "\n</edges>\n")
     (out / "four_phase.con.xml").write_text("<connections>\n  " + "\n  ".join(conns) + "\n</connections>\n")
     net = out / "four_phase.net.xml"
-    subprocess.run([netconvert_binary(), "-n", str(out / "four_phase.nod.xml"), "-e", str(out / "four_phase.edg.xml"),
+    run_netconvert(["-n", str(out / "four_phase.nod.xml"), "-e", str(out / "four_phase.edg.xml"),
                     "-x", str(out / "four_phase.con.xml"), "-o", str(net), "--no-turnarounds", "true",
                     "--tls.default-type", "static", "--tls.left-green.time", "6", "--xml-validation", "never",
-                    "--output.street-names", "false"], check=True, capture_output=True)
+                    "--output.street-names", "false"])
     flows = []
     for arm, (through, right, left) in TURNS.items():
         for exit_arm, p in zip((through, right, left), rates[arm]):

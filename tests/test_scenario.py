@@ -2,9 +2,6 @@
 from __future__ import annotations
 
 import re
-import shutil
-import subprocess
-import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -15,18 +12,11 @@ from dist_tlc.config import ScenarioConfig, load_config
 from dist_tlc.env.phases import green_phases
 from dist_tlc.scenario import ScenarioError, load_scenario
 from dist_tlc.scenario import paper
+from dist_tlc.scenario.netconvert import run_netconvert
 
 ARMS = {"N": (0, 150), "S": (0, -150), "E": (150, 0), "W": (-150, 0)}
 # arm -> (through, right, left) exit arm, for traffic driving on the right
 TURNS = {"N": ("S", "W", "E"), "S": ("N", "E", "W"), "E": ("W", "N", "S"), "W": ("E", "S", "N")}
-
-
-def netconvert_binary() -> str:
-    found = shutil.which("netconvert") or shutil.which("netconvert", path=str(Path(sys.executable).parent))
-    if found:
-        return found
-    import sumo  # the eclipse-sumo wheel ships the binaries
-    return str(Path(sumo.SUMO_HOME) / "bin" / "netconvert")
 
 
 def netconvert(tmp: Path, centre_type: str, lanes: int = 1, connections: str = "", *extra: str) -> Path:
@@ -38,12 +28,12 @@ def netconvert(tmp: Path, centre_type: str, lanes: int = 1, connections: str = "
     (tmp / "j.nod.xml").write_text("<nodes>\n" + "\n".join(nodes) + "\n</nodes>\n")
     (tmp / "j.edg.xml").write_text("<edges>\n" + "\n".join(edges) + "\n</edges>\n")
     out = tmp / "j.net.xml"
-    cmd = [netconvert_binary(), "-n", str(tmp / "j.nod.xml"), "-e", str(tmp / "j.edg.xml"), "-o", str(out),
-           "--no-turnarounds", "true", "--xml-validation", "never", *extra]
+    args = ["-n", str(tmp / "j.nod.xml"), "-e", str(tmp / "j.edg.xml"), "-o", str(out),
+            "--no-turnarounds", "true", "--xml-validation", "never", *extra]
     if connections:
         (tmp / "j.con.xml").write_text(connections)
-        cmd += ["-x", str(tmp / "j.con.xml")]
-    subprocess.run(cmd, check=True, capture_output=True)
+        args += ["-x", str(tmp / "j.con.xml")]
+    run_netconvert(args)
     return out
 
 

@@ -9,12 +9,12 @@ inspectable and identical across SUMO versions.
 """
 from __future__ import annotations
 
-import shutil
-import subprocess
 import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from .netconvert import run_netconvert
 
 DATA_DIR = Path(__file__).parent / "data"
 PAPER_NET = DATA_DIR / "paper.net.xml"
@@ -46,23 +46,13 @@ def _edges_xml(speed: float) -> str:
 
 def build_paper_network(out: Path, arm_length: float = 200.0, speed_limit: float = 13.89) -> Path:
     """Run netconvert to write the paper network to `out` (needs the eclipse-sumo package)."""
-    netconvert = shutil.which("netconvert")
-    if netconvert is None:
-        try:
-            import sumo  # eclipse-sumo wheel ships the binaries
-            netconvert = str(Path(sumo.SUMO_HOME) / "bin" / "netconvert")
-        except ImportError as e:
-            raise RuntimeError("netconvert not found: install eclipse-sumo (pip install eclipse-sumo)") from e
     with tempfile.TemporaryDirectory() as tmp:
         nod, edg = Path(tmp) / "p.nod.xml", Path(tmp) / "p.edg.xml"
         nod.write_text(_nodes_xml(arm_length))
         edg.write_text(_edges_xml(speed_limit))
-        cmd = [netconvert, "-n", str(nod), "-e", str(edg), "-o", str(out), "--no-turnarounds", "true",
-               "--tls.default-type", "static", "--no-internal-links", "false", "--output.street-names", "false",
-               "--xml-validation", "never"]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise RuntimeError(f"netconvert failed ({' '.join(cmd)}):\n{proc.stderr}")
+        run_netconvert(["-n", str(nod), "-e", str(edg), "-o", str(out), "--no-turnarounds", "true",
+                        "--tls.default-type", "static", "--no-internal-links", "false",
+                        "--output.street-names", "false", "--xml-validation", "never"])
     return out
 
 
