@@ -402,6 +402,13 @@ class Method:
     reductions: dict[str, float] = field(default_factory=dict)  # "queue_vs_fixed-time" -> %
 
 
+def baseline_name(spec: str, key: str, runs: list[Run], baselines: Baselines) -> str:
+    """The spec, or with several scenarios "spec @ run" (the first run with that config and seeds)."""
+    if len(baselines.rows) == 1:
+        return spec
+    return f"{spec} @ {next(r for r in runs if baseline_key(r.cfg, r.seeds) == key).path.name}"
+
+
 def methods(runs: list[Run], baselines: Baselines, specs: Sequence[str], k: int) -> list[Method]:
     out: list[Method] = []
     names = [r.name for r in runs]
@@ -410,14 +417,12 @@ def methods(runs: list[Run], baselines: Baselines, specs: Sequence[str], k: int)
         name = run.name if names.count(run.name) == 1 else f"{run.name} ({run.path.name})"
         out.append(Method(name, "agent", len(used), {m: mean_std(getattr(e, m) for e in used) for m in METRICS},
                           baseline_key(run.cfg, run.seeds), run=run, epochs=_ranges([e.epoch for e in used])))
-    several = len(baselines.rows) > 1
     for key, by_spec in baselines.rows.items():
-        first = next(r for r in runs if baseline_key(r.cfg, r.seeds) == key)
         for spec in specs:
             rows = by_spec.get(spec, [])
             stats = {m: mean_std(float(r[col]) for r in rows if _num(r.get(col)) is not None)
                      for m, col in METRICS.items()}
-            name = f"{spec} @ {first.path.name}" if several else spec  # that run's config and seeds
+            name = baseline_name(spec, key, runs, baselines)
             out.append(Method(name, "baseline", len(rows), stats, key, spec=spec))
     fixed = {m.key: m for m in out if m.kind == "baseline" and m.spec in ("fixed-time", "fixed-time:30")}
     snns = [m for m in out if m.kind == "agent" and m.run.snn]
@@ -576,12 +581,10 @@ def learning_md(runs: list[Run], baselines: Baselines, specs: Sequence[str]) -> 
         text += [f"- note: {n}" for n in run.notes]
         text.append("")
     for key, by_spec in baselines.rows.items():
-        at = next((f" @ {r.path.name}" for r in runs if baseline_key(r.cfg, r.seeds) == key), "") \
-            if len(baselines.rows) > 1 else ""
         for spec, rows in by_spec.items():
             bad = gridlock_signs(rows)
             if spec in specs and bad:
-                text.append(f"- baseline {spec}{at}: gridlock signs in {len(bad)} of {len(rows)} episodes (more than "
+                text.append(f"- baseline {baseline_name(spec, key, runs, baselines)}: gridlock signs in {len(bad)} of {len(rows)} episodes (more than "
                             f"one vehicle never inserted, or a teleport), seeds {', '.join(str(r.get('seed')) for r in bad)}")
     return "\n".join(text)
 

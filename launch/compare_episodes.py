@@ -5,7 +5,8 @@
 
 For each controller: median and worst mean waiting time over its episodes, on how many seeds it
 waited longer than the reference controller on the same seed, and how many episodes ended with
-vehicles SUMO could not insert (`vehicles_pending`) or teleported (gridlock signs). A mean with a
+more than one vehicle SUMO could not insert (`vehicles_pending`) or a teleport (gridlock signs,
+as `dist_tlc.report.gridlock_signs` counts them). A mean with a
 large std can hide one gridlocked episode among many good ones; this shows it.
 """
 from __future__ import annotations
@@ -15,6 +16,10 @@ import json
 import statistics
 import sys
 from pathlib import Path
+
+import _path  # noqa: F401  (launch/_path.py: lets `python launch/...` run from a checkout without installing)
+
+from dist_tlc.report import gridlock_signs
 
 
 def compare(rows: list[dict], against: str, metric: str = "mean_waiting_time") -> list[dict]:
@@ -32,8 +37,7 @@ def compare(rows: list[dict], against: str, metric: str = "mean_waiting_time") -
                     "worst": max(values), "worse_than_ref": sum(float(eps[s][metric]) > float(ref[s][metric])
                                                                  for s in shared),
                     "shared_seeds": len(shared),
-                    "gridlock_signs": sum(1 for r in eps.values()
-                                          if r.get("vehicles_pending", 0) > 1 or r.get("teleports", 0) > 0)})
+                    "gridlock_signs": len(gridlock_signs(eps.values()))})
     return out
 
 

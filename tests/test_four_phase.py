@@ -1,12 +1,12 @@
 """The shipped four-phase junction: it is what its build script writes, and it trains like a user's files."""
 from __future__ import annotations
 
-import importlib.util
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import load_launch_script
 
 from dist_tlc.config import load_config
 from dist_tlc.env.phases import green_phases
@@ -15,13 +15,6 @@ from dist_tlc.scenario import load_scenario
 ROOT = Path(__file__).resolve().parent.parent
 NET_DIR = ROOT / "configs" / "nets" / "four_phase"
 CONFIG = ROOT / "configs" / "a3c_four_phase.toml"
-
-
-def _build_module():
-    spec = importlib.util.spec_from_file_location("build_four_phase", ROOT / "launch" / "build_four_phase.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def _net_summary(path: Path) -> tuple:
@@ -36,7 +29,7 @@ def _net_summary(path: Path) -> tuple:
 
 @pytest.mark.parametrize("demand, shipped", [("main-side", NET_DIR), ("heavy-left", NET_DIR.parent / "four_phase_heavy_left")])
 def test_shipped_files_are_what_the_build_script_writes(tmp_path, demand, shipped):
-    _build_module().build(tmp_path, demand)
+    load_launch_script("build_four_phase").build(tmp_path, demand)
     assert _net_summary(shipped / "four_phase.net.xml") == _net_summary(tmp_path / "four_phase.net.xml"), \
         "rerun launch/build_four_phase.py"
     for name in ("four_phase.rou.xml", "four_phase.sumocfg", "four_phase.con.xml"):
@@ -45,7 +38,7 @@ def test_shipped_files_are_what_the_build_script_writes(tmp_path, demand, shippe
 
 
 def test_heavy_left_demand_doubles_the_main_road_lefts():
-    demands = _build_module().DEMANDS
+    demands = load_launch_script("build_four_phase").DEMANDS
     assert demands["heavy-left"]["E"][2] == 2 * demands["main-side"]["E"][2]
     assert demands["heavy-left"]["N"] == demands["main-side"]["N"], "the side road is the same"
 

@@ -105,17 +105,20 @@ class MaxPressure:
         self.name = "max-pressure" if self.greens is None else "max-pressure:" + "+".join(map(str, self.greens))
         if self.greens is not None and len(self.greens) < 2:
             raise ValueError(f"controller {self.name!r}: name at least two green phases")
+        self._excluded: np.ndarray | None = None  # per green: True where it may not be chosen
 
     def reset(self, env: Any) -> None:
-        if self.greens is not None and (self.greens[0] < 0 or self.greens[-1] >= env.n_actions):
+        if self.greens is None:
+            return
+        if self.greens[0] < 0 or self.greens[-1] >= env.n_actions:
             raise ValueError(f"controller {self.name!r}: the junction has green phases 0..{env.n_actions - 1}")
+        self._excluded = np.full(env.n_actions, True)
+        self._excluded[list(self.greens)] = False
 
     def act(self, obs: np.ndarray, info: dict) -> int:
         pressures = np.asarray(info["action_pressures"], np.float64)
-        if self.greens is not None:
-            allowed = np.full(len(pressures), False)
-            allowed[list(self.greens)] = True
-            pressures = np.where(allowed, pressures, -np.inf)
+        if self._excluded is not None:
+            pressures = np.where(self._excluded, -np.inf, pressures)
         current = int(info["green"])
         if pressures[current] >= pressures.max():  # ties keep the current green: no needless yellow
             return current
