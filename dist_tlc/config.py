@@ -8,10 +8,12 @@ explains itself and can be resumed or re-evaluated from that file alone.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, get_type_hints
+from typing import Any, Iterable, Sequence, get_type_hints
 
 
 class ConfigError(ValueError):
@@ -68,8 +70,10 @@ class EnvConfig:
         if self.yellow_time >= self.delta_t:
             raise ConfigError(f"env.yellow_time ({self.yellow_time}) must be shorter than env.delta_t ({self.delta_t}) "
                               "so that a switch still shows some green within the decision step")
-        _choice("env.observation", self.observation, ("camera", "vector"))
-        _choice("env.reward", self.reward, ("delay_drop", "queue", "wait_added", "pressure"))
+        from .env.rewards import REWARDS  # the registries are the one place a name exists
+        from .observations import OBSERVATIONS
+        _choice("env.observation", self.observation, tuple(OBSERVATIONS))
+        _choice("env.reward", self.reward, tuple(REWARDS))
         _positive("env.reward_scale", self.reward_scale)
         _range("env.frame_size", self.frame_size, 36, 1024)
         _range("env.frame_stack", self.frame_stack, 1, 16)
@@ -161,7 +165,8 @@ class TrainConfig:
     runs_dir: str = doc("parent folder of run directories", "runs")
 
     def validate(self) -> None:
-        _choice("train.algo", self.algo, ("a3c", "apex"))
+        from .algos import ALGOS
+        _choice("train.algo", self.algo, tuple(ALGOS))
         _range("train.workers", self.workers, 1, 1024)
         _range("train.max_steps", self.max_steps, 0, 10**12)
         _range("train.max_minutes", self.max_minutes, 0.0, 10**7)
@@ -201,6 +206,13 @@ class TransportConfig:
         _positive("transport.restart_window_seconds", self.restart_window_seconds)
 
 
+# what actors, evaluator and learner of one run must agree on
+IDENTITY = ("scenario", "env", "model", "a3c", "apex", "train.algo")
+# what may differ between a run and its --resume: budgets, actor count, intervals, device, transport
+RESUMABLE = ("train.max_steps", "train.max_minutes", "train.workers", "train.log_every_seconds",
+             "train.checkpoint_every", "train.publish_every", "train.device", "transport.*")
+
+
 @dataclass
 class Config:
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
@@ -218,6 +230,29 @@ class Config:
             if dataclasses.is_dataclass(section):
                 section.validate()
         return self
+
+    def value(self, dotted: str) -> Any:
+        """The value of 'section.key', or of a whole 'section' as a dict."""
+        section, _, key = dotted.partition(".")
+        if section not in {f.name for f in _sections()}:
+            raise ConfigError(f"unknown section {section!r} in {dotted!r}")
+        obj = getattr(self, section)
+        if not key:
+            return dataclasses.asdict(obj)
+        if key not in {f.name for f in fields(obj)}:
+            raise ConfigError(f"unknown key {dotted!r}")
+        return getattr(obj, key)
+
+    def fingerprint(self, parts: Sequence[str] = IDENTITY, extra: dict[str, Any] | None = None) -> str:
+        """16 hex digits identifying the named sections / 'section.key' values (and `extra`).
+
+        The default, IDENTITY, is what every process of one run must agree on (a remote actor
+        with another config is refused); the report keys its baseline cache on the parts a
+        baseline episode depends on."""
+        data = {p: self.value(p) for p in parts}
+        if extra:
+            data["extra"] = extra
+        return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
 
     def to_toml(self) -> str:
         lines = [f"# resolved dist_tlc config (from {self.source or 'defaults'})"]
@@ -278,6 +313,49 @@ def load_config(path: str | Path | None = None, overrides: dict[str, Any] | None
     if path is not None:
         _resolve_paths(cfg, Path(path).parent)
     return cfg
+
+
+def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
+    """Command-line `--set section.key=value` items -> {section.key: value}. The value is read as
+    TOML (3e-4, true, "camera", [1, 2]); anything else is taken as a plain string."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"--set {item!r} must look like section.key=value")
+        try:
+            value = tomllib.loads(f"v = {raw}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw  # a bare word is a string
+        out[key.strip()] = value
+    return out
+
+
+def changed_keys(a: Config, b: Config) -> list[str]:
+    """'section.key' names whose values differ between two configs."""
+    return [f"{s.name}.{f.name}" for s in _sections() for f in fields(getattr(a, s.name))
+            if getattr(getattr(a, s.name), f.name) != getattr(getattr(b, s.name), f.name)]
+
+
+def resumable(key: str) -> bool:
+    return any(key == r or (r.endswith(".*") and key.startswith(r[:-1])) for r in RESUMABLE)
+
+
+def merge_for_resume(saved: Config, given: Config) -> Config:
+    """The config a resumed run continues with: the saved one, with the keys of RESUMABLE taken
+    from `given` (the command line). Any other key that differs is refused with one error, since
+    it would silently not apply (a new seed, scenario or learning rate is a new run)."""
+    changed = changed_keys(saved, given)
+    refused = [k for k in changed if not resumable(k)]
+    if refused:
+        shown = ", ".join(f"{k} ({saved.value(k)!r} -> {given.value(k)!r})" for k in refused[:5])
+        raise ConfigError(f"--resume cannot change {shown}{' ...' if len(refused) > 5 else ''}; only "
+                          f"{', '.join(RESUMABLE)} may change on resume (start a new run for the rest)")
+    out = dataclasses.replace(saved, **{s.name: dataclasses.replace(getattr(saved, s.name)) for s in _sections()})
+    for key in changed:
+        section, _, name = key.partition(".")
+        setattr(getattr(out, section), name, getattr(getattr(given, section), name))
+    return out
 
 
 def _resolve_paths(cfg: Config, base: Path) -> None:

@@ -1,6 +1,8 @@
-"""Evaluation during training (paper protocol): when the learner asks for epoch k, run the greedy
-policy of the newest parameters for `eval_episodes` episodes on the held-out evaluation seeds and
-send the rows back. Runs as its own process, or shares the actor's env in the debug mode."""
+"""The in-training evaluator (paper protocol): when the learner asks for epoch k, run the greedy
+policy of that epoch's parameters for `eval_episodes` episodes on the held-out evaluation seeds
+and send the rows back. The episodes are `episodes.run_episodes`, the loop `launch/evaluate.py`
+runs, so training-time rows carry the same columns. Runs as its own process, or shares the
+actor's env in the debug mode."""
 from __future__ import annotations
 
 import time
@@ -9,33 +11,25 @@ from typing import Any, Callable
 from torch import nn
 
 from .config import Config
+from .episodes import run_episodes
+from .events import EVALUATOR_ID
 from .models import load_arrays
-from .policy import greedy_action
+from .policy import GreedyPolicy
 from .transport import Message
+from .transport.messages import ActorTransport
 
-EVALUATOR_ID = -1
+__all__ = ["EVALUATOR_ID", "Evaluator", "eval_seeds"]
 
 
 def eval_seeds(cfg: Config) -> list[int]:
     return [cfg.train.eval_seed + j for j in range(cfg.train.eval_episodes)]
 
 
-def run_greedy_episodes(env: Any, model: nn.Module, seeds: list[int]) -> list[dict]:
-    rows = []
-    for seed in seeds:
-        obs, _ = env.reset(seed=seed)
-        while True:
-            obs, _, term, trunc, info = env.step(greedy_action(model, obs))
-            if term or trunc:
-                rows.append(dict(info["episode"]))
-                break
-    return rows
-
-
 class Evaluator:
-    def __init__(self, cfg: Config, model: nn.Module, env: Any, transport: Any, run_id: str,
+    def __init__(self, cfg: Config, model: nn.Module, env: Any, transport: ActorTransport, run_id: str,
                  env_free: Callable[[], bool] = lambda: True, last_epoch: int = 0):
         self.cfg, self.model, self.env, self.transport, self.run_id = cfg, model, env, transport, run_id
+        self.policy = GreedyPolicy(model, name=f"{cfg.train.algo}-{cfg.env.observation}")
         self.env_free = env_free
         self.last_epoch = last_epoch
         self.pending: Message | None = None
@@ -55,7 +49,7 @@ class Evaluator:
         msg, self.pending = self.pending, None
         load_arrays(self.model, msg.arrays)
         t0 = time.monotonic()
-        rows = run_greedy_episodes(self.env, self.model, eval_seeds(self.cfg))
+        rows = run_episodes(self.env, self.policy, eval_seeds(self.cfg))
         epoch = int(msg.meta["eval_epoch"])
         for row in rows:
             row.update(epoch=epoch, param_version=msg.param_version, train_steps=msg.meta.get("steps", 0),

@@ -16,7 +16,11 @@ __all__ = [
     "SNNTorso",
     "ActorCritic",
     "QNetwork",
+    "build_torso",
     "build_model",
+    "as_batch",
+    "action_scores",
+    "greedy_action",
     "state_to_arrays",
     "load_arrays",
     "grads_to_arrays",
@@ -37,6 +41,7 @@ class PaperCNN(nn.Module):
             raise ValueError(f"input_size must be >= 36, got {input_size}")
         self.in_channels = in_channels
         self.input_size = input_size
+        self.input_shape = (in_channels, input_size, input_size)
         self.conv = nn.Sequential(
             nn.Conv2d(in_channels, 16, kernel_size=8, stride=4),
             nn.ReLU(),
@@ -68,6 +73,7 @@ class SNNTorso(nn.Module):
         if in_dim < 1 or hidden < 1:
             raise ValueError(f"in_dim and hidden must be >= 1, got in_dim={in_dim}, hidden={hidden}")
         self.in_dim = in_dim
+        self.input_shape = (in_dim,)
         self.net = nn.Sequential(nn.Linear(in_dim, hidden), nn.ReLU())
         self.out_dim = hidden
 
@@ -123,8 +129,20 @@ class QNetwork(nn.Module):
         return self.value(h) + adv - adv.mean(dim=1, keepdim=True)
 
 
+def build_torso(obs_shape: tuple[int, ...], hidden: int = 64) -> nn.Module:
+    """The torso an observation's shape calls for: (stack, S, S) frames -> the paper's CNN;
+    a flat (d,) vector -> the shallow network (SNN) with `hidden` units."""
+    obs_shape = tuple(int(s) for s in obs_shape)
+    if len(obs_shape) == 3:
+        if obs_shape[1] != obs_shape[2]:
+            raise ValueError(f"frame observations must be (stack, S, S), got {obs_shape}")
+        return PaperCNN(in_channels=obs_shape[0], input_size=obs_shape[1])
+    if len(obs_shape) == 1:
+        return SNNTorso(obs_shape[0], hidden=hidden)
+    raise ValueError(f"no torso for observations of shape {obs_shape}: expected (stack, S, S) frames or a flat (d,) vector")
+
+
 def build_model(
-    obs_kind: str,
     head: str,
     obs_shape: tuple[int, ...],
     n_actions: int,
@@ -133,28 +151,37 @@ def build_model(
 ) -> nn.Module:
     """Build a network from plain arguments.
 
-    obs_kind: "camera" (obs_shape = (stack, S, S)) or "vector" (obs_shape = (d,)).
     head: "actor_critic" (A3C) or "q" (DQN; `dueling` allowed only here).
+    obs_shape: (stack, S, S) for camera frames, (d,) for vectors (`build_torso`).
     hidden: width of the SNN hidden layer (vector only).
     """
-    obs_shape = tuple(int(s) for s in obs_shape)
-    if obs_kind == "camera":
-        if len(obs_shape) != 3 or obs_shape[1] != obs_shape[2]:
-            raise ValueError(f"camera obs_shape must be (stack, S, S), got {obs_shape}")
-        torso: nn.Module = PaperCNN(in_channels=obs_shape[0], input_size=obs_shape[1])
-    elif obs_kind == "vector":
-        if len(obs_shape) != 1:
-            raise ValueError(f"vector obs_shape must be (d,), got {obs_shape}")
-        torso = SNNTorso(obs_shape[0], hidden=hidden)
-    else:
-        raise ValueError(f"obs_kind must be 'camera' or 'vector', got {obs_kind!r}")
     if head == "actor_critic":
         if dueling:
             raise ValueError("dueling=True only applies to head='q'")
-        return ActorCritic(torso, n_actions)
+        return ActorCritic(build_torso(obs_shape, hidden), n_actions)
     if head == "q":
-        return QNetwork(torso, n_actions, dueling=dueling)
+        return QNetwork(build_torso(obs_shape, hidden), n_actions, dueling=dueling)
     raise ValueError(f"head must be 'actor_critic' or 'q', got {head!r}")
+
+
+def input_shape(model: nn.Module) -> tuple[int, ...]:
+    """The observation shape a network built here takes."""
+    return tuple(model.torso.input_shape)
+
+
+def as_batch(obs: np.ndarray, device: torch.device | str = "cpu") -> torch.Tensor:
+    return torch.from_numpy(np.ascontiguousarray(obs)).unsqueeze(0).to(device)
+
+
+@torch.no_grad()
+def action_scores(model: nn.Module, obs: np.ndarray) -> torch.Tensor:
+    """Logits (actor-critic) or Q-values (Q network) for one observation, shape (A,)."""
+    out = model(as_batch(obs))
+    return (out[0] if isinstance(out, tuple) else out)[0]
+
+
+def greedy_action(model: nn.Module, obs: np.ndarray) -> int:
+    return int(torch.argmax(action_scores(model, obs)).item())
 
 
 # ---------------------------------------------------------------- wire helpers (dicts of numpy)

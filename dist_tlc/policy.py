@@ -1,80 +1,78 @@
-"""The agent's network as the config describes it, and how each role picks actions with it.
+"""The agent's network as the config describes it, and learned policies as controllers.
 
-Shared by actors (sampling / epsilon-greedy), the evaluator and checkpoint controllers (greedy),
-and the learner (which builds the same network without a simulator: shapes come from the
-network file via `signal_layout`).
+Shared by actors (through their algorithm's core), the evaluator and checkpoint controllers
+(greedy), and the learner, which builds the same network without a simulator: the observation's
+shape comes from the network file via `signal_layout`.
 """
 from __future__ import annotations
 
+import tomllib
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
 import numpy as np
-import torch
 from torch import nn
 
-from .config import Config
-from .models import build_model
+from .algos import get_algo
+from .config import Config, ConfigError, from_dict
+from .models import build_torso, greedy_action, input_shape
+from .observations import Observation, make_observation
 from .scenario import load_scenario, signal_layout
 
 
-def head_for(algo: str) -> str:
-    return "actor_critic" if algo == "a3c" else "q"
-
-
-def observation_shape(cfg: Config, n_incoming: int, n_actions: int) -> tuple[int, ...]:
-    e = cfg.env
-    if e.observation == "camera":
-        return (e.frame_stack, e.frame_size, e.frame_size)
-    return (n_incoming + n_actions,)
+def observation_spec(cfg: Config) -> Observation:
+    """The configured observation of the configured scenario's signal, without SUMO."""
+    greens, incoming = signal_layout(load_scenario(cfg.scenario))
+    return make_observation(cfg.env, len(incoming), len(greens))
 
 
 def policy_spec(cfg: Config) -> tuple[tuple[int, ...], int]:
     """(observation shape, number of actions) of the configured scenario, without SUMO."""
-    greens, incoming = signal_layout(load_scenario(cfg.scenario))
-    return observation_shape(cfg, len(incoming), len(greens)), len(greens)
+    obs = observation_spec(cfg)
+    return obs.shape, obs.n_actions
 
 
 def build_policy(cfg: Config, obs_shape: tuple[int, ...] | None = None, n_actions: int | None = None) -> nn.Module:
+    """The algorithm's network (its head) on the torso the observation's shape calls for."""
     if obs_shape is None or n_actions is None:
         obs_shape, n_actions = policy_spec(cfg)
-    return build_model(cfg.env.observation, head_for(cfg.train.algo), obs_shape, n_actions,
-                       dueling=cfg.model.dueling and cfg.train.algo == "apex", hidden=cfg.model.snn_hidden)
+    return get_algo(cfg.train.algo).network(build_torso(obs_shape, cfg.model.snn_hidden), n_actions, cfg.model)
 
 
-def as_batch(obs: np.ndarray, device: torch.device | str = "cpu") -> torch.Tensor:
-    return torch.from_numpy(np.ascontiguousarray(obs)).unsqueeze(0).to(device)
-
-
-@torch.no_grad()
-def action_scores(model: nn.Module, obs: np.ndarray) -> torch.Tensor:
-    """Logits (actor-critic) or Q-values (Q network) for one observation, shape (A,)."""
-    out = model(as_batch(obs))
-    return (out[0] if isinstance(out, tuple) else out)[0]
-
-
-def greedy_action(model: nn.Module, obs: np.ndarray) -> int:
-    return int(torch.argmax(action_scores(model, obs)).item())
-
-
-# ----------------------------------------------------------------- trained policies as controllers
+# ----------------------------------------------------------------- learned policies as controllers
 OBS_FIELDS = ("observation", "frame_size", "frame_stack", "fov_m")  # how the policy sees
 TIMING_FIELDS = ("delta_t", "yellow_time", "min_green")  # what its actions mean
 
 
-class CheckpointController:
+class GreedyPolicy:
+    """A controller (baselines.Controller) acting greedily with a live network: the in-training
+    evaluator's, and a checkpoint's once loaded."""
+
+    program = "agent"
+
+    def __init__(self, model: nn.Module, name: str = "agent", source: str = "the policy"):
+        self.model, self.name, self.source = model, name, source
+
+    def reset(self, env: Any) -> None:
+        want = input_shape(self.model)
+        if tuple(env.observation_space.shape) != want:
+            raise ValueError(f"{self.source}: the env's observations have shape {env.observation_space.shape}, "
+                             f"the policy expects {want}")
+
+    def act(self, obs: np.ndarray, info: dict) -> int:
+        return greedy_action(self.model, obs)
+
+
+class CheckpointController(GreedyPolicy):
     """The greedy policy of a checkpoint (a .pt file, or a run directory: its newest checkpoint).
 
     The env is built with the checkpoint's observation settings (`env_config`), so a camera agent
     and the baselines can share one evaluation command; the decision timing must already agree.
     """
 
-    program = "agent"
-
     def __init__(self, path: str, cfg: Config):
-        from dataclasses import replace
-        from pathlib import Path
-
-        from .config import ConfigError, from_dict
         from .rundir import RunDir, load_checkpoint
-        import tomllib
 
         p = Path(path)
         if p.is_dir():
@@ -93,31 +91,9 @@ class CheckpointController:
                                   f"the evaluation config has {getattr(cfg.env, f)}; make them equal")
         self.env_config = replace(cfg.env, **{f: getattr(trained.env, f) for f in OBS_FIELDS})
         self.trained_cfg = trained
-        self.model = build_policy(replace(cfg, env=self.env_config, train=trained.train, model=trained.model))
-        self.model.load_state_dict(state["model"])
-        self.model.eval()
-        self.name = f"{trained.train.algo}-{trained.env.observation}@{state['counters']['updates']}"
+        model = build_policy(replace(cfg, env=self.env_config, train=trained.train, model=trained.model))
+        model.load_state_dict(state["model"])
+        model.eval()
+        super().__init__(model, f"{trained.train.algo}-{trained.env.observation}@{state['counters']['updates']}",
+                         source=str(p))
         self.path = p
-
-    def reset(self, env: Any) -> None:
-        if env.observation_space.shape != tuple(self._obs_shape()):
-            raise ValueError(f"{self.path}: the env's observations have shape {env.observation_space.shape}, "
-                             f"the policy expects {self._obs_shape()}")
-
-    def _obs_shape(self) -> tuple[int, ...]:
-        first = next(self.model.parameters())
-        if self.env_config.observation == "camera":
-            return (self.env_config.frame_stack, self.env_config.frame_size, self.env_config.frame_size)
-        return (first.shape[1],)
-
-    def act(self, obs: np.ndarray, info: dict) -> int:
-        return greedy_action(self.model, obs)
-
-
-def _register() -> None:
-    from .baselines import register_controller
-    register_controller("checkpoint", lambda arg, cfg: CheckpointController(arg, cfg),
-                        usage="checkpoint:PATH")  # PATH: a .pt file or a run directory
-
-
-_register()

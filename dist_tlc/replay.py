@@ -358,6 +358,13 @@ class PrioritizedReplay:
         self._tree.update(pos[live], self._priority(td[live]))
 
     # ------------------------------------------------------------------ checkpoint
+    def rng_state(self) -> dict:
+        """The sampler's random stream (JSON-able): checkpoints keep it even without the contents."""
+        return self._rng.bit_generator.state
+
+    def set_rng_state(self, state: dict) -> None:
+        self._rng.bit_generator.state = state
+
     def _layout(self) -> np.ndarray:
         return np.array([self.capacity, self.frame_capacity, self.stack, self.ref_window,
                          *self.frame_shape], dtype=np.int64)

@@ -1,4 +1,4 @@
-"""One run = one directory: resolved config, log, metrics.csv, eval.csv, checkpoints.
+"""One run = one directory: resolved config, log, events, metrics.csv, eval.csv, checkpoints.
 
 Checkpoints are written atomically (temporary file, fsync, rename) and the last few are kept;
 loading falls back to the previous checkpoint when the newest is truncated or corrupt.
@@ -16,6 +16,8 @@ from typing import Any
 import torch
 
 from .config import Config, load_config
+from .events import append_event
+from .host import code_version, read_csv
 
 LOG = logging.getLogger("dist_tlc")
 KEEP_CHECKPOINTS = 3
@@ -46,6 +48,10 @@ class RunDir:
     def read_config(self) -> Config:
         return load_config(self.path / "config.toml")
 
+    def event(self, event: str, **fields: Any) -> None:
+        """Append one event to events.jsonl (events.py lists the kinds): what tools read."""
+        append_event(self.path, event, **fields)
+
     def log(self, line: str, echo: bool = True) -> None:
         with open(self.path / "log.txt", "a") as f:
             f.write(f"{time.strftime('%Y-%m-%dT%H:%M:%S')} {line}\n")
@@ -70,11 +76,7 @@ class RunDir:
             csv.writer(f).writerow([_fmt(row.get(c, "")) for c in cols])
 
     def read_rows(self, table: str) -> list[dict[str, str]]:
-        path = self.path / f"{table}.csv"
-        if not path.exists():
-            return []
-        with open(path, newline="") as f:
-            return list(csv.DictReader(f))
+        return read_csv(self.path / f"{table}.csv")
 
     # ------------------------------------------------------------- checkpoints
     def save_checkpoint(self, state: dict[str, Any], updates: int) -> Path:
@@ -103,20 +105,6 @@ class RunDir:
             except Exception as e:  # noqa: BLE001 - any unreadable file means: try the previous one
                 self.log(f"checkpoint {path.name} is unreadable ({type(e).__name__}: {e}); trying the previous one")
         return None
-
-
-def code_version() -> str:
-    """The git commit the package runs from (with '+changes' when the tree is dirty), or 'unknown'."""
-    import subprocess
-    root = Path(__file__).resolve().parent.parent
-    try:
-        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True,
-                              text=True, timeout=5).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
-                               capture_output=True, text=True, timeout=5).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    return (head + ("+changes" if dirty else "")) if head else "unknown"
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:

@@ -23,13 +23,17 @@ from typing import Any
 import numpy as np
 import torch
 
-from .actor import A3CActorCore, Actor, ApexActorCore, EpisodeRunner, train_seed
-from .config import Config, from_dict
-from .evaluator import EVALUATOR_ID, Evaluator
-from .learner import A3CLearnerCore, ApexLearnerCore, Learner, config_hash, resolve_device
-from .policy import build_policy, policy_spec
+from .actor import Actor, EpisodeRunner, train_seed
+from .algos import get_algo
+from .config import Config, from_dict, merge_for_resume
+from .evaluator import Evaluator
+from .events import EVALUATOR_ID, LEARNER_PROCESS, process_name
+from .host import code_version
+from .learner import Learner, resolve_device
+from .policy import build_policy, observation_spec
 from .rundir import RunDir
 from .transport import ActorEndpoint, ClientKeys, InProcHub, LearnerEndpoint, ServerKeys
+from .transport.messages import ActorTransport, LearnerTransport
 
 # ----------------------------------------------------------------- builders
 def make_env(cfg: Config):
@@ -37,29 +41,24 @@ def make_env(cfg: Config):
     return _make_env(cfg)
 
 
-def make_actor(cfg: Config, actor_id: int, transport: Any, run_id: str | None, first_episode: int = 0,
+def make_actor(cfg: Config, actor_id: int, transport: ActorTransport, run_id: str | None, first_episode: int = 0,
                env: Any = None, n_actors: int | None = None) -> Actor:
     env = env or make_env(cfg)
+    algo = get_algo(cfg.train.algo)
     model = build_policy(cfg, env.observation_space.shape, env.n_actions)
     seed = int(np.random.default_rng([cfg.train.seed, actor_id, 7]).integers(1 << 31))
-    if cfg.train.algo == "a3c":
-        core: Any = A3CActorCore(cfg, model, seed)
-    else:
-        core = ApexActorCore(cfg, model, actor_id, n_actors or cfg.train.workers, seed)
+    core = algo.make_actor_core(cfg, model, env.observation, actor_id, n_actors or cfg.train.workers, seed)
     runner = EpisodeRunner(env, lambda k: train_seed(cfg.train.seed, actor_id, k, cfg.train.eval_seed), first_episode)
-    return Actor(cfg, actor_id, core, runner, transport, run_id, config_hash=config_hash(cfg))
+    return Actor(cfg, actor_id, core, runner, transport, run_id, algo.message_kind, config_hash=cfg.fingerprint())
 
 
-def make_learner(cfg: Config, transport: Any, rundir: RunDir, run_id: str,
+def make_learner(cfg: Config, transport: LearnerTransport, rundir: RunDir, run_id: str,
                  resume: dict[str, Any] | None = None, echo: bool = True) -> Learner:
-    obs_shape, n_actions = policy_spec(cfg)
-    device = resolve_device(cfg.train.device)
-    model = build_policy(cfg, obs_shape, n_actions)
-    if cfg.train.algo == "a3c":
-        core: Any = A3CLearnerCore(cfg, model, device)
-    else:
-        core = ApexLearnerCore(cfg, model, device, obs_shape)
-    return Learner(cfg, core, transport, rundir, run_id, resume=resume, echo=echo)
+    algo = get_algo(cfg.train.algo)
+    observation = observation_spec(cfg)  # from the network file: the learner starts no simulation
+    model = build_policy(cfg, observation.shape, observation.n_actions)
+    core = algo.make_learner_core(cfg, model, observation, resolve_device(cfg.train.device))
+    return Learner(cfg, algo, core, transport, rundir, run_id, resume=resume, echo=echo)
 
 
 def _seed_everything(seed: int) -> None:
@@ -82,6 +81,7 @@ def run_debug(cfg: Config, rundir: RunDir, resume: dict[str, Any] | None = None,
                               actor.runner.env, hub.actor_side(EVALUATOR_ID, channel="evaluator"), run_id,
                               env_free=lambda: actor.runner.at_boundary, last_epoch=learner.eval_epoch)
     rundir.log(f"debug run {run_id}: {cfg.train.algo}, one actor, in-process transport", echo=echo)
+    rundir.event("start", run_id=run_id, algo=cfg.train.algo, mode="debug", workers=1, code=code_version())
     learner.publish(force=True)
     try:
         with learner.finishing():
@@ -141,7 +141,7 @@ def _name_process(name: str) -> None:
 def actor_main(cfg_text: str, actor_id: int, data_address: str, param_address: str, run_id: str | None,
                first_episode: int, n_actors: int, keys_dir: str, parent_pid: int) -> None:
     """Entry point of an actor process (spawned locally, or started on another host via --connect)."""
-    _name_process(f"dtlc-actor-{actor_id}")
+    _name_process(process_name(actor_id))
     _keep_freed_memory()
     logging.basicConfig(level=logging.WARNING, format="[%(asctime)s] %(message)s", datefmt="%H:%M:%S")
     torch.set_num_threads(1)
@@ -161,7 +161,7 @@ def actor_main(cfg_text: str, actor_id: int, data_address: str, param_address: s
 
 def evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id: str, last_epoch: int,
                    keys_dir: str, parent_pid: int) -> None:
-    _name_process("dtlc-evaluator")
+    _name_process(process_name(EVALUATOR_ID))
     _keep_freed_memory()
     torch.set_num_threads(1)
     cfg = _config_from_text(cfg_text)
@@ -223,21 +223,27 @@ class Supervisor:
             silent = now - max(seen, self.started_at[actor_id]) > timeout
             if proc.is_alive() and not silent:
                 continue
-            why = f"exited with code {proc.exitcode}" if not proc.is_alive() else f"silent for {timeout:.0f} s"
+            exit_code = None if proc.is_alive() else proc.exitcode
+            why = f"exited with code {exit_code}" if not proc.is_alive() else f"silent for {timeout:.0f} s"
             if proc.is_alive():
                 proc.kill()
                 proc.join(5)
             t = self.cfg.transport
             recent = [r for r in self.restarts.get(actor_id, []) if now - r < t.restart_window_seconds]
             name = "evaluator" if actor_id == EVALUATOR_ID else f"actor {actor_id}"
+            rd = self.learner.rundir
+            fields = dict(process=process_name(actor_id), actor_id=actor_id, why=why, exit_code=exit_code,
+                          time_s=round(self.learner.elapsed, 2))
             if len(recent) >= t.max_restarts:
-                self.learner.rundir.log(f"{name} {why}; restarted {len(recent)} times in the last "
-                                        f"{t.restart_window_seconds:.0f} s, leaving it down; training goes on without it")
+                rd.log(f"{name} {why}; restarted {len(recent)} times in the last "
+                       f"{t.restart_window_seconds:.0f} s, leaving it down; training goes on without it")
+                rd.event("gave_up", **fields, restarts_in_window=len(recent))
                 del self.procs[actor_id]
                 continue
             self.restarts[actor_id] = recent + [now]
-            self.learner.rundir.log(f"{name} {why}; restarting it under the same id ({len(recent) + 1} restarts "
-                                    f"in the last {t.restart_window_seconds:.0f} s)")
+            rd.log(f"{name} {why}; restarting it under the same id ({len(recent) + 1} restarts "
+                   f"in the last {t.restart_window_seconds:.0f} s)")
+            rd.event("restart", **fields, restarts_in_window=len(recent) + 1)
             self.start(actor_id)
 
     def stop(self, grace_s: float = 10.0) -> None:
@@ -253,7 +259,7 @@ class Supervisor:
 def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: dict[str, Any] | None = None,
                     echo: bool = True) -> Learner:
     torch.set_num_threads(1)  # 2-core machines: actors need the cores more than the learner's BLAS
-    _name_process("dtlc-learner")
+    _name_process(LEARNER_PROCESS)
     _keep_freed_memory()
     _seed_everything(cfg.train.seed)
     t = cfg.transport
@@ -266,6 +272,8 @@ def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: dict[str,
     rundir.log(f"run {run_id}: {cfg.train.algo}, {workers} actor processes; learner at {endpoint.data_address} "
                f"(params {endpoint.param_address}); remote actors join with "
                f"--connect {endpoint.data_address}", echo=echo)
+    rundir.event("start", run_id=run_id, algo=cfg.train.algo, mode="distributed", workers=workers,
+                 code=code_version(), address=endpoint.data_address)
     learner.publish(force=True)
     sup.start_all()
     learner.supervisor = sup  # type: ignore[attr-defined]
@@ -304,19 +312,24 @@ def run_remote_actors(cfg: Config, connect: str, workers: int, first_id: int = 0
 
 
 def open_run(cfg: Config, run_dir: str | Path | None, resume: str | Path | None) -> tuple[Config, RunDir, dict | None]:
-    """The run directory and, with --resume, the config and state saved in it."""
+    """The run directory and, with --resume, the config and state saved in it.
+
+    On resume, `cfg` is what the command line asks for (the run's config.toml, or --config, with
+    the flags and --set applied): keys of config.RESUMABLE (budgets, workers, intervals, device,
+    transport) are taken from it, and any other difference is refused with one ConfigError."""
     from .rundir import new_run_dir
     if resume:
         rd = RunDir(resume)
-        cfg_saved = rd.read_config()
+        cfg_run = merge_for_resume(rd.read_config(), cfg)
         loaded = rd.load_latest_checkpoint()
         if loaded is None:
             raise FileNotFoundError(f"--resume {resume}: no readable checkpoint in {rd.path / 'checkpoints'}")
         state, path = loaded
-        rd.log(f"resuming from {path.name}: {state['counters']['steps']} steps, {state['counters']['updates']} updates")
-        # budgets given now (on the command line) replace the saved ones
-        cfg_saved.train.max_steps, cfg_saved.train.max_minutes = cfg.train.max_steps, cfg.train.max_minutes
-        return cfg_saved, rd, state
+        c = state["counters"]
+        rd.write_config(cfg_run)  # what this segment runs with, so a later resume starts from it
+        rd.log(f"resuming from {path.name}: {c['steps']} steps, {c['updates']} updates")
+        rd.event("resume", checkpoint=path.name, steps=c["steps"], updates=c["updates"])
+        return cfg_run, rd, state
     rd = RunDir(run_dir or new_run_dir(cfg))
     rd.write_config(cfg)
     return cfg, rd, None

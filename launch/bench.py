@@ -150,7 +150,8 @@ def bench_config(args: argparse.Namespace, overrides: dict) -> Config:
 
 def run_trainer(args: argparse.Namespace, workers: int, overrides: dict) -> dict:
     """One `wiring.run_distributed` run of --seconds wall seconds; rates over its steady window."""
-    from dist_tlc import bench_util, wiring
+    from dist_tlc import wiring
+    from dist_tlc.tools import bench_util
     from dist_tlc.rundir import RunDir
 
     with tempfile.TemporaryDirectory(prefix="dist_tlc_bench_") as tmp:
@@ -233,8 +234,9 @@ def a3c_actor_costs(args: argparse.Namespace) -> dict:
     loss + backward) vs building the Message + send (encode + zmq), the learner's receive + decode and
     apply, the parameter publish, and the actor's poll + decode and load_arrays of those parameters."""
     import torch
-    from dist_tlc import bench_util, wiring
-    from dist_tlc.learner import A3CLearnerCore
+    from dist_tlc import wiring
+    from dist_tlc.tools import bench_util
+    from dist_tlc.algos.a3c import A3CLearnerCore
     from dist_tlc.models import grads_to_arrays, load_arrays, state_to_arrays
     from dist_tlc.policy import build_policy
     from dist_tlc.transport import ActorEndpoint, LearnerEndpoint, Message, encode
@@ -354,7 +356,7 @@ def a3c_actor_costs(args: argparse.Namespace) -> dict:
 
 
 def cmd_a3c(args: argparse.Namespace) -> int:
-    from dist_tlc import bench_util
+    from dist_tlc.tools import bench_util
     results: dict[str, Any] = {"command": " ".join(sys.argv), "machine": bench_util.machine(),
                                "seconds": args.seconds, "repeats": args.repeats, "warmup_s": args.warmup}
     if "costs" in args.parts:
@@ -377,7 +379,7 @@ def apex_memory(args: argparse.Namespace, cfg: Config) -> dict:
     """Bytes per stored transition of a PrioritizedReplay filled (past capacity, so eviction runs)
     with two actors' batches laid out as ApexActorCore sends them; allocated and as RSS growth."""
     import gc
-    from dist_tlc import bench_util
+    from dist_tlc.tools import bench_util
     from dist_tlc.replay import PrioritizedReplay
 
     s, stack, cap = cfg.env.frame_size, cfg.env.frame_stack, args.capacity
@@ -405,10 +407,6 @@ def apex_memory(args: argparse.Namespace, cfg: Config) -> dict:
           f"({out['rss_ratio_to_frame']:.3f}x); target <= 1.1x", flush=True)
     return out
 
-
-def _mem_available() -> int:
-    with open("/proc/meminfo") as f:
-        return next(int(line.split()[1]) * 1024 for line in f if line.startswith("MemAvailable:"))
 
 
 def max_capacity(budget: int, baseline: int, margin: int, frame_shape: tuple[int, int], stack: int) -> int:
@@ -448,7 +446,8 @@ def apex_learner(args: argparse.Namespace, cfg: Config, checkpoint_every: int) -
     train.publish_every updates to a live subscriber) vs bare_update, in alternating rounds."""
     import copy
     import torch
-    from dist_tlc import bench_util, wiring
+    from dist_tlc import wiring
+    from dist_tlc.tools import bench_util
     from dist_tlc.policy import build_policy
     from dist_tlc.rundir import RunDir
     from dist_tlc.transport import ActorEndpoint, LearnerEndpoint, Message
@@ -574,7 +573,7 @@ def apex_learner(args: argparse.Namespace, cfg: Config, checkpoint_every: int) -
 
 
 def cmd_apex(args: argparse.Namespace) -> int:
-    from dist_tlc import bench_util
+    from dist_tlc.tools import bench_util
     results: dict[str, Any] = {"command": " ".join(sys.argv), "machine": bench_util.machine(),
                                "seconds": args.seconds, "learner_seconds": args.learner_seconds,
                                "learner_rounds": args.learner_rounds,
@@ -601,12 +600,13 @@ def cmd_apex(args: argparse.Namespace) -> int:
 
 def apex_capacity(args: argparse.Namespace, cfg: Config, baseline: float) -> dict:
     """Largest replay capacity that fits in --budget-gib next to the learner's other memory."""
+    from dist_tlc.host import available_memory
     from dist_tlc.replay import PrioritizedReplay
     budget, margin = int(args.budget_gib * GIB), int(args.margin_gib * GIB)
     base = int(max(baseline, 0))
     frame_shape, stack = (cfg.env.frame_size,) * 2, cfg.env.frame_stack
     cap = max_capacity(budget, base, margin, frame_shape, stack)
-    avail = _mem_available()
+    avail = available_memory()
     # ApexLearnerCore refuses a capacity whose estimate exceeds 0.8 x MemAvailable at start
     accepted_here = max_capacity(int(0.8 * avail), 0, 0, frame_shape, stack)
     bpt = PrioritizedReplay.estimate_bytes(cap, frame_shape, stack) / cap

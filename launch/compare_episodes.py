@@ -6,7 +6,7 @@
 For each controller: median and worst mean waiting time over its episodes, on how many seeds it
 waited longer than the reference controller on the same seed, and how many episodes ended with
 more than one vehicle SUMO could not insert (`vehicles_pending`) or a teleport (gridlock signs,
-as `dist_tlc.report.gridlock_signs` counts them). A mean with a
+as `dist_tlc.tools.report.gridlock_signs` counts them). A mean with a
 large std can hide one gridlocked episode among many good ones; this shows it.
 """
 from __future__ import annotations
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import _path  # noqa: F401  (launch/_path.py: lets `python launch/...` run from a checkout without installing)
 
-from dist_tlc.report import gridlock_signs
+from dist_tlc.tools.report import gridlock_signs
 
 
 def compare(rows: list[dict], against: str, metric: str = "mean_waiting_time") -> list[dict]:

@@ -13,31 +13,14 @@ import argparse
 import json
 import sys
 import time
-import tomllib
 from pathlib import Path
 
 import _path  # noqa: F401  (launch/_path.py: lets `python launch/...` run from a checkout without installing)
 
-from dist_tlc.baselines import make_controller, registered_controllers
-from dist_tlc.config import ConfigError, load_config
+from dist_tlc.config import ConfigError, load_config, parse_overrides
 from dist_tlc.env import SimulationError
-from dist_tlc.evaluate import evaluate, format_table
+from dist_tlc.episodes import evaluate, format_table, make_controller, registered_controllers
 from dist_tlc.scenario import ScenarioError, load_scenario
-
-
-def parse_overrides(items: list[str]) -> dict:
-    """'section.key=value' -> {section.key: value}; the value is read as TOML, else as a plain string."""
-    out = {}
-    for item in items:
-        key, sep, raw = item.partition("=")
-        if not sep or not key.strip():
-            raise ConfigError(f"--set {item!r} must look like section.key=value")
-        try:
-            value = tomllib.loads(f"v = {raw}")["v"]
-        except tomllib.TOMLDecodeError:
-            value = raw
-        out[key.strip()] = value
-    return out
 
 
 def fail(error: Exception) -> int:

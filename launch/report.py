@@ -20,7 +20,7 @@ from pathlib import Path
 
 import _path  # noqa: F401  (launch/_path.py: lets `python launch/...` run from a checkout without installing)
 
-from dist_tlc.report import DEFAULT_BASELINES, ReportError, make_report
+from dist_tlc.tools.report import DEFAULT_BASELINES, ReportError, make_report
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -8,7 +8,7 @@
 Starts launch/train.py (its own process group) with --max-minutes, samples the RSS of the learner
 and each child and the learner's metrics.csv every --sample-every s, SIGKILLs one random actor
 (never the learner; the evaluator too with --kill-evaluator) at gaps drawn uniformly from
---kill-every (seeded), none in the last --quiet-tail s. Afterwards it reads log.txt, metrics.csv
+--kill-every (seeded), none in the last --quiet-tail s. Afterwards it reads events.jsonl, metrics.csv
 and the final checkpoint and writes soak.json, soak.md and soak.png into --report-dir (default
 RUN_DIR/soak). transport.max_restarts is raised to what the schedule needs unless --set gives it.
 
@@ -23,10 +23,9 @@ from pathlib import Path
 
 import _path  # noqa: F401  (launch/_path.py: lets `python launch/...` run from a checkout without installing)
 
-from dist_tlc.config import ConfigError, load_config
-from dist_tlc.soak import (Soak, SoakError, analyze, kill_schedule, parse_range, restarts_needed,
-                           write_outputs)
-from train import parse_set  # launch/train.py: --set is parsed exactly as the run will parse it
+from dist_tlc.config import ConfigError, load_config, parse_overrides
+from dist_tlc.tools.soak import (Soak, SoakError, analyze, kill_schedule, parse_range, restarts_needed,
+                                 write_outputs)
 
 TRAIN = Path(__file__).resolve().parent / "train.py"
 
@@ -64,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
             raise SoakError("--minutes and --sample-every must be > 0 and --workers >= 1")
         if args.out.exists() and any(args.out.iterdir()):
             raise SoakError(f"--out {args.out} exists and is not empty; a soak needs a fresh run directory")
-        overrides = parse_set(args.set)
+        overrides = parse_overrides(args.set)  # as train.py will parse them
         cfg = load_config(args.config, {**overrides, "train.workers": args.workers,
                                         "train.max_minutes": args.minutes})
         duration = 60.0 * args.minutes

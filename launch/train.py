@@ -12,23 +12,9 @@ import sys
 
 import _path  # noqa: F401
 
-from dist_tlc.config import ConfigError, describe, load_config
+from dist_tlc.config import ConfigError, describe, load_config, parse_overrides
 from dist_tlc.scenario import ScenarioError
 from dist_tlc.transport import TransportError
-
-
-def parse_set(items: list[str]) -> dict:
-    import tomllib
-    out = {}
-    for item in items:
-        key, sep, raw = item.partition("=")
-        if not sep:
-            raise ConfigError(f"--set {item!r}: expected section.key=value")
-        try:
-            out[key.strip()] = tomllib.loads(f"v = {raw}")["v"]
-        except tomllib.TOMLDecodeError:
-            out[key.strip()] = raw  # a bare word is a string
-    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -52,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
         print(describe())
         return 0
     try:
-        overrides = parse_set(args.set)
+        overrides = parse_overrides(args.set)
         for flag, key in (("workers", "train.workers"), ("algo", "train.algo"), ("max_steps", "train.max_steps"),
                           ("max_minutes", "train.max_minutes"), ("seed", "train.seed")):
             if getattr(args, flag) is not None:

@@ -37,3 +37,22 @@ def load_launch_script(name: str) -> ModuleType:
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
+
+
+FLOAT32_EPS = 2.0**-23  # torch.finfo(torch.float32).eps
+# Two float32 computations of the same gradient (a batched forward/backward against a
+# hand-written one) differ by summation-order noise, which depends on the CPU's kernels: seen up
+# to ~25 eps x the tensor's largest element. 1024 eps x that scale leaves room for other CPUs and
+# still flags a 1% change of one loss term's coefficient by a wide margin
+# (tests/test_train_a3c.py checks both).
+FLOAT32_NOISE_ULPS = 1024
+
+
+def float32_mismatch(got, want, ulps: float = FLOAT32_NOISE_ULPS) -> float:
+    """max |got - want| as a multiple of the float32 noise allowed for `want` (ulps x eps x max|want|):
+    <= 1 is the same value up to summation order, > 1 is a different value."""
+    scale = float(want.abs().max())
+    err = float((got - want).abs().max())
+    if scale == 0.0:
+        return 0.0 if err == 0.0 else float("inf")
+    return err / (ulps * FLOAT32_EPS * scale)

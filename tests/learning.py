@@ -6,7 +6,8 @@ from pathlib import Path
 import numpy as np
 
 from dist_tlc.config import load_config
-from dist_tlc.evaluator import run_greedy_episodes
+from dist_tlc.episodes import run_episodes
+from dist_tlc.policy import GreedyPolicy
 from dist_tlc.rundir import RunDir
 from dist_tlc.wiring import run_debug
 
@@ -46,6 +47,6 @@ def train_and_compare(tmp_path: Path, algo: str, steps: int) -> tuple[float, flo
     learner = run_debug(cfg, RunDir(tmp_path / f"{algo}-run"), echo=False)
     assert learner.core.updates > 0
     with make_env(cfg) as env:
-        trained = float(np.mean([r["mean_waiting_time"] for r in run_greedy_episodes(env, learner.core.model, EVAL_SEEDS)]))
+        trained = float(np.mean([r["mean_waiting_time"] for r in run_episodes(env, GreedyPolicy(learner.core.model), EVAL_SEEDS)]))
         rand = random_waiting(env, EVAL_SEEDS)
     return trained, rand

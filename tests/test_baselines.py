@@ -7,10 +7,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from dist_tlc.baselines import (Actuated, Controller, FixedTime, MaxPressure, NetworkProgram, Random, make_controller,
-                                register_controller, registered_controllers)
-from dist_tlc.baselines import controllers as registry
+from dist_tlc import episodes as registry
+from dist_tlc.baselines import Actuated, Controller, FixedTime, MaxPressure, NetworkProgram, Random
 from dist_tlc.config import Config, load_config
+from dist_tlc.episodes import make_controller, register_controller, registered_controllers
 
 
 def fake_env(n_actions=2, delta_t=5):
@@ -136,7 +136,7 @@ def test_checkpoint_controller_is_registered_and_replaceable_only_explicitly(mon
 @pytest.mark.sumo
 @pytest.mark.parametrize("spec", ["fixed-time", "actuated", "network-program", "max-pressure", "random"])
 def test_one_short_episode_of_each_baseline(spec):
-    from dist_tlc.evaluate import evaluate
+    from dist_tlc.episodes import evaluate
 
     cfg = load_config(None, {"scenario.episode_seconds": 200, "env.observation": "vector"})
     (row,) = evaluate(cfg, spec, episodes=1, seed=3)
@@ -152,7 +152,7 @@ def test_one_short_episode_of_each_baseline(spec):
 def test_adaptive_baselines_wait_less_than_fixed_time_on_the_paper_scenario():
     """Paper scenario (0.1 veh/s per direction), 4 seeds of 1000 s: actuated and max-pressure beat
     the 30 s fixed-time split (measured: fixed-time ~9.0 s, max-pressure ~5.0 s, actuated ~3.8 s)."""
-    from dist_tlc.evaluate import evaluate, summarize
+    from dist_tlc.episodes import evaluate, summarize
 
     cfg = load_config(Path(__file__).resolve().parents[1] / "configs" / "paper_baselines.toml")
     wait = {spec: summarize(evaluate(cfg, spec, episodes=4, seed=cfg.train.eval_seed))["mean_waiting_time"][0]

@@ -93,3 +93,34 @@ def test_every_shipped_config_loads_and_says_how_to_run_it(path):
     assert path.read_text().lstrip().startswith("#"), f"{path.name}: start with a comment saying what it is for"
     if cfg.env.observation == "vector" and cfg.train.algo in ("a3c", "apex") and "snn" in path.name:
         assert cfg.model.snn_hidden == 64  # the paper's SNN width
+
+
+def test_resume_takes_budgets_workers_and_transport_and_refuses_the_rest():
+    from dist_tlc.config import ConfigError, merge_for_resume
+    saved = load_config(None, {"train.seed": 3, "train.workers": 2, "a3c.lr": 1e-4})
+    given = load_config(None, {"train.seed": 3, "train.workers": 6, "a3c.lr": 1e-4, "train.max_minutes": 5.0,
+                               "transport.actor_timeout_seconds": 30.0})
+    merged = merge_for_resume(saved, given)
+    assert (merged.train.workers, merged.train.max_minutes, merged.transport.actor_timeout_seconds) == (6, 5.0, 30.0)
+    assert saved.train.workers == 2, "the saved config is not modified"
+    for key, value in (("train.seed", 4), ("a3c.lr", 3e-4), ("env.reward", "queue")):
+        other = load_config(None, {"train.seed": 3, "train.workers": 2, "a3c.lr": 1e-4, key: value})
+        with pytest.raises(ConfigError, match=rf"--resume cannot change {key}"):
+            merge_for_resume(saved, other)
+
+
+def test_fingerprint_names_what_it_covers():
+    a, b = load_config(None), load_config(None, {"train.workers": 7, "transport.data_port": 5555})
+    assert a.fingerprint() == b.fingerprint(), "actor count and ports are not part of a run's identity"
+    c = load_config(None, {"a3c.lr": 3e-4})
+    assert a.fingerprint() != c.fingerprint()
+    assert a.fingerprint(("scenario",)) == c.fingerprint(("scenario",))
+    assert a.fingerprint(("scenario",), extra={"seeds": [1]}) != a.fingerprint(("scenario",), extra={"seeds": [2]})
+
+
+def test_one_override_parser():
+    from dist_tlc.config import ConfigError, parse_overrides
+    assert parse_overrides(["a3c.lr=3e-4", "env.observation=vector", 'env.reward="queue"', "apex.double=true"]) == \
+        {"a3c.lr": 3e-4, "env.observation": "vector", "env.reward": "queue", "apex.double": True}
+    with pytest.raises(ConfigError, match="section.key=value"):
+        parse_overrides(["a3c.lr"])

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from dist_tlc.evaluate import format_table, metric_names, summarize
+from dist_tlc.episodes import format_table, metric_names, summarize
 
 ROOT = Path(__file__).resolve().parents[1]
 EPISODE_KEYS = ("mean_queue", "mean_waiting_time", "mean_time_loss", "vehicles_finished", "vehicles_unfinished",

@@ -32,10 +32,10 @@ def test_paper_cnn_param_count_by_hand():
 
 def test_camera_shapes_actor_critic_and_q():
     torch.manual_seed(0)
-    ac = build_model("camera", "actor_critic", (4, 128, 128), n_actions=4)
+    ac = build_model("actor_critic", (4, 128, 128), n_actions=4)
     logits, value = ac(_frames())
     assert logits.shape == (2, 4) and value.shape == (2,)
-    q = build_model("camera", "q", (4, 128, 128), n_actions=3, dueling=True)
+    q = build_model("q", (4, 128, 128), n_actions=3, dueling=True)
     assert q(_frames()).shape == (2, 3)
 
 
@@ -58,25 +58,25 @@ def test_uint8_scaled_by_255():
 
 def test_vector_shapes():
     torch.manual_seed(0)
-    net = build_model("vector", "actor_critic", (12,), n_actions=4)
+    net = build_model("actor_critic", (12,), n_actions=4)
     assert isinstance(net.torso, SNNTorso) and net.torso.out_dim == 64
     logits, value = net(torch.rand(5, 12))
     assert logits.shape == (5, 4) and value.shape == (5,)
-    q = build_model("vector", "q", (12,), n_actions=4, hidden=32)
+    q = build_model("q", (12,), n_actions=4, hidden=32)
     assert q(torch.rand(5, 12)).shape == (5, 4)
     # 12*32+32 + 32*4+4 = 416 + 132
     assert sum(p.numel() for p in q.parameters()) == 548
 
 
 def test_build_model_bad_arguments():
-    with pytest.raises(ValueError, match="obs_kind"):
-        build_model("lidar", "q", (12,), 4)
+    with pytest.raises(ValueError, match="no torso"):
+        build_model("q", (4, 12), 4)  # neither frames nor a flat vector
     with pytest.raises(ValueError, match="head"):
-        build_model("vector", "pi", (12,), 4)
+        build_model("pi", (12,), 4)
     with pytest.raises(ValueError, match="dueling"):
-        build_model("vector", "actor_critic", (12,), 4, dueling=True)
-    with pytest.raises(ValueError, match="obs_shape"):
-        build_model("camera", "q", (4, 128, 64), 4)
+        build_model("actor_critic", (12,), 4, dueling=True)
+    with pytest.raises(ValueError, match=r"\(stack, S, S\)"):
+        build_model("q", (4, 128, 64), 4)
 
 
 def test_dueling_identity():
@@ -93,17 +93,17 @@ def test_dueling_identity():
 
 def test_deterministic_init():
     torch.manual_seed(3)
-    a = state_to_arrays(build_model("camera", "q", (4, 64, 64), 3))
+    a = state_to_arrays(build_model("q", (4, 64, 64), 3))
     torch.manual_seed(3)
-    b = state_to_arrays(build_model("camera", "q", (4, 64, 64), 3))
+    b = state_to_arrays(build_model("q", (4, 64, 64), 3))
     assert all(np.array_equal(a[k], b[k]) for k in a)
 
 
 def test_arrays_round_trip_gives_identical_outputs():
     torch.manual_seed(0)
-    src = build_model("camera", "actor_critic", (4, 64, 64), 4)
+    src = build_model("actor_critic", (4, 64, 64), 4)
     torch.manual_seed(1)
-    dst = build_model("camera", "actor_critic", (4, 64, 64), 4)
+    dst = build_model("actor_critic", (4, 64, 64), 4)
     x = _frames(size=64)
     assert not torch.allclose(src(x)[0], dst(x)[0])
     arrays = state_to_arrays(src)
@@ -119,7 +119,7 @@ def test_arrays_round_trip_gives_identical_outputs():
 
 
 def test_load_arrays_strict_mismatch():
-    net = build_model("vector", "q", (6,), 3)
+    net = build_model("q", (6,), 3)
     arrays = state_to_arrays(net)
     bad = dict(arrays)
     bad["q.weight"] = np.zeros((4, 64), dtype=np.float32)

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from dist_tlc.config import Config
-from dist_tlc.report import ReportError, baseline_key, crossings, epoch_times, load_run, make_report
+from dist_tlc.tools.report import ReportError, baseline_key, crossings, epoch_times, load_run, make_report
 
 ROOT = Path(__file__).resolve().parents[1]
 SEEDS = (1_000_000, 1_000_001)  # Config().train.eval_seed and the next: eval_episodes = 2
@@ -34,12 +34,12 @@ SNN = {1: [(7.0, 70.0, -0.7), (5.0, 50.0, -0.5)],
        2: [(5.5, 55.0, -0.6), (4.5, 45.0, -0.4)],
        3: [(4.0, 38.0, -0.5), (4.0, 42.0, -0.3)]}
 SNN_MEANS = {1: (6.0, 60.0, -0.6), 2: (5.0, 50.0, -0.5), 3: (4.0, 40.0, -0.4)}
-# SNN's eval.csv predates time_s: times come from log.txt, across midnight
-SNN_LOG = ["23:59:00 run 1234: a3c, 2 actor processes; learner at tcp://127.0.0.1:1",
-           "00:00:00 eval epoch 1 (params v3): waiting 60.00 s, queue 6.00, reward -0.600",
-           "00:00:05 steps 100 (20.0/s) | episodes 4 | updates 3 (0.6/s) | last eval waiting 60.00 s (epoch 1)",
-           "00:01:30 eval epoch 2 (params v9): waiting 50.00 s, queue 5.00, reward -0.500",
-           "00:03:00 eval epoch 3 (params v15): waiting 40.00 s, queue 4.00, reward -0.400"]
+# SNN's eval.csv has no time_s: times come from the run's eval events
+SNN_EVENTS = [{"event": "start", "run_id": "1234", "algo": "a3c", "mode": "distributed", "workers": 2},
+              {"event": "eval", "epoch": 1, "param_version": 3, "mean_waiting_time": 60.0, "time_s": 60.0},
+              {"event": "checkpoint", "updates": 3, "steps": 100, "time_s": 65.0},
+              {"event": "eval", "epoch": 2, "param_version": 9, "mean_waiting_time": 50.0, "time_s": 150.0},
+              {"event": "eval", "epoch": 3, "param_version": 15, "mean_waiting_time": 40.0, "time_s": 240.0}]
 
 # baseline episodes on SEEDS: (queue, waiting, reward); means by hand in BASE_MEANS
 BASE = {"fixed-time": [(4.0, 38.0, -0.45), (6.0, 42.0, -0.55)],
@@ -51,7 +51,7 @@ BASE_MEANS = {"fixed-time": (5.0, 40.0, -0.5), "actuated": (2.5, 22.0, -0.25), "
 
 
 def make_run(path: Path, epochs: dict, at: dict | None, observation: str = "camera", algo: str = "a3c",
-             log: list[str] | None = None, eval_seed: int = SEEDS[0]) -> Path:
+             events: list[dict] | None = None, eval_seed: int = SEEDS[0]) -> Path:
     path.mkdir(parents=True)
     cfg = Config()
     cfg.train.eval_episodes, cfg.train.algo, cfg.train.eval_seed = 2, algo, eval_seed
@@ -77,8 +77,8 @@ def make_run(path: Path, epochs: dict, at: dict | None, observation: str = "came
         last = max(epochs)
         w.writerow([15.0, 250, 3, "", ""])
         w.writerow([(at[last][0] if at else 200.0) + 10.0, 5500 if at else 400, 10 * last, last, 1.0])
-    if log:
-        (path / "log.txt").write_text("\n".join(log) + "\n")
+    if events:
+        (path / "events.jsonl").write_text("".join(json.dumps({"wall": 0.0, **e}) + "\n" for e in events))
     return path
 
 
@@ -90,7 +90,7 @@ def baseline_rows(seeds=SEEDS) -> list[dict]:
 @pytest.fixture()
 def runs(tmp_path):
     camera = make_run(tmp_path / "a3c-camera", CAMERA, CAMERA_AT)
-    snn = make_run(tmp_path / "a3c-vector", SNN, None, observation="vector", log=SNN_LOG)
+    snn = make_run(tmp_path / "a3c-vector", SNN, None, observation="vector", events=SNN_EVENTS)
     given = tmp_path / "baselines_given.json"
     given.write_text(json.dumps(baseline_rows()))
     return camera, snn, given
@@ -199,18 +199,18 @@ def test_learning_md_gives_time_and_steps_to_first_beat_each_baseline(runs, tmp_
     assert "| random | 3.00 | not reached | - | - | not at the end | - | - |" in cam
     assert "best epoch-mean waiting time: 5.00 s at epoch 5 (5.00 min, 5000 train steps)" in cam
     assert "total: 5.17 min wall-clock, 5500 train steps, 5 epochs evaluated" in cam
-    # SNN reaches 40.0 at epoch 3: equal to fixed-time is not below it. Its times come from log.txt (past midnight)
+    # SNN reaches 40.0 at epoch 3: equal to fixed-time is not below it. Its times come from its eval events
     assert "| fixed-time | 40.00 | not reached |" in snn_part
     assert "| actuated | 22.00 | not reached |" in snn_part
     assert "best epoch-mean waiting time: 40.00 s at epoch 3 (4.00 min, 300 train steps)" in snn_part
-    assert "log.txt" in snn_part
+    assert "events.jsonl" in snn_part
 
 
-def test_epoch_times_fall_back_to_log_then_metrics(runs, tmp_path):
+def test_epoch_times_fall_back_to_events_then_metrics(runs, tmp_path):
     _, snn, _ = runs
     rows = list(csv.DictReader(open(snn / "eval.csv")))
     assert epoch_times(snn, rows, [])[0] == {1: 60.0, 2: 150.0, 3: 240.0}
-    (snn / "log.txt").unlink()
+    (snn / "events.jsonl").unlink()
     with open(snn / "metrics.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["time_s", "train/steps", "eval/epoch"])
@@ -302,7 +302,7 @@ def test_unknown_baseline_spec_is_an_error(runs, tmp_path):
 def test_baselines_measure_the_same_with_vector_and_camera_observations():
     """Why baselines may be evaluated with vector observations: none of them looks at the frames."""
     from dist_tlc.config import load_config
-    from dist_tlc.evaluate import evaluate
+    from dist_tlc.episodes import evaluate
 
     rows = {}
     for obs in ("camera", "vector"):
@@ -315,6 +315,6 @@ def test_baselines_measure_the_same_with_vector_and_camera_observations():
 
 
 def test_table_numbers_show_float_noise_as_zero():
-    from dist_tlc.report import _v
+    from dist_tlc.tools.report import _v
     assert _v(4.46e-15) == "0" and _v(0.0) == "0"  # a converged greedy policy: identical epochs
     assert _v(0.0566) == "0.0566" and _v(-0.0589) == "-0.0589" and _v(2.8) == "2.80"

@@ -90,12 +90,14 @@ def test_replay_ratio_cap_limits_learner_updates_per_transition():
     import numpy as np
     import torch
 
-    from dist_tlc.learner import ApexLearnerCore
+    from dist_tlc.algos.apex import ApexLearnerCore
+    from dist_tlc.observations import make_observation
     from dist_tlc.policy import build_policy
     from dist_tlc.transport import Message
     cfg = load_config(SMOKE, {**APEX, "env.observation": "vector", "apex.max_replay_ratio": 1.0,
                               "apex.min_replay": 10})
-    core = ApexLearnerCore(cfg, build_policy(cfg, (6,), 2), torch.device("cpu"), (6,))
+    observation = make_observation(cfg.env, 4, 2)  # 4 lanes + 2 phases: (6,)
+    core = ApexLearnerCore(cfg, build_policy(cfg, observation.shape, 2), observation, torch.device("cpu"))
     rng = np.random.default_rng(0)
     serials = np.arange(40, dtype=np.int64)
     refs = serials[:, None]

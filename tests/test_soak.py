@@ -1,4 +1,4 @@
-"""dist_tlc.soak's pure parts on hand-made samples (no SUMO, no training, no torch); every
+"""dist_tlc.tools.soak's pure parts on hand-made samples (no SUMO, no training, no torch); every
 expected number is worked out by hand in the comment next to it."""
 from __future__ import annotations
 
@@ -6,10 +6,10 @@ import math
 
 import pytest
 
-from dist_tlc.soak import (MIB, ProcInfo, SoakError, clock_lag, descendants, kill_schedule, killable,
-                           match_comebacks, match_restart_lines, memory_summary, parse_log, parse_range,
-                           parse_stat, rate_between, render_md, restarts_needed, role_of, role_totals,
-                           throughput_around, update_accounting, verdict)
+from dist_tlc.tools.soak import (MIB, ProcInfo, SoakError, clock_lag, descendants, kill_schedule, killable,
+                                 match_comebacks, match_restart_lines, memory_summary, parse_range, parse_stat,
+                                 rate_between, render_md, restarts_needed, role_of, role_totals, run_events,
+                                 throughput_around, update_accounting, verdict)
 
 # metrics.csv rows every 10 s: 20 decisions/s, a kill at t = 100 s, 5/s for the 10 s the victim
 # restarts, then 20/s again.  S(t): 0 at 0, 2000 at 100, 2050 at 110, 3050 at 160, 3850 at 200.
@@ -109,7 +109,7 @@ def test_update_accounting_a3c_lost_is_contributions_minus_updates():
     assert u["dropped_total"] == 4
     counters_bad = {**counters, "contributions": {"0": 160, "1": 141}}
     assert update_accounting(counters_bad, "a3c", done)["lost"] == 1  # 301 - 300
-    older = {**counters, "updates": 250, "steps": 4200}  # an older checkpoint than the 'done:' line
+    older = {**counters, "updates": 250, "steps": 4200}  # an older checkpoint than the 'done' event
     assert not update_accounting(older, "a3c", done)["final_matches_done"]
 
 
@@ -120,30 +120,46 @@ def test_update_accounting_apex_has_no_lost_check():
     assert update_accounting(None, "a3c", None)["checkpoint"] is False
 
 
-LOG = """\
-2026-01-05T10:00:00 run abc: a3c, 2 actor processes; learner at tcp://127.0.0.1:5555
-2026-01-05T10:01:01 actor 1 exited with code -9; restarting it under the same id (1 restarts in the last 600 s)
-2026-01-05T10:02:00 actor 0 silent for 60 s; restarting it under the same id (1 restarts in the last 600 s)
-2026-01-05T10:02:30 evaluator exited with code -9; restarted 5 times in the last 600 s, leaving it down; training goes on without it
-2026-01-05T10:03:00 dropped gradients from actor 1: stale (x1 so far)
-2026-01-05T10:03:05 done: 5000 steps, 25 episodes, 300 updates in 180.2 s; dropped {'stale': 3, 'duplicate': 1}
-"""
+T0 = 1767607200.0  # 2026-01-05T10:00:00 UTC
+EVENTS = [
+    {"event": "start", "wall": T0, "run_id": "abc", "algo": "a3c", "mode": "distributed", "workers": 2},
+    {"event": "restart", "wall": T0 + 61, "process": "dtlc-actor-1", "actor_id": 1, "why": "exited with code -9",
+     "exit_code": -9, "restarts_in_window": 1},
+    {"event": "restart", "wall": T0 + 120, "process": "dtlc-actor-0", "actor_id": 0, "why": "silent for 60 s",
+     "exit_code": None, "restarts_in_window": 1},
+    {"event": "gave_up", "wall": T0 + 150, "process": "dtlc-evaluator", "actor_id": -1, "why": "exited with code -9",
+     "exit_code": -9, "restarts_in_window": 5},
+    {"event": "done", "wall": T0 + 185, "steps": 5000, "episodes": 25, "updates": 300, "seconds": 180.2,
+     "dropped": {"stale": 3, "duplicate": 1}, "seq_gaps": 2},
+]
 
 
-def test_parse_log():
-    log = parse_log(LOG)
+def test_run_events():
+    log = run_events(EVENTS)
     r = log["restarts"]
     assert [x["name"] for x in r] == ["dtlc-actor-1", "dtlc-actor-0"]
     assert r[0]["exit_code"] == -9 and r[1]["exit_code"] is None and r[1]["why"] == "silent for 60 s"
     assert r[1]["wall"] - r[0]["wall"] == 59.0
     assert [x["name"] for x in log["left_down"]] == ["dtlc-evaluator"]
     assert log["done"] == {"steps": 5000, "episodes": 25, "updates": 300, "seconds": 180.2,
-                           "dropped": {"stale": 3, "duplicate": 1}, "seq_gaps": None}
-    newer = LOG.replace("'duplicate': 1}", "'duplicate': 1}; messages missing in sequence 2")
-    assert parse_log(newer)["done"]["dropped"] == {"stale": 3, "duplicate": 1}
-    assert parse_log(newer)["done"]["seq_gaps"] == 2
-    assert parse_log(LOG.replace("{'stale': 3, 'duplicate': 1}", "none"))["done"]["dropped"] == {}
-    assert parse_log("2026-01-05T10:00:00 steps 10 (1.0/s)\n")["done"] is None
+                           "dropped": {"stale": 3, "duplicate": 1}, "seq_gaps": 2}
+    older = [{**e, "seq_gaps": None} if e["event"] == "done" else e for e in EVENTS]
+    assert run_events(older)["done"]["seq_gaps"] is None
+    none_dropped = [{**e, "dropped": {}} if e["event"] == "done" else e for e in EVENTS]
+    assert run_events(none_dropped)["done"]["dropped"] == {}
+    assert run_events(EVENTS[:1])["done"] is None
+
+
+def test_events_round_trip_through_a_run_directory(tmp_path):
+    from dist_tlc.events import append_event, read_events
+    for e in EVENTS:
+        append_event(tmp_path, e["event"], **{k: v for k, v in e.items() if k not in ("event", "wall")})
+    with open(tmp_path / "events.jsonl", "a") as f:
+        f.write('{"event": "restart", "wall": 1')  # a line being written as the soak reads
+    back = read_events(tmp_path)
+    assert [e["event"] for e in back] == [e["event"] for e in EVENTS]
+    assert run_events(back)["done"]["dropped"] == {"stale": 3, "duplicate": 1}
+    assert [e["process"] for e in read_events(tmp_path, ["restart"])] == ["dtlc-actor-1", "dtlc-actor-0"]
 
 
 KILLS = [{"n": 1, "t": 60.0, "name": "dtlc-actor-1", "pid": 12},
@@ -195,7 +211,7 @@ def test_verdict_fails_on_exit_code_lost_update_and_missing_comeback():
     kills[1] = {**kills[1], "back_pid": None}
     fails, _ = verdict(_summary(kills=kills))
     assert len(fails) == 1 and "dtlc-actor-0" in fails[0] and "never came back" in fails[0]
-    assert "no final 'done:' line" in verdict(_summary(done=None))[0][0]
+    assert "no final 'done' event" in verdict(_summary(done=None))[0][0]
     gaps = update_accounting({"steps": 5000, "episodes": 25, "updates": 300, "contributions": {"0": 150, "1": 150},
                               "seq_gaps": 3}, "a3c", {"steps": 5000, "updates": 300, "dropped": {}})
     assert gaps["seq_gaps"] == 3

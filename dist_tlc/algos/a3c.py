@@ -1,14 +1,31 @@
-"""A3C pieces (paper Algorithm 2; Mnih et al. 2016): n-step returns and the actor-critic loss.
+"""A3C (paper Algorithm 2; Mnih et al. 2016): the maths, the actor and learner cores, the registry entry.
 
-Gradient clipping: use torch.nn.utils.clip_grad_norm_ (re-exported here as `clip_grad_norm`).
+- `n_step_returns`, `a3c_loss`: pure functions, unit-tested against hand computations.
+- `A3CActorCore`: rolls out up to M decisions with the current policy, computes the
+  actor-critic gradient locally and sends it (message kind "gradients").
+- `A3CLearnerCore`: applies each gradient with Adam as it arrives, dropping those more than
+  `a3c.max_staleness` versions old.
+Gradient clipping: torch.nn.utils.clip_grad_norm_ (re-exported here as `clip_grad_norm`).
 """
 from __future__ import annotations
 
+from collections import deque
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
 import torch
 import torch.nn.functional as F
+from torch import nn
 from torch.nn.utils import clip_grad_norm_ as clip_grad_norm
 
-__all__ = ["n_step_returns", "a3c_loss", "clip_grad_norm"]
+from ..models import ActorCritic, as_batch, assign_grads, grads_to_arrays
+from .core import Algo, EpisodeStepper, make_adam, mean_stats
+
+if TYPE_CHECKING:
+    from ..config import Config, ModelConfig
+    from ..transport.messages import Message
+
+__all__ = ["n_step_returns", "a3c_loss", "clip_grad_norm", "A3CActorCore", "A3CLearnerCore", "ALGO"]
 
 
 def n_step_returns(
@@ -84,3 +101,120 @@ def a3c_loss(
         "advantage_mean": float(advantage.mean()),
     }
     return loss, stats
+
+
+class A3CActorCore:
+    """Paper Algorithm 2 on one actor: up to M steps with the current policy, then one gradient."""
+
+    def __init__(self, cfg: "Config", model: nn.Module, seed: int):
+        self.cfg = cfg.a3c
+        self.model = model
+        self.gen = torch.Generator().manual_seed(seed)
+        self.last_rollout: dict[str, Any] | None = None  # kept for tests and debugging
+
+    def rejoin(self, runner: EpisodeStepper) -> None:
+        """A new learner incarnation: nothing to discard, since every rollout starts after a
+        parameter sync and the learner drops gradients stamped with another incarnation."""
+
+    def collect(self, runner: EpisodeStepper) -> tuple[dict[str, np.ndarray], dict[str, Any], int]:
+        obs_l, actions, rewards = [], [], []
+        terminated = ended = False
+        last_obs = None
+        for _ in range(self.cfg.rollout_steps):
+            obs = runner.ensure_started()
+            with torch.no_grad():
+                logits, _ = self.model(as_batch(obs))
+            a = int(torch.multinomial(torch.softmax(logits[0], 0), 1, generator=self.gen).item())
+            next_obs, r, terminated, truncated, _ = runner.step(a)
+            obs_l.append(obs)
+            actions.append(a)
+            rewards.append(r)
+            last_obs = next_obs
+            if terminated or truncated:
+                ended = True
+                break
+        batch = torch.from_numpy(np.stack(obs_l))
+        logits, values = self.model(batch)
+        with torch.no_grad():  # a time limit is not a terminal state: bootstrap from V(s_T)
+            bootstrap = torch.zeros(()) if terminated else self.model(as_batch(last_obs))[1][0]
+        dones = torch.zeros(len(rewards))
+        dones[-1] = float(terminated)
+        returns = n_step_returns(torch.tensor(rewards, dtype=torch.float32), dones, bootstrap, self.cfg.gamma)
+        act_t = torch.tensor(actions)
+        loss, stats = a3c_loss(logits, values, act_t, returns, self.cfg.value_coef, self.cfg.entropy_coef)
+        self.model.zero_grad(set_to_none=True)
+        loss.backward()
+        stats["grad_norm"] = float(clip_grad_norm(self.model.parameters(), self.cfg.max_grad_norm))
+        stats["loss"] = float(loss.detach())
+        self.last_rollout = {"obs": batch, "actions": act_t, "rewards": list(rewards), "bootstrap": float(bootstrap),
+                             "last_obs": last_obs, "terminated": terminated, "ended": ended}
+        return grads_to_arrays(self.model), stats, len(actions)
+
+
+class A3CLearnerCore:
+    """Applies each actor gradient with Adam as it arrives (bounded staleness)."""
+
+    metric_names = ("loss/policy_loss", "loss/value_loss", "loss/entropy", "loss/grad_norm",
+                    "train/staleness_mean", "train/staleness_max")
+
+    def __init__(self, cfg: "Config", model: nn.Module, device: torch.device):
+        self.cfg = cfg.a3c
+        self.device = device
+        self.model = model.to(device)
+        self.optimizer = make_adam(self.model.parameters(), self.cfg.lr)
+        self.updates = 0
+        self.staleness: deque[int] = deque(maxlen=200)
+        self.stats: dict[str, deque[float]] = {}
+
+    def on_message(self, msg: "Message") -> str | None:
+        """Apply one gradient; returns a drop reason, or None when applied."""
+        staleness = self.updates - msg.param_version
+        if staleness > self.cfg.max_staleness or staleness < 0:
+            return "stale" if staleness > 0 else "future_version"
+        try:
+            assign_grads(self.model, {k: v for k, v in msg.arrays.items()})
+        except ValueError:
+            return "shape"
+        self.optimizer.step()
+        self.updates += 1
+        self.staleness.append(staleness)
+        for k in ("policy_loss", "value_loss", "entropy", "grad_norm"):
+            if k in msg.meta:
+                self.stats.setdefault(k, deque(maxlen=100)).append(float(msg.meta[k]))
+        return None
+
+    def update(self) -> bool:
+        return False  # A3C updates as gradients arrive
+
+    def metrics(self) -> dict[str, float]:
+        out = mean_stats(self.stats)
+        if self.staleness:
+            out["train/staleness_mean"] = float(np.mean(self.staleness))
+            out["train/staleness_max"] = float(np.max(self.staleness))
+        return out
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"model": self.model.state_dict(), "optimizer": self.optimizer.state_dict(), "updates": self.updates}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.model.load_state_dict(state["model"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.updates = int(state["updates"])
+
+    def rng_states(self) -> dict[str, str]:
+        return {}  # draws nothing at random
+
+    def set_rng_states(self, states: dict[str, str]) -> None:
+        pass
+
+
+def _network(torso: nn.Module, n_actions: int, model_cfg: "ModelConfig") -> nn.Module:
+    return ActorCritic(torso, n_actions)
+
+
+ALGO = Algo(
+    name="a3c", message_kind="gradients", on_policy=True, network=_network,
+    make_actor_core=lambda cfg, model, observation, actor_id, n_actors, seed: A3CActorCore(cfg, model, seed),
+    make_learner_core=lambda cfg, model, observation, device: A3CLearnerCore(cfg, model, device),
+    message_is_update=True, decisions_per_message=lambda cfg: cfg.a3c.rollout_steps,
+)

@@ -1,24 +1,17 @@
-"""Baseline signal controllers behind one small protocol, and a registry that builds them from specs.
+"""Baseline signal controllers behind one small protocol.
 
-A controller is driven by the same loop as a learned policy: `reset(env)` after `env.reset`, then
-`act(obs, info)` before each `env.step`. A controller whose `program` is "actuated" or "network"
-lets SUMO run a signal program (an actuated one built over the network's greens, or the one in the
-network file), and the env is stepped with `None`.
-
-Specs are strings, so a command line or a config can name any controller: "fixed-time",
-"fixed-time:20" (green seconds), "actuated", "network-program", "max-pressure", "max-pressure:0+2" (only
-those greens), "random", "random:7" (seed),
-"checkpoint:PATH". Code that brings a new kind (the trainer's checkpoints) plugs it in with
-`register_controller(prefix, factory)` instead of editing this file.
+A controller is driven by the same loop as a learned policy (`episodes.run_episodes`):
+`reset(env)` after `env.reset`, then `act(obs, info)` before each `env.step`. A controller whose
+`program` is "actuated" or "network" lets SUMO run a signal program (an actuated one built over
+the network's greens, or the one in the network file), and the env is stepped with `None`.
+The spec strings that name them ("fixed-time:20", "max-pressure:0+2", ...) are registered in
+`dist_tlc.episodes`, beside the trained policies' "checkpoint:PATH".
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Callable, Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
-
-from ..config import Config
 
 
 @runtime_checkable
@@ -140,85 +133,3 @@ class Random:
 
     def act(self, obs: np.ndarray, info: dict) -> int:
         return int(self.rng.integers(self.n_actions))
-
-
-# ------------------------------------------------------------------------------ registry
-Factory = Callable[[str, Config], Controller]  # (argument after "prefix:", or "", config) -> controller
-
-
-@dataclass(frozen=True)
-class _Entry:
-    factory: Factory
-    usage: str  # how the spec is written, for error messages and --help
-    placeholder: bool  # only explains that the real factory is not there yet
-
-
-_REGISTRY: dict[str, _Entry] = {}
-
-
-def register_controller(prefix: str, factory: Factory, *, usage: str = "", replace: bool = False,
-                        placeholder: bool = False) -> None:
-    """Make `make_controller("prefix" or "prefix:ARG", cfg)` call `factory(ARG, cfg)`.
-
-    A placeholder (such as "checkpoint" until the trainer registers it) may be replaced freely;
-    replacing a real factory needs replace=True, so two plug-ins cannot silently shadow each other.
-    """
-    if not prefix or ":" in prefix:
-        raise ValueError(f"controller prefix must be non-empty and without ':', got {prefix!r}")
-    old = _REGISTRY.get(prefix)
-    if old is not None and not old.placeholder and not replace:
-        raise ValueError(f"controller {prefix!r} is already registered (pass replace=True to override)")
-    _REGISTRY[prefix] = _Entry(factory, usage or (old.usage if old else prefix), placeholder)
-
-
-def registered_controllers() -> list[str]:
-    """Spec forms of every registered controller, e.g. 'fixed-time[:GREEN_SECONDS]'."""
-    return [_REGISTRY[p].usage for p in sorted(_REGISTRY)]
-
-
-def make_controller(spec: str, cfg: Config) -> Controller:
-    """Build the controller a spec names; unknown specs raise ValueError listing the valid ones."""
-    prefix, _, arg = spec.strip().partition(":")
-    entry = _REGISTRY.get(prefix)
-    if entry is None:
-        raise ValueError(f"unknown controller {spec!r}; expected one of {', '.join(registered_controllers())}")
-    return entry.factory(arg.strip(), cfg)
-
-
-def _number(spec: str, arg: str, kind: type) -> Any:
-    try:
-        return kind(arg)
-    except ValueError:
-        raise ValueError(f"controller {spec!r}: {arg!r} is not a{'n integer' if kind is int else ' number'}") from None
-
-
-def _no_arg(name: str, make: Callable[[], Controller]) -> Factory:
-    def factory(arg: str, cfg: Config) -> Controller:
-        if arg:
-            raise ValueError(f"controller {name!r} takes no argument, got {name}:{arg}")
-        return make()
-    return factory
-
-
-def _checkpoint_placeholder(arg: str, cfg: Config) -> Controller:
-    """Trained policies live in dist_tlc.policy (torch); importing it registers the real factory."""
-    from .. import policy  # noqa: F401  (registers "checkpoint" on import)
-    if _REGISTRY["checkpoint"].factory is _checkpoint_placeholder:  # pragma: no cover - import did not register
-        raise NotImplementedError("controller 'checkpoint:...': dist_tlc.policy did not register it")
-    return _REGISTRY["checkpoint"].factory(arg, cfg)
-
-
-register_controller("fixed-time", lambda arg, cfg: FixedTime(_number("fixed-time:" + arg, arg, float) if arg else 30.0),
-                    usage="fixed-time[:GREEN_SECONDS]")
-register_controller("actuated", _no_arg("actuated", Actuated))
-register_controller("network-program", _no_arg("network-program", NetworkProgram))
-def _max_pressure(arg: str, cfg: Config) -> Controller:
-    if not arg:
-        return MaxPressure()
-    return MaxPressure(tuple(_number("max-pressure:" + arg, g, int) for g in arg.split("+")))
-
-
-register_controller("max-pressure", _max_pressure, usage="max-pressure[:G+G+...]")
-register_controller("random", lambda arg, cfg: Random(_number("random:" + arg, arg, int) if arg else cfg.train.seed),
-                    usage="random[:SEED]")
-register_controller("checkpoint", _checkpoint_placeholder, usage="checkpoint:PATH", placeholder=True)

@@ -1,11 +1,18 @@
-"""Rewards as pure functions of the traffic measures of one decision step.
+"""Rewards as pure functions of the traffic measures of one decision step, and their registry.
 
-`delay_drop` is the paper's eq. 10. It telescopes: its undiscounted episode sum is D_0 - D_T
-whatever the policy, so the other signals here are offered for tuned configs.
+`REWARDS` is the one place a reward name exists: the env looks rewards up here and config
+validation offers its keys. `delay_drop` is the paper's eq. 10. It telescopes: its undiscounted
+episode sum is D_0 - D_T whatever the policy, so the other signals here are offered for tuned
+configs. To add one:
+
+    @register_reward("long_queue")
+    def long_queue(m: StepMeasures) -> float:
+        return -float(m.queue) ** 2
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 
 @dataclass(frozen=True)
@@ -17,13 +24,43 @@ class StepMeasures:
     pressure: float  # vehicles on incoming minus vehicles on outgoing lanes of the junction
 
 
+RewardFn = Callable[[StepMeasures], float]
+REWARDS: dict[str, RewardFn] = {}
+
+
+def register_reward(name: str) -> Callable[[RewardFn], RewardFn]:
+    """Decorator: make `env.reward = name` use this function."""
+    def add(fn: RewardFn) -> RewardFn:
+        if name in REWARDS:
+            raise ValueError(f"reward {name!r} is already registered")
+        REWARDS[name] = fn
+        return fn
+    return add
+
+
+@register_reward("delay_drop")
+def delay_drop(m: StepMeasures) -> float:
+    return m.prev_delay - m.delay
+
+
+@register_reward("queue")
+def queue(m: StepMeasures) -> float:
+    return -float(m.queue)
+
+
+@register_reward("wait_added")
+def wait_added(m: StepMeasures) -> float:
+    return -m.wait_added
+
+
+@register_reward("pressure")
+def pressure(m: StepMeasures) -> float:
+    return -abs(m.pressure)
+
+
 def reward(kind: str, m: StepMeasures) -> float:
-    if kind == "delay_drop":
-        return m.prev_delay - m.delay
-    if kind == "queue":
-        return -float(m.queue)
-    if kind == "wait_added":
-        return -m.wait_added
-    if kind == "pressure":
-        return -abs(m.pressure)
-    raise ValueError(f"unknown reward {kind!r}; expected delay_drop, queue, wait_added or pressure")
+    try:
+        fn = REWARDS[kind]
+    except KeyError:
+        raise ValueError(f"unknown reward {kind!r}; expected one of {', '.join(REWARDS)}") from None
+    return fn(m)

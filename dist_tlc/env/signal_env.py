@@ -11,7 +11,6 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
-from collections import deque
 from pathlib import Path
 from typing import Any
 
@@ -22,10 +21,11 @@ from libsumo import constants as tc
 
 from ..camera import Camera, RoadGeometry, Snapshot, stop_bars_for_lanes
 from ..config import Config, EnvConfig
+from ..observations import SignalView, make_observation
 from ..scenario import Scenario, load_scenario, signal_layout
 from .phases import PhaseMachine, green_phases, yellow_between
 from .rewards import StepMeasures, reward
-from .spaces import Box, Discrete
+from .spaces import Discrete
 
 # "agent": step(action) picks the green; "actuated": SUMO's actuated program over the network's greens
 # (built by _actuated_file); "network": the signal program in the network file, as it is (for
@@ -67,10 +67,8 @@ class SignalEnv:
         self._closed = False
         self._start(seed=0)
         self._read_static()
-        self.observation_space = (
-            Box(0, 255, (env_cfg.frame_stack, env_cfg.frame_size, env_cfg.frame_size), np.uint8)
-            if env_cfg.observation == "camera"
-            else Box(0.0, np.inf, (len(self.incoming) + self.n_actions,), np.float32))
+        self.observation = make_observation(env_cfg, len(self.incoming), self.n_actions)
+        self.observation_space = self.observation.space()
         self.action_space = Discrete(self.n_actions)
 
     # ---------------------------------------------------------------- simulator lifecycle
@@ -200,9 +198,7 @@ class SignalEnv:
         self._vehicles = libsumo.junction.getContextSubscriptionResults(self.junction_id)
         self._delay = self._current_delay()
         self._ep = {"queue_sum": 0.0, "seconds": 0, "reward_sum": 0.0, "decisions": 0, "switches": 0}
-        frame = self._frame()
-        self._frames: deque[np.ndarray] = deque([frame] * self.cfg.frame_stack, maxlen=self.cfg.frame_stack)
-        return self._observation(), self._info(switched=False, wait_added=0.0)
+        return self.observation.reset(self._view()), self._info(switched=False, wait_added=0.0)
 
     def step(self, action: int | None) -> tuple[np.ndarray, float, bool, bool, dict]:
         switched = False
@@ -243,17 +239,18 @@ class SignalEnv:
             green_before = self._green_idx
             switched = self._current_green() != green_before
         self._ep["switches"] += int(switched)
-        self._frames.append(self._frame())
+        obs = self.observation.step(self._view())
         truncated = bool(sim_error) or libsumo.simulation.getTime() >= self.episode_seconds
         info = self._info(switched, wait_added)
         if sim_error:
             info["sim_error"] = sim_error
         if truncated:
             info["episode"] = self._episode_metrics()
-        return self._observation(), float(r), False, truncated, info
+        return obs, float(r), False, truncated, info
 
     def render(self) -> np.ndarray:
-        return self._frames[-1]
+        """The camera frame of the junction now (what a camera observation adds each decision)."""
+        return self.camera.render(self._snapshot())
 
     # ---------------------------------------------------------------- measurements
     def _subscribe_vehicles(self) -> None:
@@ -311,17 +308,11 @@ class SignalEnv:
                         np.array([v[tc.VAR_WIDTH] for v in vs], np.float64), self._shown)
 
 
-    def _frame(self) -> np.ndarray:
-        if self.cfg.observation != "camera":
-            return np.zeros((0,), np.uint8)
-        return self.camera.render(self._snapshot())
-
-    def _observation(self) -> np.ndarray:
-        if self.cfg.observation == "camera":
-            return np.stack(self._frames)
-        phase = np.zeros(self.n_actions, np.float32)
-        phase[self._current_green()] = 1.0
-        return np.concatenate([self._halting[: len(self.incoming)].astype(np.float32), phase])
+    def _view(self) -> SignalView:
+        """The signal's measurements at this decision, as observations read them."""
+        n_in = len(self.incoming)
+        return SignalView(self._halting[:n_in], self._counts[:n_in], self._current_green(), self.n_actions,
+                          self.render)
 
     def _info(self, switched: bool, wait_added: float) -> dict[str, Any]:
         return {"sim_time": libsumo.simulation.getTime(), "queue": int(self._halting[: len(self.incoming)].sum()),

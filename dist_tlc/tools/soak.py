@@ -7,13 +7,13 @@
 What is measured, and why:
 - Restarts. The learner's supervisor (dist_tlc/wiring.py) restarts a dead actor under the same
   id. From outside, "came back" means the victim's process name (dtlc-actor-N) appears again on
-  a new pid among the learner's children; the log's "restarting it under the same id" line is
-  counted separately, so a restart that was logged but never came up shows as a difference.
+  a new pid among the learner's children; the run's "restart" events (events.jsonl) are counted
+  separately, so a restart that was recorded but never came up shows as a difference.
 - Updates lost. A3C applies every accepted gradient with exactly one optimizer step, and the
   learner counts it once per actor in counters["contributions"]; so in the final checkpoint
   sum(contributions) - updates must be 0: a kill may cost the victim's partial rollout, never a
   half-applied or double-counted gradient. Dropped gradients (stale, duplicate, ...) were never
-  applied; they are reported by reason from the log's final "done:" line. For Ape-X updates are
+  applied; they are reported by reason from the run's final "done" event. For Ape-X updates are
   learner SGD steps, so only contributions (transition batches) and transitions are reported.
 - Memory. RSS of every process over time, by role. After a warm-up the learner may grow by at
   most its replay's size (Ape-X; zero for A3C) plus a tolerance, and no actor process (old or
@@ -30,13 +30,10 @@ name machine-wide: another run with the same process names may be on the machine
 """
 from __future__ import annotations
 
-import ast
-import csv
 import json
 import math
 import os
 import random
-import re
 import signal
 import statistics
 import subprocess
@@ -46,13 +43,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
-LEARNER_NAME = "dtlc-learner"
-ACTOR_PREFIX = "dtlc-actor-"
-EVALUATOR_NAME = "dtlc-evaluator"
+from ..events import ACTOR_PROCESS_PREFIX as ACTOR_PREFIX
+from ..events import EVALUATOR_PROCESS as EVALUATOR_NAME
+from ..events import LEARNER_PROCESS as LEARNER_NAME
+from ..events import read_events
+from ..host import proc_status_bytes, read_csv
+
 ROLES = ("learner", "actors", "evaluator", "starting", "other")
 MIB = 2**20
-RESTART_LINE = "restarting it under the same id"
-LEFT_DOWN_LINE = "leaving it down"
 FORMAT = "dist_tlc-soak-1"
 
 
@@ -142,14 +140,7 @@ def descendants(table: dict[int, ProcInfo], root: int) -> list[ProcInfo]:
 
 def rss_of(pid: int, proc: str = "/proc") -> int | None:
     """VmRSS in bytes; None when the process is gone or a zombie (no memory left to count)."""
-    try:
-        with open(f"{proc}/{pid}/status") as f:
-            for line in f:
-                if line.startswith("VmRSS:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return None
+    return proc_status_bytes("VmRSS", pid, proc)
 
 
 def role_of(name: str, cmdline: str = "") -> str:
@@ -180,12 +171,8 @@ def killable(p: ProcInfo, include_evaluator: bool) -> bool:
 # ----------------------------------------------------------------- files of the run
 def read_metrics(path: Path) -> list[dict[str, float]]:
     """metrics.csv as numbers (empty cells left out); [] when the file is not there yet."""
-    if not path.exists():
-        return []
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
     out = []
-    for r in rows:
+    for r in read_csv(path):
         try:
             out.append({k: float(v) for k, v in r.items() if k and v not in ("", None)})
         except ValueError:  # a row being written as we read
@@ -193,44 +180,19 @@ def read_metrics(path: Path) -> list[dict[str, float]]:
     return [r for r in out if "time_s" in r and "train/steps" in r]
 
 
-_LOG_TIME = re.compile(r"^(\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d) (.*)$")
-_WHO = re.compile(r"^(?:actor (-?\d+)|(evaluator)) (exited with code (-?\d+|None)|silent for [\d.]+ s)")
-_DONE = re.compile(r"^done: (\d+) steps, (\d+) episodes, (\d+) updates in ([\d.]+) s; dropped (.*?)"
-                   r"(?:; messages missing in sequence (\d+))?$")
-
-
-def _log_epoch(stamp: str) -> float:
-    return time.mktime(time.strptime(stamp, "%Y-%m-%dT%H:%M:%S"))
-
-
-def parse_log(text: str) -> dict[str, Any]:
-    """Restarts, actors left down, and the final 'done:' line of a run's log.txt.
-    Times are Unix seconds (the log has whole seconds, local time)."""
-    restarts: list[dict[str, Any]] = []
-    left_down: list[dict[str, Any]] = []
-    done: dict[str, Any] | None = None
-    for line in text.splitlines():
-        m = _LOG_TIME.match(line)
-        if not m:
-            continue
-        stamp, msg = m.groups()
-        if RESTART_LINE in msg or LEFT_DOWN_LINE in msg:
-            w = _WHO.match(msg)
-            who = (f"{ACTOR_PREFIX}{w.group(1)}" if w.group(1) is not None else EVALUATOR_NAME) if w else "?"
-            entry = {"wall": _log_epoch(stamp), "name": who, "why": w.group(3) if w else msg,
-                     "exit_code": (int(w.group(4)) if w and w.group(4) not in (None, "None") else None)}
-            (restarts if RESTART_LINE in msg else left_down).append(entry)
-        elif (d := _DONE.match(msg)) is not None:
-            dropped_text = d.group(5).strip()
-            try:
-                dropped = {} if dropped_text == "none" else {str(k): int(v) for k, v in
-                                                              ast.literal_eval(dropped_text).items()}
-            except (ValueError, SyntaxError, AttributeError):
-                dropped = {"(unparsed)": -1}
-            done = {"steps": int(d.group(1)), "episodes": int(d.group(2)), "updates": int(d.group(3)),
-                    "seconds": float(d.group(4)), "dropped": dropped,
-                    "seq_gaps": int(d.group(6)) if d.group(6) is not None else None}
-    return {"restarts": restarts, "left_down": left_down, "done": done}
+def run_events(events: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Restarts, processes left down, and the final "done" of a run, from its events (events.py).
+    Times ("wall") are Unix seconds."""
+    def entry(e: dict[str, Any]) -> dict[str, Any]:
+        return {"wall": float(e["wall"]), "name": e.get("process", "?"), "why": e.get("why", ""),
+                "exit_code": e.get("exit_code")}
+    done = next((e for e in reversed(events) if e.get("event") == "done"), None)
+    return {"restarts": [entry(e) for e in events if e.get("event") == "restart"],
+            "left_down": [entry(e) for e in events if e.get("event") == "gave_up"],
+            "done": None if done is None else {
+                "steps": int(done["steps"]), "episodes": int(done["episodes"]), "updates": int(done["updates"]),
+                "seconds": float(done["seconds"]), "dropped": {str(k): int(v) for k, v in done["dropped"].items()},
+                "seq_gaps": int(done["seq_gaps"]) if done.get("seq_gaps") is not None else None}}
 
 
 # ----------------------------------------------------------------- analysis (pure)
@@ -382,11 +344,13 @@ def update_accounting(counters: dict[str, Any] | None, algo: str, done: dict[str
                            "seq_gaps": (int(counters["seq_gaps"]) if "seq_gaps" in counters else None),
                            "final_matches_done": (done is not None and done["updates"] == updates
                                                   and done["steps"] == int(counters["steps"]))}
-    if algo == "a3c":
-        out.update(lost=applied - updates, check="a3c: sum(contributions) - updates")
+    from ..algos import get_algo
+    if get_algo(algo).message_is_update:
+        out.update(lost=applied - updates, check=f"{algo}: sum(contributions) - updates")
     else:
         out.update(lost=None, transitions=inserted,
-                   check="none for ape-x (updates are learner SGD steps; the lost-update check is the A3C one)")
+                   check=f"none for {algo} (updates are learner steps, not actor messages; the lost-update "
+                         "check needs one update per message, as A3C has)")
     return out
 
 
@@ -397,10 +361,9 @@ def analyze(raw: dict[str, Any], run_dir: Path, window_s: float = 60.0, warmup_s
     settings = raw["settings"]
     warmup_s = settings["warmup_s"] if warmup_s is None else warmup_s
     tolerance_mib = settings["mem_tolerance_mib"] if tolerance_mib is None else tolerance_mib
-    log_path = run_dir / "log.txt"
-    log = parse_log(log_path.read_text() if log_path.exists() else "")
+    log = run_events(read_events(run_dir))
     for r in (*log["restarts"], *log["left_down"]):
-        r["t"] = r["wall"] + 0.5 - raw["wall0"]  # the log truncates to whole seconds: the middle of one
+        r["t"] = r["wall"] - raw["wall0"]
     rows = read_metrics(run_dir / "metrics.csv")
     lag = clock_lag(raw["clock_obs"])
     if lag is None:
@@ -446,21 +409,16 @@ def analyze(raw: dict[str, Any], run_dir: Path, window_s: float = 60.0, warmup_s
 
 
 def _final_state(run_dir: Path) -> tuple[dict | None, int | None, str, int, int | None]:
-    """(counters, Ape-X transitions, algo, learner memory allowance, A3C rollout length) from the
-    run's config and newest checkpoint. Imports torch, so only here and not at module import."""
-    from .config import load_config
-    from .rundir import RunDir, load_checkpoint
+    """(counters, Ape-X transitions, algo, learner memory allowance, decisions a killed actor may
+    lose) from the run's config and newest checkpoint. Imports torch, so only here and not at
+    module import."""
+    from ..algos import get_algo
+    from ..config import load_config
+    from ..policy import observation_spec
+    from ..rundir import RunDir, load_checkpoint
     cfg = load_config(run_dir / "config.toml") if (run_dir / "config.toml").exists() else None
     algo = cfg.train.algo if cfg else "a3c"
-    allowance = 0
-    if cfg is not None and algo == "apex":
-        import numpy as np
-        from .policy import policy_spec
-        from .replay import PrioritizedReplay
-        obs_shape, _ = policy_spec(cfg)
-        camera = cfg.env.observation == "camera"
-        allowance = PrioritizedReplay.estimate_bytes(cfg.apex.capacity, tuple(obs_shape[1:]) if camera else tuple(obs_shape),
-                                                     obs_shape[0] if camera else 1, np.uint8 if camera else np.float32)
+    allowance = get_algo(algo).learner_memory_bytes(cfg, observation_spec(cfg)) if cfg is not None else 0
     state = None
     for path in reversed(RunDir(run_dir, create=False).checkpoints()):  # not load_latest_checkpoint: it logs
         try:
@@ -468,7 +426,7 @@ def _final_state(run_dir: Path) -> tuple[dict | None, int | None, str, int, int 
             break
         except Exception:  # noqa: BLE001 - truncated or corrupt: the previous one, as a resume would
             continue
-    rollout = cfg.a3c.rollout_steps if cfg and algo == "a3c" else None
+    rollout = get_algo(algo).decisions_per_message(cfg) if cfg else None
     if state is None:
         return None, None, algo, allowance, rollout
     inserted = state.get("inserted")
@@ -486,7 +444,7 @@ def verdict(s: dict[str, Any]) -> tuple[list[str], list[str]]:
     if s["exit_code"] != 0:
         fail.append(f"train.py exited with code {s['exit_code']}")
     if s["done"] is None:
-        fail.append("no final 'done:' line in log.txt (the learner did not finish normally)")
+        fail.append("no final 'done' event in events.jsonl (the learner did not finish normally)")
     u = s["updates"]
     if not u.get("checkpoint"):
         fail.append("no checkpoint to check the updates against")
@@ -497,12 +455,12 @@ def verdict(s: dict[str, Any]) -> tuple[list[str], list[str]]:
             fail.append(f"{u['seq_gaps']} messages from live actors never reached the learner (gaps in their "
                         "sequence numbers)")
         if s["done"] is not None and not u["final_matches_done"]:
-            fail.append("the newest checkpoint is not the final one (its counters differ from the 'done:' line)")
+            fail.append("the newest checkpoint is not the final one (its counters differ from the 'done' event)")
     for k in s["kills"]:
         if k["back_pid"] is None:
             fail.append(f"{k['name']} (pid {k['pid']}, killed at {k['t']:.0f} s) never came back")
         elif k["logged_after_s"] is None:
-            warn.append(f"{k['name']} came back but no restart line for it is in log.txt")
+            warn.append(f"{k['name']} came back but no restart event for it is in events.jsonl")
     if s["left_down"]:
         warn.append(f"the supervisor left {len(s['left_down'])} process(es) down")
     if s["other_restarts"]:
@@ -766,8 +724,9 @@ def render_md(raw: dict[str, Any], s: dict[str, Any]) -> str:
               f"| mean decisions/s after / before a kill ({tp['window_s']:.0f} s windows) | "
               f"{_num(tp['mean_ratio_after_before'], '.3f')} |"]
     if s.get("rollout_steps"):
-        lines += ["", f"A kill costs the victim's partial rollout (< {s['rollout_steps']} decisions, never "
-                      "sent, so never applied) and its unfinished episode, which the restarted actor starts again."]
+        lines += ["", f"A kill costs the victim's unsent work (a partial rollout or batch, < {s['rollout_steps']} "
+                      "decisions, never sent, so never applied) and its unfinished episode, which the restarted "
+                      "actor starts again."]
     mem = s["memory"]
     lines += ["", f"## Memory (RSS, MiB; warm-up {mem['warmup_s']:.0f} s)", "",
               "| role | start | after warm-up | max | end |", "|---|---:|---:|---:|---:|"]

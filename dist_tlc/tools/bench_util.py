@@ -7,29 +7,22 @@ import resource
 import subprocess
 import time
 from collections import defaultdict
-from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
+from ..host import PACKAGE_ROOT, git_commit, load_average, meminfo_bytes, proc_status_bytes
+
 
 # ----------------------------------------------------------------- machine and process
-def _status_kib(field: str) -> int:
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith(field + ":"):
-                return int(line.split()[1])
-    raise KeyError(field)
-
-
 def rss_bytes() -> int:
     """Resident set size of this process now (VmRSS)."""
-    return _status_kib("VmRSS") * 1024
+    return proc_status_bytes("VmRSS") or 0
 
 
 def peak_rss_bytes() -> int:
     """Highest resident set size this process has had (VmHWM)."""
-    return _status_kib("VmHWM") * 1024
+    return proc_status_bytes("VmHWM") or 0
 
 
 def minor_faults() -> int:
@@ -37,40 +30,18 @@ def minor_faults() -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_minflt
 
 
-def load_average() -> list[float]:
-    return [round(x, 2) for x in os.getloadavg()]
-
-
 def machine() -> dict[str, Any]:
-    """What a reader needs to compare figures: date, CPU count and model, memory, load."""
+    """What a reader needs to compare figures: date, CPU count and model, memory, load, code."""
     try:
         lscpu = subprocess.run(["lscpu"], capture_output=True, text=True).stdout.splitlines()[:15]
     except OSError:
         lscpu = []
     info = {k.strip(): v.strip() for k, _, v in (line.partition(":") for line in lscpu)}
-    with open("/proc/meminfo") as f:
-        mem_kib = int(f.readline().split()[1])
     return {"date": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "nproc": os.cpu_count(),
             "cpu": ", ".join(f"{k} {info[k]}" for k in ("Model name", "CPU family", "Thread(s) per core",
                                                           "Core(s) per socket", "Socket(s)") if k in info),
-            "mem_total_gib": round(mem_kib / 2**20, 1), "load_average_start": load_average(),
-            "code": code_version()}
-
-
-def code_version() -> dict[str, Any]:
-    """Which dist_tlc was measured: its folder, and the git commit and uncommitted files if a checkout."""
-    root = Path(__file__).resolve().parent.parent
-    out: dict[str, Any] = {"path": str(root)}
-    try:
-        git = ["git", "-C", str(root)]
-        head = subprocess.run([*git, "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
-        if head.returncode == 0:
-            out["commit"] = head.stdout.strip()
-            out["uncommitted"] = subprocess.run([*git, "status", "--porcelain", "--", "dist_tlc", "launch"],
-                                                capture_output=True, text=True).stdout.split("\n")[:-1]
-    except OSError:
-        pass
-    return out
+            "mem_total_gib": round(meminfo_bytes("MemTotal") / 2**30, 1), "load_average_start": load_average(),
+            "code": {"path": str(PACKAGE_ROOT), **git_commit()}}
 
 
 # ----------------------------------------------------------------- timing

@@ -23,18 +23,17 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import hashlib
 import json
 import math
-import re
-import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
-from .config import Config, ConfigError, load_config
+from ..config import Config, ConfigError, load_config
+from ..events import read_events
+from ..host import git_commit, read_csv
 
 DEFAULT_BASELINES = ("fixed-time", "actuated", "max-pressure", "random")
 # report name -> eval.csv column
@@ -42,7 +41,9 @@ METRICS = {"queue": "mean_queue", "delay": "mean_waiting_time", "reward": "mean_
 CACHE_FORMAT = "dist_tlc-baselines-1"
 # env fields that change what a baseline's episode measures (observation and camera ones do not)
 ENV_FIELDS = ("delta_t", "yellow_time", "min_green", "time_to_teleport", "reward", "reward_scale")
+BASELINE_PARTS = ("scenario", *(f"env.{k}" for k in ENV_FIELDS))  # what a baseline episode depends on
 ALGO_NAMES = {"a3c": "A3C", "apex": "Ape-X"}
+OBSERVATION_NAMES = {"vector": "SNN"}  # vector observations feed the paper's shallow network (SNN)
 
 Evaluate = Callable[[Config, str, int, int], list[dict]]  # evaluate(cfg, spec, episodes, first seed)
 
@@ -80,7 +81,7 @@ class Run:
 
     @property
     def snn(self) -> bool:
-        return self.cfg.env.observation == "vector"
+        return OBSERVATION_NAMES.get(self.cfg.env.observation) == "SNN"
 
     @property
     def seeds(self) -> list[int]:
@@ -91,11 +92,11 @@ class Run:
 def run_label(cfg: Config) -> str:
     """'A3C camera', 'Ape-X camera', 'A3C SNN' (vector observations are the paper's SNN)."""
     algo = ALGO_NAMES.get(cfg.train.algo, cfg.train.algo)
-    return f"{algo} {'SNN' if cfg.env.observation == 'vector' else cfg.env.observation}"
+    return f"{algo} {OBSERVATION_NAMES.get(cfg.env.observation, cfg.env.observation)}"
 
 
 def load_run(path: str | Path) -> Run:
-    """Read one run directory (config.toml, eval.csv, and metrics.csv / log.txt for times)."""
+    """Read one run directory (config.toml, eval.csv, and metrics.csv for times)."""
     p = Path(path)
     if not p.is_dir():
         raise ReportError(f"{p}: {'not a directory' if p.exists() else 'no such directory'}")
@@ -133,13 +134,6 @@ def load_run(path: str | Path) -> Run:
     return Run(p, cfg, run_label(cfg), epochs, source, total_s, total_steps, notes)
 
 
-def read_csv(path: Path) -> list[dict[str, str]]:
-    if not path.is_file():
-        return []
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
-
-
 def _num(value: Any) -> float | None:
     try:
         x = float(value)
@@ -174,16 +168,11 @@ def epoch_means(rows: list[dict], times: dict[int, float]) -> list[Epoch]:
     return out
 
 
-# log lines start with HH:MM:SS (older runs) or YYYY-MM-DDTHH:MM:SS
-_LOG_EVAL = re.compile(r"^(?:\d{4}-\d\d-\d\dT)?(\d\d):(\d\d):(\d\d) eval epoch (\d+)\b")
-_LOG_ANY = re.compile(r"^(?:\d{4}-\d\d-\d\dT)?(\d\d):(\d\d):(\d\d) ")
-
-
 def epoch_times(path: Path, rows: list[dict], notes: list[str]) -> tuple[dict[int, float], str]:
     """epoch -> wall-clock seconds of the run, and where it came from.
 
-    1. eval.csv `time_s` (when the rows reached the learner);
-    2. log.txt: the "eval epoch K" line's HH:MM:SS minus the first line's (1 s resolution);
+    1. eval.csv `time_s` (the run's time when the epoch's parameters were published);
+    2. events.jsonl: the "eval" event's `time_s`;
     3. metrics.csv: `time_s` of the first row whose `eval/epoch` >= K (late by up to
        train.log_every_seconds).
     """
@@ -195,30 +184,10 @@ def epoch_times(path: Path, rows: list[dict], notes: list[str]) -> tuple[dict[in
                 times[int(e)] = max(t, times.get(int(e), t))
         if times:
             return times, "eval.csv time_s"
-    log = path / "log.txt"
-    if log.is_file():
-        times, start, prev, offset, segments = {}, None, None, 0.0, 0
-        for line in log.read_text(errors="replace").splitlines():
-            m = _LOG_ANY.match(line)
-            if not m:
-                continue
-            t = int(m[1]) * 3600 + int(m[2]) * 60 + int(m[3])
-            if prev is not None and t + offset < prev - 1:  # past midnight
-                offset += 86400
-            t += offset
-            prev = t
-            if start is None:
-                start = t
-            rest = line[m.end():]
-            if rest.startswith(("run ", "debug run ", "resuming from")):
-                segments += rest.startswith("resuming from")
-            ev = _LOG_EVAL.match(line)
-            if ev:
-                times[int(ev[4])] = float(t - start)
-        if times:
-            if segments:
-                notes.append("the run was resumed: log.txt times include the time it was stopped")
-            return times, "log.txt timestamps (eval.csv has no time_s; 1 s resolution)"
+    times = {int(e["epoch"]): float(e["time_s"]) for e in read_events(path, ["eval"])
+             if _num(e.get("epoch")) is not None and _num(e.get("time_s")) is not None}
+    if times:
+        return times, "events.jsonl eval time_s (eval.csv has no time_s)"
     metrics = read_csv(path / "metrics.csv")
     marks = [(e, t) for e, t in ((_num(r.get("eval/epoch")), _num(r.get("time_s"))) for r in metrics)
              if e is not None and t is not None]
@@ -232,7 +201,7 @@ def epoch_times(path: Path, rows: list[dict], notes: list[str]) -> tuple[dict[in
             if later:
                 times[int(e)] = min(later)
         return times, "metrics.csv eval/epoch + time_s (eval.csv has no time_s; late by up to log_every_seconds)"
-    notes.append("no wall-clock time per epoch (no time_s in eval.csv, no log.txt, no eval/epoch in metrics.csv)")
+    notes.append("no wall-clock time per epoch (no time_s in eval.csv, no eval events, no eval/epoch in metrics.csv)")
     return {}, "none"
 
 
@@ -248,21 +217,19 @@ def _totals(path: Path, epochs: list[Epoch]) -> tuple[float | None, float | None
 
 # ------------------------------------------------------------------------------ baselines
 def fingerprint(cfg: Config) -> dict[str, Any]:
-    """What a baseline episode depends on: the scenario and the env's timing and reward."""
-    return {"scenario": dataclasses.asdict(cfg.scenario), "env": {k: getattr(cfg.env, k) for k in ENV_FIELDS}}
+    """What a baseline episode depends on: the scenario and the env's timing and reward (for people
+    reading baselines.json; the cache key is `baseline_key`)."""
+    return {part: cfg.value(part) for part in BASELINE_PARTS}
 
 
 def baseline_key(cfg: Config, seeds: Sequence[int]) -> str:
-    text = json.dumps({"fingerprint": fingerprint(cfg), "seeds": list(seeds)}, sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+    return cfg.fingerprint(BASELINE_PARTS, extra={"seeds": list(seeds)})
 
 
 def controller_name(spec: str, cfg: Config) -> str:
     """The name a spec's rows carry in their 'controller' column ('fixed-time:30' -> 'fixed-time')."""
-    from .baselines import make_controller
+    from ..episodes import make_controller
 
-    if spec.startswith("checkpoint"):
-        from . import policy  # noqa: F401  (registers checkpoint:PATH)
     try:
         return make_controller(spec, cfg).name
     except (ValueError, NotImplementedError, ConfigError) as e:
@@ -275,7 +242,7 @@ def baseline_cfg(cfg: Config) -> Config:
 
 
 def _default_evaluate(cfg: Config, spec: str, episodes: int, seed: int) -> list[dict]:
-    from .evaluate import evaluate
+    from ..episodes import evaluate
 
     def progress(row: dict, k: int, n: int) -> None:
         print(f"baseline {row['controller']}: episode {k}/{n} seed {row['seed']}: waiting "
@@ -674,15 +641,6 @@ def _finish(ax: Any, xlabel: str, ylabel: str, title: str, metric: str) -> None:
     ax.figure.tight_layout()
 
 
-def git_commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).resolve().parent,
-                             capture_output=True, text=True, timeout=10)
-    except (OSError, subprocess.TimeoutExpired):
-        return "unknown"
-    return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else "unknown (not a git checkout)"
-
-
 def make_report(run_dirs: Sequence[str | Path], out: str | Path, last_k: int = 10,
                 baselines: Sequence[str] = DEFAULT_BASELINES, baseline_json: str | Path | None = None,
                 command: str | None = None, evaluate_fn: Evaluate | None = None,
@@ -718,7 +676,7 @@ def make_report(run_dirs: Sequence[str | Path], out: str | Path, last_k: int = 1
                          f"baselines={specs!r}, baseline_json={baseline_json!r}, until_minutes={until_minutes!r})"
     sources = sorted({f"  - {spec}: {src}" for (_, spec), src in bl.source.items()})
     report = [f"# Training report: {', '.join(m.name for m in ms if m.kind == 'agent')}", "",
-              f"- generated {time.strftime('%Y-%m-%d %H:%M:%S %Z')} at git commit `{git_commit()}`",
+              f"- generated {time.strftime('%Y-%m-%d %H:%M:%S %Z')} at git commit `{git_commit().get('commit', 'unknown (not a git checkout)')}`",
               f"- command: `{command}`", "- runs:"]
     for run in runs:
         report.append(f"  - {run.name}: `{run.path}` (algo {run.cfg.train.algo}, observation "

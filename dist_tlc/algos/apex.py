@@ -1,0 +1,245 @@
+"""Ape-X DQN (paper Algorithm 1; Horgan et al. 2018): the actor and learner cores and the registry entry.
+
+- `ApexActorCore`: acts epsilon-greedy with its rung of the epsilon ladder, builds n-step
+  transitions with initial priorities from its own Q values, and sends each frame once
+  (transitions reference frames by serial number; message kind "transitions").
+- `ApexLearnerCore`: prioritized replay fed by actor transitions; samples, updates, writes back
+  priorities, syncs the target network.
+The DQN maths (targets, loss, priorities, n-step accumulator, epsilon ladder) is in `dqn.py`.
+"""
+from __future__ import annotations
+
+import copy
+import json
+import time
+from collections import OrderedDict, deque
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from ..host import available_memory
+from ..models import QNetwork, action_scores
+from ..observations import FrameStack
+from ..replay import PrioritizedReplay
+from .a3c import clip_grad_norm
+from .core import Algo, EpisodeStepper, make_adam, mean_stats
+from .dqn import NStepAccumulator, apex_epsilons, dqn_loss, initial_priorities, td_targets
+
+if TYPE_CHECKING:
+    from ..config import Config, ModelConfig
+    from ..observations import Observation
+    from ..transport.messages import Message
+
+__all__ = ["ApexActorCore", "ApexLearnerCore", "ALGO"]
+
+
+class ApexActorCore:
+    """Ape-X actor: fixed epsilon from the ladder, n-step transitions, priorities from its own Q."""
+
+    def __init__(self, cfg: "Config", model: nn.Module, observation: "Observation", actor_id: int, n_actors: int,
+                 seed: int):
+        a = cfg.apex
+        self.cfg, self.model, self.observation = a, model, observation
+        self.epsilon = apex_epsilons(n_actors, a.eps_base, a.eps_alpha)[min(actor_id, n_actors - 1)]
+        self.rng = np.random.default_rng(seed)
+        self.stack = observation.stack
+        self.nstep = NStepAccumulator(a.n_step, a.gamma)
+        # frame serials start at the wall clock in microseconds, so a restarted actor never reuses one
+        self.next_serial = int(time.time() * 1e6)
+        self.refs: FrameStack[int] = FrameStack(self.stack)  # serials of the current observation's frames
+        self.new_frames: list[tuple[int, np.ndarray]] = []
+        self.q_of: OrderedDict[int, np.ndarray] = OrderedDict()  # newest frame serial -> Q(stack)
+
+    def _add_frame(self, obs: np.ndarray, fresh_episode: bool) -> None:
+        serial = self.next_serial
+        self.next_serial += 1
+        self.new_frames.append((serial, np.array(self.observation.newest_frame(obs))))
+        if fresh_episode:  # the observation's stack starts as copies of the first frame; so do the refs
+            self.refs.restart(serial)
+        else:
+            self.refs.append(serial)
+        self.q_of[serial] = action_scores(self.model, obs).numpy()
+        while len(self.q_of) > 4 * (self.cfg.n_step + self.stack + self.cfg.send_every):
+            self.q_of.popitem(last=False)
+
+    def rejoin(self, runner: EpisodeStepper) -> None:
+        """A new learner incarnation: it may never have seen our frames (a resume without the saved
+        replay, or frames sent after its checkpoint). Drop the n-step window, whose transitions
+        reference them, and send the current observation's frames again under new serials."""
+        self.nstep = NStepAccumulator(self.cfg.n_step, self.cfg.gamma)
+        self.new_frames, self.q_of = [], OrderedDict()
+        self.refs.clear()
+        if runner.obs is None:
+            return  # between episodes: the next reset starts a fresh stack anyway
+        obs = runner.obs
+        for frame in self.observation.frames_in(obs):
+            self.new_frames.append((self.next_serial, np.array(frame)))
+            self.refs.append(self.next_serial)
+            self.next_serial += 1
+        self.q_of[self.refs[-1]] = action_scores(self.model, obs).numpy()
+
+    def collect(self, runner: EpisodeStepper) -> tuple[dict[str, np.ndarray], dict[str, Any], int]:
+        out = []
+        steps = 0
+        for _ in range(self.cfg.send_every):
+            if runner.at_boundary:
+                self._add_frame(runner.ensure_started(), fresh_episode=True)
+            refs = tuple(self.refs)
+            q = self.q_of[refs[-1]]
+            a = int(self.rng.integers(len(q))) if self.rng.random() < self.epsilon else int(np.argmax(q))
+            next_obs, r, term, trunc, _ = runner.step(a)
+            steps += 1
+            self._add_frame(next_obs, fresh_episode=False)
+            out += self.nstep.push(refs, a, r, done=term, truncated=trunc, next_obs_ref=tuple(self.refs))
+            if term or trunc:
+                break  # batches end at episode ends, so an evaluator may borrow the env in between
+        return self._pack(out), {"epsilon": self.epsilon}, steps
+
+    def _pack(self, trans: list) -> dict[str, np.ndarray]:
+        frames = self.new_frames
+        self.new_frames = []
+        t = len(trans)
+        obs_refs = np.array([tr.obs_ref for tr in trans], np.int64).reshape(t, self.stack)
+        next_refs = np.array([tr.next_obs_ref for tr in trans], np.int64).reshape(t, self.stack)
+        actions = np.array([tr.action for tr in trans], np.int64)
+        returns = np.array([tr.n_step_return for tr in trans], np.float32)
+        discounts = np.array([tr.discount for tr in trans], np.float32)
+        dones = np.array([tr.done for tr in trans], np.bool_)
+        n_act = len(next(iter(self.q_of.values())))
+        q_s = np.array([self.q_of[r[-1]] for r in obs_refs]).reshape(t, n_act)
+        q_n = np.array([self.q_of[r[-1]] for r in next_refs]).reshape(t, n_act)
+        prios = initial_priorities(q_s, actions, returns, discounts, dones, q_n) if t else np.zeros(0, np.float32)
+        fshape = frames[0][1].shape if frames else ()
+        return {"frame_serials": np.array([s for s, _ in frames], np.int64),
+                "frames": np.stack([f for _, f in frames]) if frames else np.zeros((0, *fshape), np.uint8),
+                "obs_refs": obs_refs, "next_obs_refs": next_refs, "actions": actions, "returns": returns,
+                "discounts": discounts, "dones": dones, "priorities": prios}
+
+
+def replay_for(cfg: "Config", observation: "Observation") -> PrioritizedReplay:
+    """The prioritized replay an observation's frames fit in (frames stored once, stacks rebuilt)."""
+    a = cfg.apex
+    return PrioritizedReplay(a.capacity, observation.frame_shape, observation.dtype, stack=observation.stack,
+                             alpha=a.priority_alpha, beta=a.priority_beta, seed=cfg.train.seed)
+
+
+def replay_bytes(cfg: "Config", observation: "Observation") -> int:
+    """Memory a full replay of apex.capacity transitions needs for this observation."""
+    return PrioritizedReplay.estimate_bytes(cfg.apex.capacity, observation.frame_shape, observation.stack,
+                                            observation.dtype)
+
+
+class ApexLearnerCore:
+    """Prioritized replay fed by actor transitions; samples, updates, writes back priorities."""
+
+    metric_names = ("loss/td_loss", "loss/q_mean", "train/replay_size", "train/beta")
+
+    def __init__(self, cfg: "Config", model: nn.Module, observation: "Observation", device: torch.device):
+        from ..config import ConfigError
+
+        a = cfg.apex
+        self.cfg = a
+        self.device = device
+        self.obs_shape = observation.shape
+        self.model = model.to(device)
+        self.target = copy.deepcopy(self.model)
+        self.optimizer = make_adam(self.model.parameters(), a.lr)
+        need, avail = replay_bytes(cfg, observation), available_memory()
+        if avail and need > 0.8 * avail:
+            raise ConfigError(f"apex.capacity = {a.capacity} needs about {need / 2**30:.1f} GiB of replay memory, "
+                              f"but only {avail / 2**30:.1f} GiB is available; lower apex.capacity")
+        self.replay = replay_for(cfg, observation)
+        self.updates = 0
+        self.inserted = 0  # transitions accepted into replay, for the replay-ratio cap
+        self.stats: dict[str, deque[float]] = {}
+
+    def on_message(self, msg: "Message") -> str | None:
+        a = msg.arrays
+        try:
+            self.inserted += self.replay.add(msg.actor_id, a["frame_serials"], a["frames"], a["obs_refs"],
+                                             a["next_obs_refs"], a["actions"], a["returns"], a["discounts"],
+                                             a["dones"], a["priorities"])
+        except (KeyError, ValueError):
+            return "shape"
+        return None
+
+    def beta(self) -> float:
+        frac = min(1.0, self.updates / self.cfg.beta_anneal_updates)
+        return self.cfg.priority_beta + frac * (1.0 - self.cfg.priority_beta)
+
+    def update(self) -> bool:
+        if len(self.replay) < self.cfg.min_replay:
+            return False
+        ratio = self.cfg.max_replay_ratio
+        if ratio and (self.updates + 1) * self.cfg.batch_size > ratio * self.inserted:
+            return False  # sampled enough per new transition: leave the CPU to the actors
+        b = self.replay.sample(self.cfg.batch_size, beta=self.beta())
+        dev = self.device
+        batch = len(b["actions"])  # replay gives (B, stack, *frame); the network takes (B, *obs_shape)
+        obs = torch.from_numpy(b["obs"]).to(dev).reshape(batch, *self.obs_shape)
+        next_obs = torch.from_numpy(b["next_obs"]).to(dev).reshape(batch, *self.obs_shape)
+        q = self.model(obs)
+        with torch.no_grad():
+            next_online = self.model(next_obs) if self.cfg.double else None
+            targets = td_targets(torch.from_numpy(b["returns"]).to(dev), torch.from_numpy(b["discounts"]).to(dev),
+                                 torch.from_numpy(b["dones"]).to(dev), self.target(next_obs), next_online,
+                                 double=self.cfg.double)
+        loss, td = dqn_loss(q, torch.from_numpy(b["actions"]).to(dev), targets,
+                            torch.from_numpy(b["weights"]).to(dev), huber=self.cfg.huber)
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        clip_grad_norm(self.model.parameters(), self.cfg.max_grad_norm)
+        self.optimizer.step()
+        self.replay.update_priorities(b["indices"], td.cpu().numpy())
+        self.updates += 1
+        if self.updates % self.cfg.target_sync_every == 0:
+            self.target.load_state_dict(self.model.state_dict())
+        self.stats.setdefault("td_loss", deque(maxlen=100)).append(float(loss.detach()))
+        self.stats.setdefault("q_mean", deque(maxlen=100)).append(float(q.detach().mean()))
+        return True
+
+    def metrics(self) -> dict[str, float]:
+        out = mean_stats(self.stats)
+        out["train/replay_size"] = float(len(self.replay))
+        out["train/beta"] = self.beta()
+        return out
+
+    def state_dict(self) -> dict[str, Any]:
+        """With apex.save_replay, also the replay's contents and priorities."""
+        state = {"model": self.model.state_dict(), "target": self.target.state_dict(),
+                 "optimizer": self.optimizer.state_dict(), "updates": self.updates, "inserted": self.inserted}
+        if self.cfg.save_replay:
+            state["replay"] = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in self.replay.state_dict().items()}
+        return state
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.model.load_state_dict(state["model"])
+        self.target.load_state_dict(state["target"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.updates = int(state["updates"])
+        self.inserted = int(state.get("inserted", 0))
+        if "replay" in state:
+            self.replay.load_state_dict({k: v.numpy() for k, v in state["replay"].items()})
+
+    def rng_states(self) -> dict[str, str]:
+        # prioritized sampling; saved even when the replay contents are not
+        return {"replay": json.dumps(self.replay.rng_state())}
+
+    def set_rng_states(self, states: dict[str, str]) -> None:
+        if "replay" in states:
+            self.replay.set_rng_state(json.loads(states["replay"]))
+
+
+def _network(torso: nn.Module, n_actions: int, model_cfg: "ModelConfig") -> nn.Module:
+    return QNetwork(torso, n_actions, dueling=model_cfg.dueling)
+
+
+ALGO = Algo(
+    name="apex", message_kind="transitions", on_policy=False, network=_network,
+    make_actor_core=lambda cfg, model, observation, actor_id, n_actors, seed: ApexActorCore(
+        cfg, model, observation, actor_id, n_actors, seed),
+    make_learner_core=lambda cfg, model, observation, device: ApexLearnerCore(cfg, model, observation, device),
+    message_is_update=False, decisions_per_message=lambda cfg: cfg.apex.send_every, learner_memory_bytes=replay_bytes,
+)

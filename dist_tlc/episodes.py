@@ -1,0 +1,193 @@
+"""Episodes of any controller on given seeds: the one episode loop, the controller-spec registry,
+summaries and the comparison table. The library behind `launch/evaluate.py` and the report; the
+in-training evaluator process (`evaluator.py`) runs the same loop with its live network.
+
+A row is {"controller", "seed", every metric of the env's info["episode"] (docs/design.md,
+Definitions), "green_share": the share of decision steps that ended on each green phase, in
+program order, and "sim_error": SUMO's message if the episode was cut short, else ""}, so rows
+from baselines and from learned policies compare column by column.
+
+Controller specs are strings, so a command line or a config can name any controller:
+"fixed-time", "fixed-time:20" (green seconds), "actuated", "network-program", "max-pressure",
+"max-pressure:0+2" (only those greens), "random", "random:7" (seed), "checkpoint:PATH" (a
+trained policy). A plug-in adds its own with `register_controller(prefix, factory)`.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Callable, Iterable, Sequence
+
+from .baselines import Actuated, Controller, FixedTime, MaxPressure, NetworkProgram, Random
+from .config import Config
+from .policy import CheckpointController
+
+Progress = Callable[[dict, int, int], None]  # (row, episode index from 1, episodes)
+# columns of a row that are bookkeeping, not a result
+NOT_METRICS = ("controller", "seed", "sim_error")
+
+
+# ------------------------------------------------------------------------------ the episode loop
+def run_episodes(env: Any, controller: Controller, seeds: Sequence[int],
+                 progress: Progress | None = None) -> list[dict[str, Any]]:
+    """One episode per seed in `env` (already built for the controller's program), one row each."""
+    rows: list[dict[str, Any]] = []
+    for k, seed in enumerate(seeds):
+        obs, info = env.reset(seed=seed)
+        controller.reset(env)
+        decisions_in = [0] * env.n_actions  # which green each decision step ended on
+        while "episode" not in info:
+            obs, _, terminated, truncated, info = env.step(controller.act(obs, info))
+            decisions_in[int(info["green"])] += 1
+            if (terminated or truncated) and "episode" not in info:  # pragma: no cover - env contract
+                raise RuntimeError("episode ended without info['episode']")
+        row = {"controller": controller.name, "seed": seed,
+               **{key: v for key, v in info["episode"].items() if key != "seed"},
+               "green_share": [n / max(sum(decisions_in), 1) for n in decisions_in],
+               "sim_error": info.get("sim_error", "")}  # the episode was cut short: keep the row, say why
+        rows.append(row)
+        if progress is not None:
+            progress(row, k + 1, len(seeds))
+    return rows
+
+
+def evaluate(cfg: Config, controller_spec: str | Controller, episodes: int, seed: int,
+             progress: Progress | None = None) -> list[dict[str, Any]]:
+    """Run `episodes` episodes with scenario seeds seed .. seed+episodes-1 in one env."""
+    from .env import make_env  # imports libsumo
+
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    controller = make_controller(controller_spec, cfg) if isinstance(controller_spec, str) else controller_spec
+    env_config = getattr(controller, "env_config", None)  # a trained policy brings how it observes
+    if env_config is not None:
+        cfg = dataclasses.replace(cfg, env=env_config)
+    with make_env(cfg, program=controller.program) as env:
+        return run_episodes(env, controller, [seed + k for k in range(episodes)], progress)
+
+
+# ------------------------------------------------------------------------------ controller specs
+Factory = Callable[[str, Config], Controller]  # (argument after "prefix:", or "", config) -> controller
+
+
+@dataclass(frozen=True)
+class _Entry:
+    factory: Factory
+    usage: str  # how the spec is written, for error messages and --help
+
+
+_REGISTRY: dict[str, _Entry] = {}
+
+
+def register_controller(prefix: str, factory: Factory, *, usage: str = "", replace: bool = False) -> None:
+    """Make `make_controller("prefix" or "prefix:ARG", cfg)` call `factory(ARG, cfg)`.
+
+    Replacing a registered factory needs replace=True, so two plug-ins cannot silently shadow each other."""
+    if not prefix or ":" in prefix:
+        raise ValueError(f"controller prefix must be non-empty and without ':', got {prefix!r}")
+    old = _REGISTRY.get(prefix)
+    if old is not None and not replace:
+        raise ValueError(f"controller {prefix!r} is already registered (pass replace=True to override)")
+    _REGISTRY[prefix] = _Entry(factory, usage or (old.usage if old else prefix))
+
+
+def registered_controllers() -> list[str]:
+    """Spec forms of every registered controller, e.g. 'fixed-time[:GREEN_SECONDS]'."""
+    return [_REGISTRY[p].usage for p in sorted(_REGISTRY)]
+
+
+def make_controller(spec: str, cfg: Config) -> Controller:
+    """Build the controller a spec names; unknown specs raise ValueError listing the valid ones."""
+    prefix, _, arg = spec.strip().partition(":")
+    entry = _REGISTRY.get(prefix)
+    if entry is None:
+        raise ValueError(f"unknown controller {spec!r}; expected one of {', '.join(registered_controllers())}")
+    return entry.factory(arg.strip(), cfg)
+
+
+def _number(spec: str, arg: str, kind: type) -> Any:
+    try:
+        return kind(arg)
+    except ValueError:
+        raise ValueError(f"controller {spec!r}: {arg!r} is not a{'n integer' if kind is int else ' number'}") from None
+
+
+def _no_arg(name: str, make: Callable[[], Controller]) -> Factory:
+    def factory(arg: str, cfg: Config) -> Controller:
+        if arg:
+            raise ValueError(f"controller {name!r} takes no argument, got {name}:{arg}")
+        return make()
+    return factory
+
+
+def _max_pressure(arg: str, cfg: Config) -> Controller:
+    if not arg:
+        return MaxPressure()
+    return MaxPressure(tuple(_number("max-pressure:" + arg, g, int) for g in arg.split("+")))
+
+
+register_controller("fixed-time", lambda arg, cfg: FixedTime(_number("fixed-time:" + arg, arg, float) if arg else 30.0),
+                    usage="fixed-time[:GREEN_SECONDS]")
+register_controller("actuated", _no_arg("actuated", Actuated))
+register_controller("network-program", _no_arg("network-program", NetworkProgram))
+register_controller("max-pressure", _max_pressure, usage="max-pressure[:G+G+...]")
+register_controller("random", lambda arg, cfg: Random(_number("random:" + arg, arg, int) if arg else cfg.train.seed),
+                    usage="random[:SEED]")
+register_controller("checkpoint", lambda arg, cfg: CheckpointController(arg, cfg),
+                    usage="checkpoint:PATH")  # PATH: a .pt file or a run directory
+
+
+# ------------------------------------------------------------------------------ summaries and tables
+def metric_names(rows: Iterable[dict]) -> list[str]:
+    """Numeric result columns, in first-seen order."""
+    names: list[str] = []
+    for row in rows:
+        for key, value in row.items():
+            if key not in NOT_METRICS and key not in names and isinstance(value, (int, float)) \
+                    and not isinstance(value, bool):
+                names.append(key)
+    return names
+
+
+def summarize(rows: list[dict]) -> dict[str, tuple[float, float]]:
+    """metric -> (mean, sample standard deviation; 0 for a single episode)."""
+    out = {}
+    for name in metric_names(rows):
+        values = [float(r[name]) for r in rows if name in r]
+        mean = sum(values) / len(values)
+        var = sum((v - mean) ** 2 for v in values) / (len(values) - 1) if len(values) > 1 else 0.0
+        out[name] = (mean, math.sqrt(var))
+    return out
+
+
+def format_table(rows_by_controller: dict[str, list[dict]]) -> str:
+    """A Markdown table, one metric per line, one 'mean ± std' column per controller."""
+    summaries = {name: summarize(rows) for name, rows in rows_by_controller.items()}
+    metrics = metric_names(r for rows in rows_by_controller.values() for r in rows)
+    header = ["metric", *(f"{name} (n={len(rows)})" for name, rows in rows_by_controller.items())]
+    body = [[m, *(_cell(summaries[c].get(m)) for c in rows_by_controller)] for m in metrics]
+    if any("green_share" in r for rows in rows_by_controller.values() for r in rows):
+        body.append(["green_share (per phase)", *(_shares(rows) for rows in rows_by_controller.values())])
+    widths = [max(len(line[i]) for line in [header, *body]) for i in range(len(header))]
+
+    def fmt(cells: list[str]) -> str:
+        return "| " + " | ".join(c.ljust(w) if i == 0 else c.rjust(w)
+                                 for i, (c, w) in enumerate(zip(cells, widths))) + " |"
+    rule = "|" + "|".join("-" * (w + 1) + (":" if i else "-") for i, w in enumerate(widths)) + "|"
+    return "\n".join([fmt(header), rule, *map(fmt, body)])
+
+
+def _shares(rows: list[dict]) -> str:
+    """Mean share of decision steps ending on each green phase, in program order: '41/0/59/0%'."""
+    shares = [r["green_share"] for r in rows if "green_share" in r]
+    if not shares:
+        return "-"
+    return "/".join(f"{100 * sum(col) / len(shares):.0f}" for col in zip(*shares)) + "%"
+
+
+def _cell(stat: tuple[float, float] | None) -> str:
+    if stat is None:
+        return "-"
+    mean, std = stat
+    return f"{mean:.2f} ± {std:.2f}"

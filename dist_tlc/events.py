@@ -1,0 +1,58 @@
+"""A run's events: `events.jsonl` in the run directory, one JSON object per line, appended as
+things happen. It is the interface for tools (the soak, the report); `log.txt` is for people.
+
+Every event has "event" (its kind), "wall" (Unix time) and, where the learner knows it,
+"time_s" (seconds of the run, as in metrics.csv). The kinds and their fields:
+
+    start       run_id, algo, mode ("debug" | "distributed"), workers, code, [address]
+    resume      checkpoint, steps, updates
+    restart     process, actor_id, why, exit_code, restarts_in_window   (a dead or silent process)
+    gave_up     process, actor_id, why, exit_code, restarts_in_window   (left down)
+    failed      why, [process, last_error]                               (the run cannot make progress)
+    eval        epoch, param_version, episodes, mean_waiting_time, mean_queue, mean_reward
+    checkpoint  updates, steps, file
+    done        steps, episodes, updates, seconds, dropped {reason: n}, seq_gaps
+
+Process names are the Linux names the processes give themselves (ps, top), here in one place.
+"""
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any, Iterable
+
+EVENTS_FILE = "events.jsonl"
+LEARNER_PROCESS = "dtlc-learner"
+ACTOR_PROCESS_PREFIX = "dtlc-actor-"
+EVALUATOR_PROCESS = "dtlc-evaluator"
+EVALUATOR_ID = -1  # the evaluator's id where actor ids are expected (messages, the supervisor)
+
+
+def process_name(actor_id: int) -> str:
+    """The process name of an actor (or, for EVALUATOR_ID, of the evaluator)."""
+    return EVALUATOR_PROCESS if actor_id == EVALUATOR_ID else f"{ACTOR_PROCESS_PREFIX}{actor_id}"
+
+
+def append_event(run_dir: str | Path, event: str, **fields: Any) -> dict[str, Any]:
+    row = {"event": event, "wall": round(time.time(), 3), **fields}
+    with open(Path(run_dir) / EVENTS_FILE, "a") as f:
+        f.write(json.dumps(row, default=str) + "\n")
+    return row
+
+
+def read_events(run_dir: str | Path, kinds: Iterable[str] | None = None) -> list[dict[str, Any]]:
+    """Every event of a run (or those of `kinds`), in order; a line being written as we read is skipped."""
+    path = Path(run_dir) / EVENTS_FILE
+    if not path.is_file():
+        return []
+    wanted = set(kinds) if kinds is not None else None
+    out = []
+    for line in path.read_text().splitlines():
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(row, dict) and (wanted is None or row.get("event") in wanted):
+            out.append(row)
+    return out

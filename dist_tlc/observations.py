@@ -1,0 +1,156 @@
+"""What an agent sees at each decision: observation plug-ins and the registry that names them.
+
+An `Observation` owns everything the rest of the system needs to know about one kind of
+observation: its shape, dtype and space; how one frame is made from the signal's measurements;
+and how frames are stacked, including the rule at a reset (the first frame fills the whole
+stack). The env calls `reset`/`step`; replay and the Ape-X actor read `stack`, `frame_shape` and
+`dtype` and use the same `FrameStack` rule for their frame references, so the two can never
+disagree. It is built from shapes alone (no simulator), so the learner knows its input without
+starting SUMO.
+
+Pure numpy (the camera adds cv2). To add one (sumo-rl's `ObservationFunction` in spirit):
+
+    @register_observation("density")
+    class Density(Observation):
+        dtype = np.float32
+        def frame_shape_for(self) -> tuple[int, ...]:
+            return (self.n_lanes,)
+        def frame(self, view: SignalView) -> np.ndarray:
+            return view.counts.astype(np.float32) / 20.0
+
+then `env.observation = "density"`. A 1-D observation gets the fully connected torso, a
+(stack, H, W) one the paper's CNN (`models.build_torso`).
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from typing import Any, Callable, Generic, TypeVar
+
+import numpy as np
+
+from .env.spaces import Box
+
+T = TypeVar("T")
+
+
+class FrameStack(deque, Generic[T]):
+    """The newest `n` items, oldest first. `restart(first)` fills all n slots with `first`: what an
+    observation shows at a reset, and what the Ape-X actor's frame references repeat."""
+
+    def __init__(self, n: int):
+        super().__init__(maxlen=n)
+
+    def restart(self, first: T) -> None:
+        self.clear()
+        self.extend([first] * self.maxlen)
+
+
+@dataclass
+class SignalView:
+    """What an observation may read of one signal at a decision (the env fills it)."""
+
+    halting: np.ndarray  # halting vehicles per incoming lane, in the env's `incoming` order
+    counts: np.ndarray  # vehicles per incoming lane, same order
+    green: int  # index of the green shown (or being switched to), in program order
+    n_actions: int
+    render: Callable[[], np.ndarray]  # the camera frame of the junction now (uint8, S x S)
+
+
+class Observation:
+    """Base class: a frame per decision, stacked `stack` deep when `stacked`.
+
+    stacked=True: the observation is (stack, *frame_shape), newest frame last (the camera, even
+    with stack 1); stacked=False: the observation is one frame (the vector)."""
+
+    name = ""
+    dtype: Any = np.float32
+    stacked = False
+    low, high = 0.0, np.inf
+
+    def __init__(self, env_cfg: Any, n_lanes: int, n_actions: int):
+        self.cfg, self.n_lanes, self.n_actions = env_cfg, int(n_lanes), int(n_actions)
+        self.stack = int(env_cfg.frame_stack) if self.stacked else 1
+        self.frame_shape = tuple(int(s) for s in self.frame_shape_for())
+        self.shape = (self.stack, *self.frame_shape) if self.stacked else self.frame_shape
+        self._frames: FrameStack[np.ndarray] = FrameStack(self.stack)
+
+    # ------------------------------------------------------------- what a plug-in writes
+    def frame_shape_for(self) -> tuple[int, ...]:
+        raise NotImplementedError
+
+    def frame(self, view: SignalView) -> np.ndarray:
+        raise NotImplementedError
+
+    # ------------------------------------------------------------- shared
+    def space(self) -> Box:
+        return Box(self.low, self.high, self.shape, self.dtype)
+
+    def reset(self, view: SignalView) -> np.ndarray:
+        self._frames.restart(self.frame(view))
+        return self._current()
+
+    def step(self, view: SignalView) -> np.ndarray:
+        self._frames.append(self.frame(view))
+        return self._current()
+
+    def _current(self) -> np.ndarray:
+        return np.stack(self._frames) if self.stacked else self._frames[-1]
+
+    def newest_frame(self, obs: np.ndarray) -> np.ndarray:
+        """The frame an observation added last (what an Ape-X actor sends once)."""
+        return obs[-1] if self.stacked else obs
+
+    def frames_in(self, obs: np.ndarray) -> list[np.ndarray]:
+        """Every frame of an observation, oldest first."""
+        return list(obs) if self.stacked else [obs]
+
+
+OBSERVATIONS: dict[str, type[Observation]] = {}
+
+
+def register_observation(name: str) -> Callable[[type[Observation]], type[Observation]]:
+    """Class decorator: make `env.observation = name` build this class."""
+    def add(cls: type[Observation]) -> type[Observation]:
+        if name in OBSERVATIONS:
+            raise ValueError(f"observation {name!r} is already registered")
+        cls.name = name
+        OBSERVATIONS[name] = cls
+        return cls
+    return add
+
+
+def make_observation(env_cfg: Any, n_lanes: int, n_actions: int) -> Observation:
+    try:
+        cls = OBSERVATIONS[env_cfg.observation]
+    except KeyError:
+        raise ValueError(f"env.observation = {env_cfg.observation!r}; expected one of {sorted(OBSERVATIONS)}") from None
+    return cls(env_cfg, n_lanes, n_actions)
+
+
+@register_observation("camera")
+class CameraObservation(Observation):
+    """The paper's input: the last `frame_stack` top-down gray frames of the junction (uint8)."""
+
+    dtype = np.uint8
+    stacked = True
+    low, high = 0, 255
+
+    def frame_shape_for(self) -> tuple[int, ...]:
+        return (self.cfg.frame_size, self.cfg.frame_size)
+
+    def frame(self, view: SignalView) -> np.ndarray:
+        return view.render()
+
+
+@register_observation("vector")
+class QueueVectorObservation(Observation):
+    """The paper's SNN input: halting vehicles per incoming lane, then the one-hot current green."""
+
+    def frame_shape_for(self) -> tuple[int, ...]:
+        return (self.n_lanes + self.n_actions,)
+
+    def frame(self, view: SignalView) -> np.ndarray:
+        phase = np.zeros(self.n_actions, np.float32)
+        phase[view.green] = 1.0
+        return np.concatenate([view.halting.astype(np.float32), phase])
