@@ -1,32 +1,12 @@
-"""The signal's phase state machine: greens from the network's own program, yellow on a switch,
-minimum green. Pure Python (no simulator), so its timing rules are unit-tested directly.
+"""The signal's phase state machine: greens from the network's own program (scenario/signals.py),
+yellow on a switch, minimum green. Pure Python (no simulator), so its timing rules are
+unit-tested directly.
 """
 from __future__ import annotations
 
-GREEN = "Gg"
-STOP = "rRsu"
+from ..scenario.signals import GREEN, STOP, green_phases, yellow_between
 
-
-def green_phases(states: list[str]) -> list[str]:
-    """Green phases of a signal program, in program order, without duplicates.
-
-    A green phase shows at least one green ('G'/'g') and no yellow; all-red and yellow phases are
-    transitions the machine builds itself.
-    """
-    greens: list[str] = []
-    for s in states:
-        if any(c in GREEN for c in s) and not any(c in "yY" for c in s) and s not in greens:
-            greens.append(s)
-    if not greens:
-        raise ValueError(f"signal program has no green phase: {states}")
-    return greens
-
-
-def yellow_between(current: str, nxt: str) -> str:
-    """Links that lose their green show yellow; every other link keeps its current state."""
-    if len(current) != len(nxt):
-        raise ValueError(f"phase states differ in length: {current!r} vs {nxt!r}")
-    return "".join("y" if c in GREEN and n in STOP else c for c, n in zip(current, nxt))
+__all__ = ["GREEN", "STOP", "green_phases", "yellow_between", "PhaseMachine"]
 
 
 class PhaseMachine:

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from ..config import ScenarioConfig
 from . import paper
+from .signals import green_phases
 
 
 class ScenarioError(ValueError):
@@ -126,8 +127,6 @@ def signal_layout(scenario: Scenario) -> tuple[list[str], list[str]]:
     The learner builds its model from this without starting a simulation; the env reads the same
     from libsumo, and a test checks that both agree.
     """
-    from ..env.phases import green_phases  # pure module, no simulator import
-
     root = _parse(scenario.net_file)
     logic = next((t for t in root.iter("tlLogic") if t.get("id") == scenario.tls_id), None)
     if logic is None:
