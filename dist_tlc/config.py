@@ -37,6 +37,7 @@ class ScenarioConfig:
     route_file: str = doc("files: path to the .rou.xml (comma-separated for several)", "")
     sumocfg: str = doc("files: a .sumocfg holding net-file and route-files (alternative to net_file/route_file)", "")
     tls_id: str = doc("files: id of the traffic light to control; '' picks the only one", "")
+    skip_unroutable: bool = doc("files: drop the trips/flows/vehicles that cannot be routed for their vehicle class (a logged warning says how many; the scenario then uses a filtered copy of the route file) instead of refusing the route file", False)
 
     def validate(self) -> None:
         _choice("scenario.kind", self.kind, ("paper", "files"))
@@ -191,6 +192,7 @@ class TransportConfig:
     restart_window_seconds: float = doc("the window over which max_restarts counts", 600.0)
     pause_after_seconds: float = doc("an actor that has heard no parameters this long stops acting and waits for the learner to come back (it re-publishes every second)", 10.0)
     learner_timeout_seconds: float = doc("an actor that has heard no parameters this long assumes the learner is gone and exits", 120.0)
+    startup_timeout_seconds: float = doc("the run fails (exit status 1) if no actor has made a decision this long after the start", 300.0)
 
     def validate(self) -> None:
         _range("transport.data_port", self.data_port, 0, 65535)
@@ -199,6 +201,7 @@ class TransportConfig:
         _positive("transport.actor_timeout_seconds", self.actor_timeout_seconds)
         _positive("transport.learner_timeout_seconds", self.learner_timeout_seconds)
         _positive("transport.pause_after_seconds", self.pause_after_seconds)
+        _positive("transport.startup_timeout_seconds", self.startup_timeout_seconds)
         if self.pause_after_seconds > self.learner_timeout_seconds:
             raise ConfigError(f"transport.pause_after_seconds = {self.pause_after_seconds} must not exceed "
                               f"transport.learner_timeout_seconds = {self.learner_timeout_seconds}")

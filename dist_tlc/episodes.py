@@ -150,9 +150,20 @@ def metric_names(rows: Iterable[dict]) -> list[str]:
     return names
 
 
+def cut_short(rows: Iterable[dict]) -> list[dict]:
+    """Episodes a SUMO error ended early: not results, whatever their numbers say."""
+    return [r for r in rows if r.get("sim_error")]
+
+
+def completed(rows: Iterable[dict]) -> list[dict]:
+    return [r for r in rows if not r.get("sim_error")]
+
+
 def summarize(rows: list[dict]) -> dict[str, tuple[float, float]]:
-    """metric -> (mean, sample standard deviation; 0 for a single episode)."""
+    """metric -> (mean, sample standard deviation; 0 for a single episode), over the episodes that
+    ran to their end (an episode cut short by a SUMO error is left out)."""
     out = {}
+    rows = completed(rows)
     for name in metric_names(rows):
         values = [float(r[name]) for r in rows if name in r]
         mean = sum(values) / len(values)
@@ -162,20 +173,25 @@ def summarize(rows: list[dict]) -> dict[str, tuple[float, float]]:
 
 
 def format_table(rows_by_controller: dict[str, list[dict]]) -> str:
-    """A Markdown table, one metric per line, one 'mean ± std' column per controller."""
+    """A Markdown table, one metric per line, one 'mean ± std' column per controller. Episodes cut
+    short by a SUMO error are not in it: a line under the table names each one and its error."""
     summaries = {name: summarize(rows) for name, rows in rows_by_controller.items()}
-    metrics = metric_names(r for rows in rows_by_controller.values() for r in rows)
-    header = ["metric", *(f"{name} (n={len(rows)})" for name, rows in rows_by_controller.items())]
+    metrics = metric_names(r for rows in rows_by_controller.values() for r in completed(rows))
+    header = ["metric", *(f"{name} (n={len(completed(rows))}" + (f", {len(cut_short(rows))} cut short)"
+                                                                  if cut_short(rows) else ")")
+                          for name, rows in rows_by_controller.items())]
     body = [[m, *(_cell(summaries[c].get(m)) for c in rows_by_controller)] for m in metrics]
     if any("green_share" in r for rows in rows_by_controller.values() for r in rows):
-        body.append(["green_share (per phase)", *(_shares(rows) for rows in rows_by_controller.values())])
+        body.append(["green_share (per phase)", *(_shares(completed(rows)) for rows in rows_by_controller.values())])
     widths = [max(len(line[i]) for line in [header, *body]) for i in range(len(header))]
 
     def fmt(cells: list[str]) -> str:
         return "| " + " | ".join(c.ljust(w) if i == 0 else c.rjust(w)
                                  for i, (c, w) in enumerate(zip(cells, widths))) + " |"
     rule = "|" + "|".join("-" * (w + 1) + (":" if i else "-") for i, w in enumerate(widths)) + "|"
-    return "\n".join([fmt(header), rule, *map(fmt, body)])
+    notes = [f"- not in the table: {name} seed {r['seed']}, cut short by a SUMO error after {r.get('decisions', '?')} "
+             f"decisions: {r['sim_error']}" for name, rows in rows_by_controller.items() for r in cut_short(rows)]
+    return "\n".join([fmt(header), rule, *map(fmt, body), *([""] + notes if notes else [])])
 
 
 def _shares(rows: list[dict]) -> str:

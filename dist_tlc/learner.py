@@ -66,6 +66,8 @@ class Learner:
             self._restore(resume)
         self.t0 = time.monotonic()
         self.last_seen: dict[int, float] = {}
+        self.last_work: dict[int, float] = {}  # actor id -> when its last gradients/transitions arrived
+        self.failure: str | None = None  # set by fail(): the run ended because it could not make progress
         self.dropped: Counter[str] = Counter()
         self._last_seq: dict[int, tuple[int, int]] = {}
         self.seq_gaps = int(resume["counters"].get("seq_gaps", 0)) if resume else 0  # see handle()
@@ -127,6 +129,7 @@ class Learner:
             self.seq_gaps += seq[1] - prev[1] - 1
         self._last_seq[msg.actor_id] = seq
         if msg.kind == self.algo.message_kind:
+            self.last_work[msg.actor_id] = self.last_seen[msg.actor_id]
             self.steps += int(msg.meta.get("steps", 0))
             # on-policy work (a gradient) is only meaningful against the parameters of the learner
             # that published them; off-policy data (transitions) stays valid across a restart
@@ -302,6 +305,12 @@ class Learner:
             self.finish()
             raise
         self.finish()
+
+    def fail(self, reason: str) -> None:
+        """The run cannot make progress: say why (log, events); the launcher exits non-zero."""
+        self.failure = reason
+        self.rundir.log(f"FAILED: {reason}", echo=self.echo)
+        self.rundir.event("failed", why=reason, time_s=round(self.elapsed, 2))
 
     def finish(self) -> None:
         """Final checkpoint and a stop broadcast (actors exit when they see it)."""

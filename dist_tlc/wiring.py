@@ -11,14 +11,17 @@ own spawned process with its own libsumo, and supervises them from the learner's
 """
 from __future__ import annotations
 
+import contextlib
 import logging
 import multiprocessing as mp
 import os
+import sys
 import time
 import tomllib
+import traceback
 import uuid
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 import torch
@@ -138,29 +141,53 @@ def _name_process(name: str) -> None:
         pass
 
 
+@contextlib.contextmanager
+def _last_error_to(path: str) -> Iterator[None]:
+    """An exception that ends this process goes to `path` (when given): its one-line summary first,
+    which the supervisor puts in its log line, its event and, if the run cannot go on, its final
+    error; then the traceback. stderr gets the one line and where the traceback is."""
+    try:
+        yield
+    except Exception as e:
+        if not path:
+            raise
+        line = f"{type(e).__name__}: {e}".replace("\n", " ")[:2000]
+        Path(path).write_text(line + "\n\n" + traceback.format_exc())
+        print(f"[{time.strftime('%H:%M:%S')}] {Path(path).stem}: {line} (traceback in {path})", file=sys.stderr,
+              flush=True)
+        sys.exit(1)
+
+
 def actor_main(cfg_text: str, actor_id: int, data_address: str, param_address: str, run_id: str | None,
-               first_episode: int, n_actors: int, keys_dir: str, parent_pid: int) -> None:
+               first_episode: int, n_actors: int, keys_dir: str, parent_pid: int, error_path: str = "") -> None:
     """Entry point of an actor process (spawned locally, or started on another host via --connect)."""
     _name_process(process_name(actor_id))
     _keep_freed_memory()
     logging.basicConfig(level=logging.WARNING, format="[%(asctime)s] %(message)s", datefmt="%H:%M:%S")
     torch.set_num_threads(1)
-    cfg = _config_from_text(cfg_text)
-    _seed_everything(cfg.train.seed * 1000 + actor_id)
-    curve = ClientKeys.load(keys_dir) if keys_dir else None
-    transport = ActorEndpoint(run_id, data_address, param_address, curve=curve)
-    actor = make_actor(cfg, actor_id, transport, run_id, first_episode, n_actors=n_actors)
-    try:
-        actor.run(should_stop=(lambda: not _parent_alive(parent_pid)) if parent_pid else (lambda: False))
-    except KeyboardInterrupt:  # Ctrl-C reaches the whole process group; the learner checkpoints
-        pass
-    finally:
-        actor.runner.env.close()
-        transport.close()
+    with _last_error_to(error_path):
+        cfg = _config_from_text(cfg_text)
+        _seed_everything(cfg.train.seed * 1000 + actor_id)
+        curve = ClientKeys.load(keys_dir) if keys_dir else None
+        transport = ActorEndpoint(run_id, data_address, param_address, curve=curve)
+        actor = make_actor(cfg, actor_id, transport, run_id, first_episode, n_actors=n_actors)
+        try:
+            actor.run(should_stop=(lambda: not _parent_alive(parent_pid)) if parent_pid else (lambda: False))
+        except KeyboardInterrupt:  # Ctrl-C reaches the whole process group; the learner checkpoints
+            pass
+        finally:
+            actor.runner.env.close()
+            transport.close()
 
 
 def evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id: str, last_epoch: int,
-                   keys_dir: str, parent_pid: int) -> None:
+                   keys_dir: str, parent_pid: int, error_path: str = "") -> None:
+    with _last_error_to(error_path):
+        _evaluator_main(cfg_text, data_address, param_address, run_id, last_epoch, keys_dir, parent_pid)
+
+
+def _evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id: str, last_epoch: int,
+                    keys_dir: str, parent_pid: int) -> None:
     _name_process(process_name(EVALUATOR_ID))
     _keep_freed_memory()
     torch.set_num_threads(1)
@@ -180,7 +207,13 @@ def evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id:
 
 
 class Supervisor:
-    """Starts actor processes, restarts one that died or went silent (same id, same seed stream)."""
+    """Starts actor processes, restarts one that died or went silent (same id, same seed stream),
+    and decides when the run cannot make progress (`failure`): an actor that exits before its
+    first decision in every one of FAILED_STARTS starts in a row (its files or its environment are
+    broken: restarting will not help), or no decision from anyone within
+    transport.startup_timeout_seconds. A healthy actor's occasional crash is restarted as before."""
+
+    FAILED_STARTS = 3
 
     def __init__(self, cfg: Config, learner: Learner, endpoint: LearnerEndpoint, workers: int, keys_dir: str):
         self.cfg, self.learner, self.endpoint, self.workers, self.keys_dir = cfg, learner, endpoint, workers, keys_dir
@@ -189,19 +222,39 @@ class Supervisor:
         self.procs: dict[int, Any] = {}
         self.started_at: dict[int, float] = {}
         self.restarts: dict[int, list[float]] = {}  # actor id -> times of its restarts
-        self._last_check = time.monotonic()
+        self.failed_starts: dict[int, int] = {}  # actor id -> starts in a row that ended before a decision
+        self.failure: str | None = None  # why the run cannot go on
+        self.started_wall: dict[int, float] = {}  # wall time of each process's start (its error file is newer)
+        self._t0 = self._last_check = time.monotonic()
+        self.errors_dir = learner.rundir.path / "errors"
+
+    def error_path(self, actor_id: int) -> Path:
+        return self.errors_dir / f"{process_name(actor_id)}.txt"
+
+    def last_error(self, actor_id: int) -> str:
+        """The exception the process's last incarnation died of (its one line), or ''."""
+        path = self.error_path(actor_id)
+        try:
+            if path.stat().st_mtime >= self.started_wall.get(actor_id, 0.0):
+                return path.read_text().split("\n", 1)[0].strip()
+        except OSError:
+            pass
+        return ""
 
     def start(self, actor_id: int) -> None:
+        self.errors_dir.mkdir(parents=True, exist_ok=True)
+        self.error_path(actor_id).unlink(missing_ok=True)
         if actor_id == EVALUATOR_ID:
             # last answered epoch, not the newest: a restarted evaluator picks up a pending request
             args = (self.text, self.endpoint.data_address, self.endpoint.param_address, self.learner.run_id,
-                    self.learner.eval_answered, self.keys_dir, os.getpid())
+                    self.learner.eval_answered, self.keys_dir, os.getpid(), str(self.error_path(actor_id)))
             proc = self.ctx.Process(target=evaluator_main, args=args, name="dist_tlc-evaluator", daemon=True)
         else:
             args = (self.text, actor_id, self.endpoint.data_address, self.endpoint.param_address,
                     self.learner.run_id, self.learner.actor_episodes.get(actor_id, 0), self.workers,
-                    self.keys_dir, os.getpid())
+                    self.keys_dir, os.getpid(), str(self.error_path(actor_id)))
             proc = self.ctx.Process(target=actor_main, args=args, name=f"dist_tlc-actor-{actor_id}", daemon=True)
+        self.started_wall[actor_id] = time.time() - 1.0
         proc.start()
         self.procs[actor_id] = proc
         self.started_at[actor_id] = time.monotonic()
@@ -217,7 +270,8 @@ class Supervisor:
         if now - self._last_check < 1.0:
             return
         self._last_check = now
-        timeout = self.cfg.transport.actor_timeout_seconds
+        t = self.cfg.transport
+        timeout = t.actor_timeout_seconds
         for actor_id, proc in list(self.procs.items()):
             seen = self.learner.last_seen.get(actor_id, self.started_at[actor_id])
             silent = now - max(seen, self.started_at[actor_id]) > timeout
@@ -228,23 +282,41 @@ class Supervisor:
             if proc.is_alive():
                 proc.kill()
                 proc.join(5)
-            t = self.cfg.transport
-            recent = [r for r in self.restarts.get(actor_id, []) if now - r < t.restart_window_seconds]
+            error = self.last_error(actor_id)
             name = "evaluator" if actor_id == EVALUATOR_ID else f"actor {actor_id}"
             rd = self.learner.rundir
             fields = dict(process=process_name(actor_id), actor_id=actor_id, why=why, exit_code=exit_code,
-                          time_s=round(self.learner.elapsed, 2))
+                          last_error=error, time_s=round(self.learner.elapsed, 2))
+            if actor_id != EVALUATOR_ID:
+                worked = self.learner.last_work.get(actor_id, 0.0) >= self.started_at[actor_id]
+                self.failed_starts[actor_id] = 0 if worked else self.failed_starts.get(actor_id, 0) + 1
+                n = self.failed_starts[actor_id]
+                if n >= min(self.FAILED_STARTS, t.max_restarts + 1):
+                    self.failure = (f"actor {actor_id} {why} before its first decision in each of its last {n} starts; "
+                                    f"the run cannot make progress. Last error: {error or 'none reported'}")
+                    rd.event("gave_up", **fields, restarts_in_window=len(self.restarts.get(actor_id, [])))
+                    del self.procs[actor_id]
+                    return
+            recent = [r for r in self.restarts.get(actor_id, []) if now - r < t.restart_window_seconds]
+            said = f"{name} {why}" + (f" ({error})" if error else "")
             if len(recent) >= t.max_restarts:
-                rd.log(f"{name} {why}; restarted {len(recent)} times in the last "
+                rd.log(f"{said}; restarted {len(recent)} times in the last "
                        f"{t.restart_window_seconds:.0f} s, leaving it down; training goes on without it")
                 rd.event("gave_up", **fields, restarts_in_window=len(recent))
                 del self.procs[actor_id]
                 continue
             self.restarts[actor_id] = recent + [now]
-            rd.log(f"{name} {why}; restarting it under the same id ({len(recent) + 1} restarts "
+            rd.log(f"{said}; restarting it under the same id ({len(recent) + 1} restarts "
                    f"in the last {t.restart_window_seconds:.0f} s)")
             rd.event("restart", **fields, restarts_in_window=len(recent) + 1)
             self.start(actor_id)
+        if self.learner.steps == 0 and now - self._t0 > t.startup_timeout_seconds:
+            errors = [f"actor {i}: {e}" for i in range(self.workers) if (e := self.last_error(i))]
+            self.failure = (f"no decision from any actor in the first {t.startup_timeout_seconds:.0f} s "
+                            f"(transport.startup_timeout_seconds); the run cannot make progress"
+                            + (f". Last errors: {'; '.join(errors)}" if errors else ""))
+        elif not any(i != EVALUATOR_ID for i in self.procs) and self.learner.steps == 0:
+            self.failure = "every actor is down and none made a decision; the run cannot make progress"
 
     def stop(self, grace_s: float = 10.0) -> None:
         deadline = time.monotonic() + grace_s
@@ -281,6 +353,9 @@ def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: dict[str,
         with learner.finishing():
             while learner.step(timeout_ms=20):
                 sup.check()
+                if sup.failure:
+                    learner.fail(sup.failure)
+                    break
         sup.stop()
     finally:
         # every child, not only sup.procs: a Ctrl-C can land while the supervisor is starting a

@@ -5,7 +5,8 @@
         --controller fixed-time --controller actuated,max-pressure --episodes 10 --seed 1000000
 
 Progress goes to stderr, the table to stdout, rows (one per episode) to --json. A bad config
-or scenario is one line on stderr and exit code 2.
+or scenario (SUMO refusing it included) is one line on stderr and exit code 2. An episode cut
+short by a SUMO error is left out of the table, named under it, and makes the exit code 1.
 """
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ import _path  # noqa: F401  (launch/_path.py: lets `python launch/...` run from 
 
 from dist_tlc.config import ConfigError, load_config, parse_overrides
 from dist_tlc.env import SimulationError
-from dist_tlc.episodes import evaluate, format_table, make_controller, registered_controllers
+from dist_tlc.episodes import cut_short, evaluate, format_table, make_controller, registered_controllers
 from dist_tlc.scenario import ScenarioError, load_scenario
 
 
@@ -55,8 +56,10 @@ def main(argv: list[str] | None = None) -> int:
         started = time.perf_counter()
 
         def progress(row: dict, k: int, n: int) -> None:
-            print(f"{row['controller']}: episode {k}/{n} seed {row['seed']}: "
-                  f"waiting {row['mean_waiting_time']:.2f} s/veh, queue {row['mean_queue']:.2f} veh "
+            result = (f"CUT SHORT by a SUMO error after {row.get('decisions', '?')} decisions: {row['sim_error']}"
+                      if row.get("sim_error") else
+                      f"waiting {row['mean_waiting_time']:.2f} s/veh, queue {row['mean_queue']:.2f} veh")
+            print(f"{row['controller']}: episode {k}/{n} seed {row['seed']}: {result} "
                   f"({time.perf_counter() - started:.1f} s)", file=sys.stderr, flush=True)
         key = controller.name
         while key in rows_by_controller:  # the same controller named twice keeps both columns
@@ -69,6 +72,11 @@ def main(argv: list[str] | None = None) -> int:
     print(format_table(rows_by_controller))
     if args.json:
         args.json.write_text(json.dumps([r for rows in rows_by_controller.values() for r in rows], indent=1))
+    cut = [r for rows in rows_by_controller.values() for r in cut_short(rows)]
+    if cut:  # the table left them out; a script must not take the run for a clean one either
+        print(f"error: {len(cut)} episode(s) cut short by a SUMO error and left out of the table; first: "
+              f"{cut[0]['controller']} seed {cut[0]['seed']}: {cut[0]['sim_error']}", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -4,6 +4,12 @@
   python launch/train.py --config configs/smoke.toml --debug            # one process, in-process transport
   python launch/train.py --resume runs/a3c-camera-20261213-101500        # continue from the last checkpoint
   python launch/train.py --config C --connect tcp://HOST:PORT --workers 4 # actors for a learner elsewhere
+
+Exit status: 0 the run reached its budget (or was stopped) with a final checkpoint; 1 the run
+started but could not make progress (an actor dies before its first decision at every start, or
+no decision within transport.startup_timeout_seconds), with the reason and the actor's last error
+on the final line; 2 bad input (config, scenario files, SUMO refusing them, ports), one line;
+130 interrupted.
 """
 from __future__ import annotations
 
@@ -13,6 +19,7 @@ import sys
 import _path  # noqa: F401
 
 from dist_tlc.config import ConfigError, describe, load_config, parse_overrides
+from dist_tlc.env import SimulationError
 from dist_tlc.scenario import ScenarioError
 from dist_tlc.transport import TransportError
 
@@ -55,12 +62,15 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         cfg, rundir, resume = wiring.open_run(cfg, args.run_dir, args.resume)
         if args.debug:
-            wiring.run_debug(cfg, rundir, resume)
+            learner = wiring.run_debug(cfg, rundir, resume)
         else:
-            wiring.run_distributed(cfg, cfg.train.workers, rundir, resume)
+            learner = wiring.run_distributed(cfg, cfg.train.workers, rundir, resume)
         print(f"run directory: {rundir.path}")
+        if learner.failure:  # the run started but could not make progress: never report it as done
+            print(f"error: {learner.failure}", file=sys.stderr)
+            return 1
         return 0
-    except (ConfigError, ScenarioError, TransportError, FileNotFoundError, ValueError) as e:
+    except (ConfigError, ScenarioError, SimulationError, TransportError, FileNotFoundError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -23,6 +23,7 @@ from ..camera import Camera, RoadGeometry, Snapshot, stop_bars_for_lanes
 from ..config import Config, EnvConfig
 from ..observations import SignalView, make_observation
 from ..scenario import Scenario, load_scenario, signal_layout
+from .errors import SimulationError
 from .phases import PhaseMachine, green_phases, yellow_between
 from .rewards import StepMeasures, reward
 from .spaces import Discrete
@@ -37,10 +38,6 @@ _LANE_VARS = [tc.LAST_STEP_VEHICLE_HALTING_NUMBER, tc.LAST_STEP_VEHICLE_NUMBER]
 _ACTUATED_ID = "dist_tlc_actuated"
 _owner: "SignalEnv | None" = None  # libsumo holds one simulation per process
 _started = False
-
-
-class SimulationError(RuntimeError):
-    """SUMO failed inside an episode; the episode is ended, the env can be reset."""
 
 
 def make_env(cfg: Config, program: str = "agent", workdir: Path | None = None) -> "SignalEnv":
@@ -94,8 +91,14 @@ class SignalEnv:
             else:
                 libsumo.start(["sumo"] + args)
                 _started = True
-        except libsumo.TraCIException as e:
-            raise SimulationError(f"SUMO could not load {self.scenario.net_file}: {e} (see {self.workdir / 'sumo.log'})") from e
+        except (libsumo.TraCIException, libsumo.FatalTraCIError) as e:
+            raise SimulationError(f"SUMO could not load {self._files()}: {e or type(e).__name__}") from e
+
+    def _files(self) -> str:
+        """The scenario's files, as an error message names them."""
+        sc = self.scenario
+        routes = "routes drawn per seed" if sc.generated is not None else ", ".join(map(str, sc.route_files))
+        return f"network {sc.net_file} with {routes}"
 
     def _read_static(self) -> None:
         tls = self.scenario.tls_id
@@ -180,16 +183,20 @@ class SignalEnv:
         self._next_seed = seed + 1
         self.seed = seed
         self._start(seed)
-        if self.program == "actuated":
-            libsumo.trafficlight.setProgram(self.tls_id, _ACTUATED_ID)
-        elif self.program == "agent":
-            self.phase.reset(0)
-            self._shown = self.phase.state()
-            libsumo.trafficlight.setRedYellowGreenState(self.tls_id, self._shown)
-        self._subscribe_vehicles()
-        for lane in self.incoming + self.outgoing:
-            libsumo.lane.subscribe(lane, _LANE_VARS)
-        libsumo.simulationStep()  # t = 1: subscriptions now hold values
+        try:
+            if self.program == "actuated":
+                libsumo.trafficlight.setProgram(self.tls_id, _ACTUATED_ID)
+            elif self.program == "agent":
+                self.phase.reset(0)
+                self._shown = self.phase.state()
+                libsumo.trafficlight.setRedYellowGreenState(self.tls_id, self._shown)
+            self._subscribe_vehicles()
+            for lane in self.incoming + self.outgoing:
+                libsumo.lane.subscribe(lane, _LANE_VARS)
+            libsumo.simulationStep()  # t = 1: subscriptions now hold values
+        except (libsumo.TraCIException, libsumo.FatalTraCIError) as e:
+            raise SimulationError(f"SUMO failed at the start of an episode (seed {seed}) of {self._files()}: "
+                                  f"{e or type(e).__name__}") from e
         self._green_idx = 0
         self._read_shown_state()
         self._halting = np.zeros(len(self._lane_index))

@@ -1,11 +1,17 @@
 """Resolve a scenario config into SUMO files, checking a user's network before SUMO sees it.
 
 A user's files are parsed with the standard library so that a missing file, malformed XML, a
-network without a traffic light, or routes over edges the network does not have is one
-`ScenarioError` naming the file, not a SUMO traceback from inside a worker process.
+network without a traffic light, routes over edges the network does not have, or trips that
+cannot be routed for their vehicle class (a network in parts that no road joins, a lane that
+forbids the class) is one `ScenarioError` naming the file, not a SUMO traceback from inside a
+worker process ("Vehicle '0' has no valid route" at reset, or an episode cut at the departure).
 """
 from __future__ import annotations
 
+import hashlib
+import logging
+import os
+import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -13,6 +19,8 @@ from pathlib import Path
 from ..config import ScenarioConfig
 from . import paper
 from .signals import green_phases
+
+LOG = logging.getLogger("dist_tlc.scenario")
 
 
 class ScenarioError(ValueError):
@@ -47,10 +55,11 @@ def load_scenario(cfg: ScenarioConfig) -> Scenario:
         net = _existing(Path(cfg.net_file), "network (scenario.net_file)")
         routes = [_existing(Path(p.strip()), "route file (scenario.route_file)")
                   for p in cfg.route_file.split(",") if p.strip()]
-    edges, tls_ids = _read_network(net)
+    net_root = _parse(net)
+    edges, tls_ids = _read_network(net, net_root)
     tls = _pick_tls(net, tls_ids, cfg.tls_id)
-    for r in routes:
-        _check_routes(r, edges)
+    roots = [_check_routes(r, edges) for r in routes]
+    routes = _check_routability(net, net_root, routes, roots, cfg.skip_unroutable)
     return Scenario(net_file=net, tls_id=tls, route_files=routes)
 
 
@@ -85,8 +94,7 @@ def _read_sumocfg(path: Path) -> tuple[Path, list[Path]]:
     return net, [_existing(base / r, f"route file named in {path}") for r in routes]
 
 
-def _read_network(net: Path) -> tuple[set[str], list[str]]:
-    root = _parse(net)
+def _read_network(net: Path, root: ET.Element) -> tuple[set[str], list[str]]:
     if root.tag != "net":
         raise ScenarioError(f"{net}: root element is <{root.tag}>, expected a SUMO network <net>")
     edges = {e.get("id", "") for e in root.iter("edge") if e.get("function") != "internal"}
@@ -106,7 +114,7 @@ def _pick_tls(net: Path, tls_ids: list[str], wanted: str) -> str:
     return tls_ids[0]
 
 
-def _check_routes(path: Path, edges: set[str]) -> None:
+def _check_routes(path: Path, edges: set[str]) -> ET.Element:
     root = _parse(path)
     used: list[str] = []
     for el in root.iter():
@@ -119,6 +127,254 @@ def _check_routes(path: Path, edges: set[str]) -> None:
     if unknown:
         raise ScenarioError(f"{path} uses edges that the network does not have: {unknown[:5]}"
                             f"{' ...' if len(unknown) > 5 else ''} (is it the route file of another network?)")
+    return root
+
+
+# ------------------------------------------------------------------ routability of the demand
+# SUMO routes a <trip> (and a <flow from= to=>) when the vehicle is inserted and stops with "has no
+# valid route" when no path exists for the vehicle's class; an explicit <route edges=...> fails the
+# same way when two consecutive edges are not connected. The check below decides this from the
+# network's <connection>s and lane permissions, the way SUMO's router does (a class may use an edge
+# when one of its lanes allows it, and a connection when its lanes allow it), on the XML already
+# parsed: no sumolib net object, and reachability costs one strongly-connected-components pass per
+# vehicle class plus a small search per distinct departure edge.
+_DEFAULT_VCLASS = {"DEFAULT_VEHTYPE": "passenger", "DEFAULT_BIKETYPE": "bicycle", "DEFAULT_PEDTYPE": "pedestrian",
+                   "DEFAULT_TAXITYPE": "taxi", "DEFAULT_RAILTYPE": "rail", "DEFAULT_CONTAINERTYPE": "ignoring"}
+_VEHICLES = ("trip", "flow", "vehicle")
+_SHOWN = 5  # unroutable definitions named in the error
+
+
+def _permissions(el: ET.Element) -> tuple[bool, frozenset[str]]:
+    """(is_allow_list, classes) from a lane's allow / disallow attributes."""
+    if el.get("allow") is not None:
+        return True, frozenset(el.get("allow", "").split())
+    return False, frozenset((el.get("disallow") or "").split())
+
+
+def _allows(perm: tuple[bool, frozenset[str]], vclass: str) -> bool:
+    is_allow, classes = perm
+    if is_allow:
+        return "all" in classes or vclass in classes
+    return "all" not in classes and vclass not in classes
+
+
+class _RoadGraph:
+    """Which edges a vehicle class may use and reach, from a parsed .net.xml."""
+
+    def __init__(self, root: ET.Element):
+        self.lane_perm: dict[str, tuple[bool, frozenset[str]]] = {}
+        self.lanes: dict[str, list[str]] = {}  # normal edge -> its lane ids
+        for edge in root.iter("edge"):
+            normal = edge.get("function", "normal") == "normal"
+            eid = edge.get("id", "")
+            for lane in edge.iter("lane"):
+                lid = lane.get("id", "")
+                self.lane_perm[lid] = _permissions(lane)
+                if normal:
+                    self.lanes.setdefault(eid, []).append(lid)
+        self.conns: dict[str, list[tuple[str, str, str, str]]] = {}  # from edge -> (to edge, from lane, to lane, via)
+        for c in root.iter("connection"):
+            f, t = c.get("from", ""), c.get("to", "")
+            if f in self.lanes and t in self.lanes:
+                self.conns.setdefault(f, []).append(
+                    (t, f"{f}_{c.get('fromLane')}", f"{t}_{c.get('toLane')}", c.get("via") or ""))
+        self._succ: dict[str, dict[str, set[str]]] = {}
+        self._scc: dict[str, tuple[dict[str, int], list[set[int]]]] = {}
+        self._reach: dict[tuple[str, int], set[int]] = {}
+
+    def _lane_ok(self, lane: str, vclass: str) -> bool:
+        perm = self.lane_perm.get(lane)
+        return perm is None or _allows(perm, vclass)
+
+    def usable(self, edge: str, vclass: str) -> bool:
+        return any(self._lane_ok(l, vclass) for l in self.lanes.get(edge, ()))
+
+    def successors(self, vclass: str) -> dict[str, set[str]]:
+        succ = self._succ.get(vclass)
+        if succ is None:
+            succ = {e: set() for e in self.lanes if self.usable(e, vclass)}
+            for f, conns in self.conns.items():
+                if f not in succ:
+                    continue
+                for t, fl, tl, via in conns:
+                    if t in succ and self._lane_ok(fl, vclass) and self._lane_ok(tl, vclass) \
+                            and (not via or self._lane_ok(via, vclass)):
+                        succ[f].add(t)
+            self._succ[vclass] = succ
+        return succ
+
+    def _components(self, vclass: str) -> tuple[dict[str, int], list[set[int]]]:
+        """Strongly connected components (iterative Tarjan) and the condensed graph's edges."""
+        got = self._scc.get(vclass)
+        if got is not None:
+            return got
+        succ = self.successors(vclass)
+        index: dict[str, int] = {}
+        low: dict[str, int] = {}
+        comp: dict[str, int] = {}
+        stack: list[str] = []
+        on_stack: set[str] = set()
+        counter = 0
+        n_comp = 0
+        for root in succ:
+            if root in index:
+                continue
+            work = [(root, iter(succ[root]))]
+            index[root] = low[root] = counter
+            counter += 1
+            stack.append(root)
+            on_stack.add(root)
+            while work:
+                node, it = work[-1]
+                for nxt in it:
+                    if nxt not in index:
+                        index[nxt] = low[nxt] = counter
+                        counter += 1
+                        stack.append(nxt)
+                        on_stack.add(nxt)
+                        work.append((nxt, iter(succ[nxt])))
+                        break
+                    if nxt in on_stack:
+                        low[node] = min(low[node], index[nxt])
+                else:
+                    work.pop()
+                    if work:
+                        parent = work[-1][0]
+                        low[parent] = min(low[parent], low[node])
+                    if low[node] == index[node]:
+                        while True:
+                            member = stack.pop()
+                            on_stack.discard(member)
+                            comp[member] = n_comp
+                            if member == node:
+                                break
+                        n_comp += 1
+        dag: list[set[int]] = [set() for _ in range(n_comp)]
+        for f, ts in succ.items():
+            for t in ts:
+                if comp[f] != comp[t]:
+                    dag[comp[f]].add(comp[t])
+        self._scc[vclass] = (comp, dag)
+        return comp, dag
+
+    def reaches(self, vclass: str, src: str, dst: str) -> bool:
+        succ = self.successors(vclass)  # its keys: the edges the class may use
+        if src not in succ or dst not in succ:
+            return False
+        if src == dst:
+            return True
+        comp, dag = self._components(vclass)
+        key = (vclass, comp[src])
+        seen = self._reach.get(key)
+        if seen is None:  # every component reachable from src's, searched once per departure component
+            seen = {comp[src]}
+            todo = [comp[src]]
+            while todo:
+                for nxt in dag[todo.pop()]:
+                    if nxt not in seen:
+                        seen.add(nxt)
+                        todo.append(nxt)
+            self._reach[key] = seen
+        return comp[dst] in seen
+
+    def connected(self, vclass: str, edges: list[str]) -> bool:
+        """An explicit route: every edge usable by the class and each one leading to the next."""
+        succ = self.successors(vclass)
+        return all(e in succ for e in edges) and all(b in succ[a] for a, b in zip(edges, edges[1:]))
+
+
+def _vehicle_classes(roots: list[ET.Element]) -> dict[str, list[str]]:
+    """type id -> the vehicle classes a vehicle of that type may get (several for a vTypeDistribution)."""
+    classes = {k: [v] for k, v in _DEFAULT_VCLASS.items()}
+    for root in roots:
+        for vt in root.iter("vType"):
+            classes[vt.get("id", "")] = [vt.get("vClass") or "passenger"]
+    for root in roots:
+        for dist in root.iter("vTypeDistribution"):
+            members = [vt.get("id", "") for vt in dist.iter("vType")] + (dist.get("vTypes") or "").split()
+            classes[dist.get("id", "")] = sorted({c for m in members for c in classes.get(m, ["passenger"])})
+    return classes
+
+
+def _unroutable(root: ET.Element, graph: _RoadGraph, classes: dict[str, list[str]]) -> tuple[list[tuple[ET.Element, str]], int]:
+    """(unroutable vehicle definitions with why, number of definitions checked) of one route file."""
+    routes = {r.get("id", ""): [r] for r in root.findall("route") if r.get("id")}
+    for dist in root.findall("routeDistribution"):
+        routes[dist.get("id", "")] = [r for r in dist.iter("route")]
+    bad: list[tuple[ET.Element, str]] = []
+    checked = 0
+    for el in root:
+        if el.tag not in _VEHICLES:
+            continue
+        vclasses = classes.get(el.get("type") or "DEFAULT_VEHTYPE", ["passenger"])
+        if el.get("from") and el.get("to"):
+            stops = [el.get("from", ""), *(el.get("via") or "").split(), el.get("to", "")]
+            checked += 1
+            for vc in vclasses:
+                if not all(graph.reaches(vc, a, b) for a, b in zip(stops, stops[1:])):
+                    via = f" via {' '.join(stops[1:-1])!r}" if len(stops) > 2 else ""
+                    bad.append((el, f"from {stops[0]!r} to {stops[-1]!r}{via}, {vc}"))
+                    break
+            continue
+        nested = [r for r in el.iter("route") if r.get("edges")] or \
+                 [r for d in el.iter("routeDistribution") for r in d.iter("route")]
+        candidates = nested or routes.get(el.get("route") or "", [])
+        candidates = [r for r in candidates if r.get("edges")]
+        if not candidates:  # fromJunction / fromTaz / fromXY, or a route defined elsewhere: SUMO's to judge
+            continue
+        checked += 1
+        for vc in vclasses:
+            broken = next((r for r in candidates if not graph.connected(vc, r.get("edges", "").split())), None)
+            if broken is not None:
+                edges = broken.get("edges", "").split()
+                bad.append((el, f"route {' '.join(edges[:4])}{' ...' if len(edges) > 4 else ''} is not connected, {vc}"))
+                break
+    return bad, checked
+
+
+def _check_routability(net: Path, net_root: ET.Element, routes: list[Path], roots: list[ET.Element],
+                       skip: bool) -> list[Path]:
+    """Refuse route files with vehicles that cannot be routed, or (skip) point at filtered copies."""
+    if not any(el.tag in _VEHICLES for root in roots for el in root):
+        return routes
+    graph = _RoadGraph(net_root)
+    classes = _vehicle_classes(roots)
+    out = []
+    for path, root in zip(routes, roots):
+        bad, checked = _unroutable(root, graph, classes)
+        if not bad:
+            out.append(path)
+            continue
+        shown = ", ".join(f"{el.get('id')!r} ({why})" for el, why in bad[:_SHOWN])
+        more = f" and {len(bad) - _SHOWN} more" if len(bad) > _SHOWN else ""
+        if not skip:
+            raise ScenarioError(
+                f"{path}: {len(bad)} of {checked} trips/flows/vehicles cannot be routed on {net.name} for their "
+                f"vehicle class: {shown}{more}. No road leads from the departure to the arrival edge (a network "
+                "in parts that no road joins, or a lane that forbids the class); fix the demand, or set "
+                "scenario.skip_unroutable = true to drop them")
+        filtered = _filtered_copy(path, root, [el for el, _ in bad])
+        LOG.warning("%s: dropped %d of %d trips/flows/vehicles that cannot be routed on %s (%s%s); "
+                    "the scenario uses %s", path, len(bad), checked, net.name, shown, more, filtered)
+        out.append(filtered)
+    return out
+
+
+def _filtered_copy(path: Path, root: ET.Element, drop: list[ET.Element]) -> Path:
+    """The route file without `drop`, written once under the temp folder, named by its content, so that
+    every actor process of a run loads the same file and a reload reuses it."""
+    for el in drop:
+        root.remove(el)
+    text = ET.tostring(root, encoding="unicode")
+    digest = hashlib.sha256(f"{path}\n{text}".encode()).hexdigest()[:16]
+    folder = Path(tempfile.gettempdir()) / "dist_tlc_routes"
+    folder.mkdir(parents=True, exist_ok=True)
+    out = folder / f"{path.name.split('.')[0]}.{digest}.routable.rou.xml"
+    if not out.is_file():
+        tmp = out.with_name(f"{out.name}.{os.getpid()}.tmp")
+        tmp.write_text('<?xml version="1.0" encoding="UTF-8"?>\n' + text + "\n")
+        os.replace(tmp, out)  # atomic: actors loading at once never see half a file
+    return out
 
 
 def signal_layout(scenario: Scenario) -> tuple[list[str], list[str]]:
