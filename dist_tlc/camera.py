@@ -26,6 +26,7 @@ class RoadGeometry:
     lanes: list[tuple[np.ndarray, float]]  # (polyline (N,2), width) of every lane near the junction
     junction_shape: np.ndarray  # polygon (N,2) of the junction area
     stop_bars: list[np.ndarray] = field(default_factory=list)  # per link index: quad (4,2) at its stop line
+    more_junctions: list[np.ndarray] = field(default_factory=list)  # the other junctions of a joined signal
 
 
 @dataclass
@@ -97,8 +98,9 @@ class Camera:
             pts = self._to_fixed(np.asarray(line, np.float64)).reshape(-1, 1, 2)
             thickness = max(1, int(round(width * self.px_per_m)))
             cv2.polylines(img, [pts], False, ROAD, thickness=thickness, shift=_SHIFT)
-        if len(self.geometry.junction_shape) >= 3:
-            cv2.fillPoly(img, [self._to_fixed(self.geometry.junction_shape)], ROAD, shift=_SHIFT)
+        for shape in (self.geometry.junction_shape, *self.geometry.more_junctions):
+            if len(shape) >= 3:
+                cv2.fillPoly(img, [self._to_fixed(shape)], ROAD, shift=_SHIFT)
         return img
 
     def vehicle_corners(self, snap: Snapshot, inset_m: float = 0.0) -> np.ndarray:

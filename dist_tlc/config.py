@@ -36,7 +36,10 @@ class ScenarioConfig:
     net_file: str = doc("files: path to the .net.xml (relative paths resolve against the config file)", "")
     route_file: str = doc("files: path to the .rou.xml (comma-separated for several)", "")
     sumocfg: str = doc("files: a .sumocfg holding net-file and route-files (alternative to net_file/route_file)", "")
-    tls_id: str = doc("files: id of the traffic light to control; '' picks the only one", "")
+    tls_id: str = doc("files: id of the one traffic light to control; '' picks the only one (or see tls_ids)", "")
+    tls_ids: str = doc("files: the traffic lights to control: 'all', or ids separated by commas ('' : tls_id); the others keep their programs", "")
+    begin: float = doc("first simulated second of an episode (a time of day: 28800 = 8:00); -1: the sumocfg's <begin>, else 0", -1.0)
+    end: float = doc("last simulated second of an episode; -1: the sumocfg's <end>, else begin + episode_seconds", -1.0)
     skip_unroutable: bool = doc("files: drop the trips/flows/vehicles that cannot be routed for their vehicle class (a logged warning says how many; the scenario then uses a filtered copy of the route file) instead of refusing the route file", False)
 
     def validate(self) -> None:
@@ -63,6 +66,9 @@ class EnvConfig:
     frame_stack: int = doc("number of most recent frames in an observation", 4)
     fov_m: float = doc("camera half-width in metres around the junction centre", 100.0)
     time_to_teleport: int = doc("SUMO --time-to-teleport: seconds a blocked vehicle waits before it is teleported (-1 never)", 300)
+    max_green: int = doc("a green with waiting vehicles at another green is ended after this many seconds (0: no limit)", 0)
+    max_red: int = doc("a green with a halting vehicle on its lanes is shown at the latest this many seconds after it was last shown, overriding the action (0: no limit)", 0)
+    neighbour_reward_weight: float = doc("each signal's reward adds this weight x the sum of its neighbours' rewards (signals one edge away)", 0.0)
 
     def validate(self) -> None:
         _positive("env.delta_t", self.delta_t)
@@ -79,6 +85,11 @@ class EnvConfig:
         _range("env.frame_size", self.frame_size, 36, 1024)
         _range("env.frame_stack", self.frame_stack, 1, 16)
         _positive("env.fov_m", self.fov_m)
+        _range("env.max_green", self.max_green, 0, 3600)
+        _range("env.max_red", self.max_red, 0, 3600)
+        if self.max_green and self.max_green < self.min_green:
+            raise ConfigError(f"env.max_green ({self.max_green}) must be 0 or at least env.min_green ({self.min_green})")
+        _range("env.neighbour_reward_weight", self.neighbour_reward_weight, 0.0, 10.0)
 
 
 @dataclass

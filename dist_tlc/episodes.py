@@ -31,21 +31,25 @@ NOT_METRICS = ("controller", "seed", "sim_error")
 # ------------------------------------------------------------------------------ the episode loop
 def run_episodes(env: Any, controller: Controller, seeds: Sequence[int],
                  progress: Progress | None = None) -> list[dict[str, Any]]:
-    """One episode per seed in `env` (already built for the controller's program), one row each."""
+    """One episode per seed in `env` (already built for the controller's program), one row each.
+
+    The controller acts for every controlled signal at once (a NetworkEnv; a SignalEnv is run
+    through its `network`). A row holds the network-wide metrics, "signals" (one dict per signal:
+    queue, green shares, switches) and, for a one-signal network, that signal's "green_share"."""
+    net = getattr(env, "network", env)
     rows: list[dict[str, Any]] = []
     for k, seed in enumerate(seeds):
-        obs, info = env.reset(seed=seed)
-        controller.reset(env)
-        decisions_in = [0] * env.n_actions  # which green each decision step ended on
+        obs, info = net.reset(seed=seed)
+        controller.reset(net)
         while "episode" not in info:
-            obs, _, terminated, truncated, info = env.step(controller.act(obs, info))
-            decisions_in[int(info["green"])] += 1
+            obs, _, terminated, truncated, info = net.step(controller.act(obs, info))
             if (terminated or truncated) and "episode" not in info:  # pragma: no cover - env contract
                 raise RuntimeError("episode ended without info['episode']")
-        row = {"controller": controller.name, "seed": seed,
-               **{key: v for key, v in info["episode"].items() if key != "seed"},
-               "green_share": [n / max(sum(decisions_in), 1) for n in decisions_in],
-               "sim_error": info.get("sim_error", "")}  # the episode was cut short: keep the row, say why
+        ep = info["episode"]
+        row = {"controller": controller.name, "seed": seed, **{key: v for key, v in ep.items() if key != "seed"}}
+        if len(ep["signals"]) == 1:  # the share of decision steps that ended on each green
+            row["green_share"] = ep["signals"][0]["green_share"]
+        row["sim_error"] = info.get("sim_error", "")  # the episode was cut short: keep the row, say why
         rows.append(row)
         if progress is not None:
             progress(row, k + 1, len(seeds))
@@ -55,7 +59,7 @@ def run_episodes(env: Any, controller: Controller, seeds: Sequence[int],
 def evaluate(cfg: Config, controller_spec: str | Controller, episodes: int, seed: int,
              progress: Progress | None = None) -> list[dict[str, Any]]:
     """Run `episodes` episodes with scenario seeds seed .. seed+episodes-1 in one env."""
-    from .env import make_env  # imports libsumo
+    from .env import make_network_env  # imports libsumo
 
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -63,7 +67,7 @@ def evaluate(cfg: Config, controller_spec: str | Controller, episodes: int, seed
     env_config = getattr(controller, "env_config", None)  # a trained policy brings how it observes
     if env_config is not None:
         cfg = dataclasses.replace(cfg, env=env_config)
-    with make_env(cfg, program=controller.program) as env:
+    with make_network_env(cfg, program=controller.program) as env:
         return run_episodes(env, controller, [seed + k for k in range(episodes)], progress)
 
 
@@ -192,6 +196,40 @@ def format_table(rows_by_controller: dict[str, list[dict]]) -> str:
     notes = [f"- not in the table: {name} seed {r['seed']}, cut short by a SUMO error after {r.get('decisions', '?')} "
              f"decisions: {r['sim_error']}" for name, rows in rows_by_controller.items() for r in cut_short(rows)]
     return "\n".join([fmt(header), rule, *map(fmt, body), *([""] + notes if notes else [])])
+
+
+def signal_means(rows: list[dict], key: str = "mean_queue") -> dict[str, float]:
+    """tls id -> the mean over episodes of one per-signal metric (completed episodes only)."""
+    by: dict[str, list[float]] = {}
+    for r in completed(rows):
+        for s in r.get("signals", []):
+            by.setdefault(s["tls_id"], []).append(float(s[key]))
+    return {tls: sum(v) / len(v) for tls, v in by.items()}
+
+
+def format_signal_table(rows_by_controller: dict[str, list[dict]]) -> str:
+    """Per controlled signal: mean queue on its incoming lanes and its green shares, one column per
+    controller ('' when the rows hold one signal: the main table says it all)."""
+    ids = sorted({s["tls_id"] for rows in rows_by_controller.values() for r in completed(rows)
+                  for s in r.get("signals", [])})
+    if len(ids) < 2:
+        return ""
+    queue = {name: signal_means(rows) for name, rows in rows_by_controller.items()}
+    shares: dict[str, dict[str, str]] = {}
+    for name, rows in rows_by_controller.items():
+        per: dict[str, list[list[float]]] = {}
+        for r in completed(rows):
+            for s in r.get("signals", []):
+                per.setdefault(s["tls_id"], []).append(s["green_share"])
+        shares[name] = {tls: _shares([{"green_share": g} for g in gs]) for tls, gs in per.items()}
+    header = ["signal", *(f"{name}: queue (green shares)" for name in rows_by_controller)]
+    body = [[tls, *(f"{queue[n][tls]:.2f} ({shares[n][tls]})" if tls in queue[n] else "-" for n in rows_by_controller)]
+            for tls in ids]
+    widths = [max(len(line[i]) for line in [header, *body]) for i in range(len(header))]
+    fmt = lambda cells: "| " + " | ".join(c.ljust(w) if i == 0 else c.rjust(w)  # noqa: E731
+                                         for i, (c, w) in enumerate(zip(cells, widths))) + " |"
+    rule = "|" + "|".join("-" * (w + 1) + (":" if i else "-") for i, w in enumerate(widths)) + "|"
+    return "\n".join([fmt(header), rule, *map(fmt, body)])
 
 
 def _shares(rows: list[dict]) -> str:

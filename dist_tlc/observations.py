@@ -66,6 +66,7 @@ class Observation:
     name = ""
     dtype: Any = np.float32
     stacked = False
+    uses_camera = False  # True: frame() calls view.render(), so the env keeps a camera per signal
     low, high = 0.0, np.inf
 
     def __init__(self, env_cfg: Any, n_lanes: int, n_actions: int):
@@ -120,12 +121,15 @@ def register_observation(name: str) -> Callable[[type[Observation]], type[Observ
     return add
 
 
-def make_observation(env_cfg: Any, n_lanes: int, n_actions: int) -> Observation:
+def observation_class(name: str) -> type[Observation]:
     try:
-        cls = OBSERVATIONS[env_cfg.observation]
+        return OBSERVATIONS[name]
     except KeyError:
-        raise ValueError(f"env.observation = {env_cfg.observation!r}; expected one of {sorted(OBSERVATIONS)}") from None
-    return cls(env_cfg, n_lanes, n_actions)
+        raise ValueError(f"env.observation = {name!r}; expected one of {sorted(OBSERVATIONS)}") from None
+
+
+def make_observation(env_cfg: Any, n_lanes: int, n_actions: int) -> Observation:
+    return observation_class(env_cfg.observation)(env_cfg, n_lanes, n_actions)
 
 
 @register_observation("camera")
@@ -134,6 +138,7 @@ class CameraObservation(Observation):
 
     dtype = np.uint8
     stacked = True
+    uses_camera = True
     low, high = 0, 255
 
     def frame_shape_for(self) -> tuple[int, ...]:
@@ -145,12 +150,15 @@ class CameraObservation(Observation):
 
 @register_observation("vector")
 class QueueVectorObservation(Observation):
-    """The paper's SNN input: halting vehicles per incoming lane, then the one-hot current green."""
+    """The paper's SNN input: halting vehicles per incoming lane, then the one-hot current green.
+    In a network every signal's vector has the network's most lanes and greens; a signal with fewer
+    leaves the rest of its lane part at 0."""
 
     def frame_shape_for(self) -> tuple[int, ...]:
         return (self.n_lanes + self.n_actions,)
 
     def frame(self, view: SignalView) -> np.ndarray:
-        phase = np.zeros(self.n_actions, np.float32)
-        phase[view.green] = 1.0
-        return np.concatenate([view.halting.astype(np.float32), phase])
+        out = np.zeros(self.n_lanes + self.n_actions, np.float32)
+        out[: len(view.halting)] = view.halting
+        out[self.n_lanes + view.green] = 1.0
+        return out

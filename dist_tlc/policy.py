@@ -12,19 +12,22 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 from torch import nn
 
 from .algos import get_algo
 from .config import Config, ConfigError, from_dict
 from .models import build_torso, greedy_action, input_shape
 from .observations import Observation, make_observation
-from .scenario import load_scenario, signal_layout
+from .scenario import load_scenario, network_layout
 
 
 def observation_spec(cfg: Config) -> Observation:
-    """The configured observation of the configured scenario's signal, without SUMO."""
-    greens, incoming = signal_layout(load_scenario(cfg.scenario))
-    return make_observation(cfg.env, len(incoming), len(greens))
+    """The configured observation of the configured scenario's signals, without SUMO: in a network,
+    every signal's observation has the network's most incoming lanes and greens (padded)."""
+    layout = network_layout(load_scenario(cfg.scenario)).values()
+    return make_observation(cfg.env, max(len(incoming) for _, incoming in layout),
+                            max(len(greens) for greens, _ in layout))
 
 
 def policy_spec(cfg: Config) -> tuple[tuple[int, ...], int]:
@@ -60,8 +63,17 @@ class GreedyPolicy:
             raise ValueError(f"{self.source}: the env's observations have shape {env.observation_space.shape}, "
                              f"the policy expects {want}")
 
-    def act(self, obs: np.ndarray, info: dict) -> int:
-        return greedy_action(self.model, obs)
+    def act(self, obs: np.ndarray, info: dict) -> Any:
+        """The best allowed green: for one observation an int, for a batch (K, ...) an array (K,)."""
+        if tuple(obs.shape) == input_shape(self.model):
+            return greedy_action(self.model, obs)
+        with torch.no_grad():
+            out = self.model(torch.from_numpy(np.ascontiguousarray(obs)))
+        scores = (out[0] if isinstance(out, tuple) else out).numpy()
+        mask = info.get("action_mask")
+        if mask is not None:
+            scores = np.where(mask, scores, -np.inf)
+        return scores.argmax(axis=1)
 
 
 class CheckpointController(GreedyPolicy):

@@ -20,7 +20,8 @@ import _path  # noqa: F401  (launch/_path.py: lets `python launch/...` run from 
 
 from dist_tlc.config import ConfigError, load_config, parse_overrides
 from dist_tlc.env import SimulationError
-from dist_tlc.episodes import cut_short, evaluate, format_table, make_controller, registered_controllers
+from dist_tlc.episodes import (cut_short, evaluate, format_signal_table, format_table, make_controller,
+                               registered_controllers, signal_means)
 from dist_tlc.scenario import ScenarioError, load_scenario
 
 
@@ -38,6 +39,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=None,
                     help="first scenario seed (default: train.eval_seed, which training never uses)")
     ap.add_argument("--json", type=Path, help="write the rows (a list of dicts) to this file")
+    ap.add_argument("--map", type=Path, metavar="OUT.png",
+                    help="draw the network with each controlled junction coloured by its mean queue, one panel "
+                         "per controller")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                     help="override a config value, e.g. --set scenario.episode_seconds=600")
     args = ap.parse_args(argv)
@@ -70,6 +74,15 @@ def main(argv: list[str] | None = None) -> int:
             # controller that does not fit the junction (max-pressure:0+5 on a 4-phase signal)
             return fail(e)
     print(format_table(rows_by_controller))
+    signals = format_signal_table(rows_by_controller)
+    if signals:
+        print("\nper signal, mean over episodes:\n" + signals)
+    if args.map:
+        from dist_tlc.tools.netmap import draw_network_map
+        draw_network_map(load_scenario(cfg.scenario).net_file,
+                         {name: signal_means(rows) for name, rows in rows_by_controller.items()}, args.map,
+                         label="mean queue (vehicles)")
+        print(f"map: {args.map}", file=sys.stderr)
     if args.json:
         args.json.write_text(json.dumps([r for rows in rows_by_controller.values() for r in rows], indent=1))
     cut = [r for rows in rows_by_controller.values() for r in cut_short(rows)]

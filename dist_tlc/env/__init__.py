@@ -1,16 +1,21 @@
-"""The environment: the only package that imports libsumo (imported lazily, on first use)."""
+"""The environment: the only package that imports libsumo (imported lazily, on first use).
+
+`NetworkEnv` (network_env.py) runs every controlled signal of a network as an agent;
+`SignalEnv` (signal_env.py) is its one-agent view for single-signal scenarios and the trainer.
+"""
 from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["SignalEnv", "make_env", "SimulationError"]
+from .errors import SimulationError  # no libsumo
 
-
-from .errors import SimulationError  # noqa: E402  (no libsumo)
+__all__ = ["SignalEnv", "make_env", "NetworkEnv", "make_network_env", "SimulationError"]
+_LAZY = {"SignalEnv": "signal_env", "make_env": "signal_env", "NetworkEnv": "network_env",
+         "make_network_env": "network_env"}
 
 
 def __getattr__(name: str) -> Any:
-    if name in ("SignalEnv", "make_env"):
-        from . import signal_env
-        return getattr(signal_env, name)
+    if name in _LAZY:
+        import importlib
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
     raise AttributeError(name)

@@ -32,10 +32,17 @@ class Scenario:
     """The files of one scenario. For the paper scenario the routes are drawn per episode seed."""
 
     net_file: Path
-    tls_id: str
+    tls_ids: list[str]  # the signals to control (agents), sorted; the others keep their programs
     route_files: list[Path] = field(default_factory=list)  # fixed routes (user scenarios)
     generated: ScenarioConfig | None = None  # set for the paper scenario: routes come from a seed
     extra_args: list[str] = field(default_factory=list)
+    begin: float = 0.0  # an episode simulates [begin, end) seconds of the day
+    end: float = 1000.0
+
+    @property
+    def tls_id(self) -> str:
+        """The first controlled signal (the only one in a single-signal scenario)."""
+        return self.tls_ids[0]
 
     def routes_for_seed(self, seed: int, workdir: Path) -> list[Path]:
         if self.generated is None:
@@ -47,20 +54,31 @@ class Scenario:
 
 def load_scenario(cfg: ScenarioConfig) -> Scenario:
     if cfg.kind == "paper":
+        if cfg.arrival_rate <= 0:
+            raise ScenarioError("scenario.arrival_rate = 0: the paper scenario would have no traffic")
         net = paper.paper_network(cfg.arm_length, cfg.speed_limit)
-        return Scenario(net_file=net, tls_id=paper.TLS_ID, generated=cfg)
+        begin = max(cfg.begin, 0.0)
+        end = cfg.end if cfg.end >= 0 else begin + cfg.episode_seconds
+        return Scenario(net_file=net, tls_ids=[paper.TLS_ID], generated=cfg, begin=begin, end=end)
+    window: tuple[float | None, float | None] = (None, None)
     if cfg.sumocfg:
-        net, routes = _read_sumocfg(Path(cfg.sumocfg))
+        net, routes, window = _read_sumocfg(Path(cfg.sumocfg))
     else:
         net = _existing(Path(cfg.net_file), "network (scenario.net_file)")
         routes = [_existing(Path(p.strip()), "route file (scenario.route_file)")
                   for p in cfg.route_file.split(",") if p.strip()]
+    begin = cfg.begin if cfg.begin >= 0 else (window[0] if window[0] is not None else 0.0)
+    end = cfg.end if cfg.end >= 0 else (window[1] if window[1] is not None else begin + cfg.episode_seconds)
+    if end <= begin:
+        raise ScenarioError(f"the episode window [{begin:g}, {end:g}) s is empty (scenario.begin/end, or the "
+                            f"sumocfg's <time>)")
     net_root = _parse(net)
     edges, tls_ids = _read_network(net, net_root)
-    tls = _pick_tls(net, tls_ids, cfg.tls_id)
+    tls = _pick_signals(net, tls_ids, cfg.tls_ids, cfg.tls_id)
     roots = [_check_routes(r, edges) for r in routes]
+    _check_departures(routes, roots, begin, end, cfg.sumocfg or cfg.route_file)
     routes = _check_routability(net, net_root, routes, roots, cfg.skip_unroutable)
-    return Scenario(net_file=net, tls_id=tls, route_files=routes)
+    return Scenario(net_file=net, tls_ids=tls, route_files=routes, begin=begin, end=end)
 
 
 def _existing(path: Path, what: str) -> Path:
@@ -76,7 +94,8 @@ def _parse(path: Path) -> ET.Element:
         raise ScenarioError(f"{path} is not well-formed XML: {e}") from None
 
 
-def _read_sumocfg(path: Path) -> tuple[Path, list[Path]]:
+def _read_sumocfg(path: Path) -> tuple[Path, list[Path], tuple[float | None, float | None]]:
+    """(network, route files, (begin, end) of its <time> section where given)."""
     root = _parse(_existing(path, "SUMO config (scenario.sumocfg)"))
     base = path.resolve().parent
 
@@ -91,7 +110,17 @@ def _read_sumocfg(path: Path) -> tuple[Path, list[Path]]:
     if not routes:
         raise ScenarioError(f"{path}: no <route-files value=...>; the scenario needs traffic")
     net = _existing(base / nets[0], f"network named in {path}")
-    return net, [_existing(base / r, f"route file named in {path}") for r in routes]
+
+    def time_of(tag: str) -> float | None:
+        found = values(tag)
+        if not found:
+            return None
+        try:
+            return float(found[0])
+        except ValueError:
+            raise ScenarioError(f"{path}: <{tag} value={found[0]!r}> is not a number of seconds") from None
+    window = (time_of("begin"), time_of("end"))
+    return net, [_existing(base / r, f"route file named in {path}") for r in routes], window
 
 
 def _read_network(net: Path, root: ET.Element) -> tuple[set[str], list[str]]:
@@ -102,16 +131,57 @@ def _read_network(net: Path, root: ET.Element) -> tuple[set[str], list[str]]:
     return edges, tls
 
 
-def _pick_tls(net: Path, tls_ids: list[str], wanted: str) -> str:
+def _pick_signals(net: Path, tls_ids: list[str], wanted_many: str, wanted_one: str) -> list[str]:
+    """The signals to control: scenario.tls_ids ('all' or a list), else scenario.tls_id, else the only one."""
     if not tls_ids:
-        raise ScenarioError(f"{net} has no traffic light (<tlLogic>); dist_tlc controls one signalised junction")
+        raise ScenarioError(f"{net} has no traffic light (<tlLogic>); dist_tlc controls signalised junctions")
+    if wanted_many and wanted_one:
+        raise ScenarioError("set scenario.tls_ids or scenario.tls_id, not both")
+    if wanted_many.strip() == "all":
+        return list(tls_ids)
+    wanted = [t.strip() for t in wanted_many.split(",") if t.strip()] or ([wanted_one] if wanted_one else [])
     if wanted:
-        if wanted not in tls_ids:
-            raise ScenarioError(f"{net} has no traffic light {wanted!r} (scenario.tls_id); it has {tls_ids}")
-        return wanted
+        unknown = [t for t in wanted if t not in tls_ids]
+        if unknown:
+            key = "scenario.tls_ids" if wanted_many else "scenario.tls_id"
+            raise ScenarioError(f"{net} has no traffic light {unknown[0]!r} ({key}); it has {tls_ids[:20]}"
+                                f"{' ...' if len(tls_ids) > 20 else ''}")
+        return sorted(set(wanted))
     if len(tls_ids) > 1:
-        raise ScenarioError(f"{net} has {len(tls_ids)} traffic lights {tls_ids[:10]}; set scenario.tls_id to the one to control")
-    return tls_ids[0]
+        raise ScenarioError(f"{net} has {len(tls_ids)} traffic lights {tls_ids[:10]}; set scenario.tls_ids = \"all\" "
+                            "to control every one, or list them (or scenario.tls_id for one)")
+    return list(tls_ids)
+
+
+_NOT_A_TIME = ("triggered", "containerTriggered", "now", "split", "begin")
+
+
+def _check_departures(routes: list[Path], roots: list[ET.Element], begin: float, end: float, where: str) -> None:
+    """An episode in which no vehicle can depart is an error, not a run of zeros. Vehicles and trips
+    depart at `depart`; a flow spans [begin, end) (SUMO's defaults: 0 and 24 h)."""
+    first, last, any_vehicle = float("inf"), float("-inf"), False
+    for root in roots:
+        for el in root:
+            try:
+                if el.tag in ("vehicle", "trip"):
+                    raw = el.get("depart", "0")
+                    if raw in _NOT_A_TIME:
+                        return  # SUMO decides at run time
+                    t0 = t1 = float(raw)
+                elif el.tag == "flow":
+                    t0, t1 = float(el.get("begin", "0")), float(el.get("end", "86400"))
+                else:
+                    continue
+            except ValueError:
+                return  # a time format we do not read (SUMO accepts h:m:s): SUMO decides
+            any_vehicle = True
+            if t1 >= begin and t0 < end:
+                return
+            first, last = min(first, t0), max(last, t1)
+    span = f"departures span {first:g}-{last:g} s" if any_vehicle else "they define no vehicle, trip or flow"
+    raise ScenarioError(f"no vehicle departs in the episode window [{begin:g}, {end:g}) s of {where} "
+                        f"({', '.join(map(str, routes))}): {span}. Set scenario.begin / scenario.end (or the "
+                        "sumocfg's <time><begin>/<end>) to a window with traffic")
 
 
 def _check_routes(path: Path, edges: set[str]) -> ET.Element:
@@ -377,17 +447,30 @@ def _filtered_copy(path: Path, root: ET.Element, drop: list[ET.Element]) -> Path
     return out
 
 
-def signal_layout(scenario: Scenario) -> tuple[list[str], list[str]]:
-    """(green phase states, incoming lanes) of the controlled signal, read from the network file.
+def network_layout(scenario: Scenario) -> dict[str, tuple[list[str], list[str]]]:
+    """tls id -> (green phase states, incoming lanes) of every controlled signal, from the network file.
 
     The learner builds its model from this without starting a simulation; the env reads the same
     from libsumo, and a test checks that both agree.
     """
     root = _parse(scenario.net_file)
-    logic = next((t for t in root.iter("tlLogic") if t.get("id") == scenario.tls_id), None)
-    if logic is None:
-        raise ScenarioError(f"{scenario.net_file} has no traffic light {scenario.tls_id!r}")
-    greens = green_phases([p.get("state", "") for p in logic.iter("phase")])
-    incoming = sorted({f"{c.get('from')}_{c.get('fromLane')}" for c in root.iter("connection")
-                       if c.get("tl") == scenario.tls_id})
-    return greens, incoming
+    logics: dict[str, ET.Element] = {}
+    for t in root.iter("tlLogic"):
+        logics.setdefault(t.get("id", ""), t)  # the first program of a signal, as libsumo lists it
+    incoming: dict[str, set[str]] = {tls: set() for tls in scenario.tls_ids}
+    for c in root.iter("connection"):
+        tl = c.get("tl")
+        if tl in incoming:
+            incoming[tl].add(f"{c.get('from')}_{c.get('fromLane')}")
+    out = {}
+    for tls in scenario.tls_ids:
+        if tls not in logics:
+            raise ScenarioError(f"{scenario.net_file} has no traffic light {tls!r}")
+        out[tls] = (green_phases([p.get("state", "") for p in logics[tls].iter("phase")]), sorted(incoming[tls]))
+    return out
+
+
+def signal_layout(scenario: Scenario) -> tuple[list[str], list[str]]:
+    """(green phase states, incoming lanes) of the first controlled signal (the only one of a
+    single-signal scenario)."""
+    return network_layout(scenario)[scenario.tls_id]

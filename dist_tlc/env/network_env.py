@@ -1,0 +1,542 @@
+"""NetworkEnv: the controlled signals of one SUMO network as agents of one libsumo simulation.
+
+The only module (with signal_env.py, its one-agent view) that imports libsumo. All agents decide
+together every `delta_t` simulated seconds; each has its own phase machine (yellow on a switch,
+min green, optional max green and max red), observation, reward and action mask over a common
+padded action count. Signals the scenario does not control keep their own programs.
+
+Reads are batched, so the cost per decision does not grow as Python loops over agents x vehicles:
+- per simulated second: one `lane.getAllSubscriptionResults()` for every lane any agent needs
+  (halting vehicles, for the queue and the waiting seconds added), summed per agent with one
+  matrix product;
+- per decision: one context subscription of every vehicle in the network (position, heading,
+  size, lane, accumulated waiting time, time loss, depart delay), active for the last simulated
+  second only, from which every agent's delay and camera frame are computed in numpy;
+- the signal states are written only when they change.
+
+`step(actions)` takes an int array (K,) and returns arrays batched over agents: observations
+(K, *obs_shape), rewards (K,), one terminated and one truncated flag (episodes end for all
+agents together), and an info dict of per-agent arrays (docs/design.md, "Network environment").
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import libsumo
+from libsumo import constants as tc
+
+from ..camera import Camera, RoadGeometry, Snapshot, stop_bars_for_lanes
+from ..config import Config, EnvConfig
+from ..observations import Observation, SignalView, make_observation, observation_class
+from ..scenario import Scenario, load_scenario, network_layout
+from .errors import SimulationError
+from .phases import PhaseMachine, green_phases, yellow_between
+from .rewards import StepMeasures, reward
+from .spaces import Box, Discrete
+
+# "agent": step(actions) picks the greens; "actuated": SUMO's actuated program over each signal's
+# greens (built by _actuated_file); "network": the programs in the network file, as they are. Under
+# the last two, step(None) lets SUMO drive every controlled signal.
+PROGRAMS = ("agent", "actuated", "network")
+_VEH_VARS = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_LENGTH, tc.VAR_WIDTH, tc.VAR_LANE_ID,
+             tc.VAR_ACCUMULATED_WAITING_TIME, tc.VAR_TIMELOSS, tc.VAR_DEPART_DELAY]
+_LANE_VARS = [tc.LAST_STEP_VEHICLE_HALTING_NUMBER, tc.LAST_STEP_VEHICLE_NUMBER]
+_HALT, _COUNT = tc.LAST_STEP_VEHICLE_HALTING_NUMBER, tc.LAST_STEP_VEHICLE_NUMBER
+_ACTUATED_ID = "dist_tlc_actuated"
+_MAX_VEHICLE_M = 30.0  # vehicles whose front is this far outside a frame cannot reach into it
+_owner: "NetworkEnv | None" = None  # libsumo holds one simulation per process
+_started = False
+
+
+def make_network_env(cfg: Config, program: str = "agent", workdir: Path | None = None) -> "NetworkEnv":
+    return NetworkEnv(load_scenario(cfg.scenario), cfg.env, program, workdir)
+
+
+@dataclass
+class Signal:
+    """One controlled traffic light (an agent): its program, lanes and camera. Static per network."""
+
+    tls_id: str
+    greens: list[str]
+    junctions: list[str]
+    center: tuple[float, float]
+    link_in: list[str]  # per link index: incoming lane ('' for an unused index)
+    link_out: list[str]
+    incoming: list[str]  # sorted distinct incoming lanes
+    outgoing: list[str]
+    phase: PhaseMachine
+    camera: Camera | None = None
+    neighbours: list[int] = field(default_factory=list)  # agents one edge away
+    # per green: which of `incoming` have a green link in it (G x n_in), for the demand of a phase
+    green_in: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), bool))
+
+    @property
+    def n_greens(self) -> int:
+        return len(self.greens)
+
+
+class NetworkEnv:
+    metadata = {"render_modes": ["rgb_array"]}
+
+    def __init__(self, scenario: Scenario, env_cfg: EnvConfig, program: str = "agent", workdir: Path | None = None):
+        global _owner
+        if program not in PROGRAMS:
+            raise ValueError(f"program {program!r}; expected one of {PROGRAMS}")
+        if _owner is not None:
+            raise RuntimeError("libsumo allows one simulation per process: close the other env first")
+        _owner = self
+        self.scenario, self.cfg, self.program = scenario, env_cfg, program
+        self.begin, self.end = scenario.begin, scenario.end
+        self.episode_seconds = int(round(self.end - self.begin))
+        self._own_workdir = workdir is None
+        self.workdir = Path(workdir or tempfile.mkdtemp(prefix="dist_tlc_env_"))
+        self.workdir.mkdir(parents=True, exist_ok=True)
+        self._next_seed = 0
+        self._closed = False
+        self.seed = 0
+        try:
+            self._start(seed=0)
+            self._read_static()
+        except BaseException:
+            self.close()
+            raise
+
+    # ---------------------------------------------------------------- simulator lifecycle
+    def _sumo_args(self, seed: int) -> list[str]:
+        routes = self.scenario.routes_for_seed(seed, self.workdir)
+        args = ["-n", str(self.scenario.net_file), "-r", ",".join(map(str, routes)),
+                "--seed", str(seed), "--no-step-log", "true", "--no-warnings", "true",
+                "--duration-log.disable", "true", "--log", str(self.workdir / "sumo.log"),
+                "--time-to-teleport", str(self.cfg.time_to_teleport),
+                "--waiting-time-memory", "1000000",  # waiting time accumulates over the whole trip
+                "--tripinfo-output", os.devnull,  # enables SUMO's per-trip statistics we read at the end
+                "--begin", f"{self.begin:g}", "--step-length", "1"]
+        if self.program == "actuated":
+            args += ["--additional-files", str(self._actuated_file())]
+        return args + self.scenario.extra_args
+
+    def _files(self) -> str:
+        """The scenario's files, as an error message names them."""
+        sc = self.scenario
+        routes = "routes drawn per seed" if sc.generated is not None else ", ".join(map(str, sc.route_files))
+        return f"network {sc.net_file} with {routes}"
+
+    def _start(self, seed: int) -> None:
+        global _started
+        args = self._sumo_args(seed)
+        try:
+            if _started:
+                libsumo.load(args)
+            else:
+                libsumo.start(["sumo"] + args)
+                _started = True
+        except (libsumo.TraCIException, libsumo.FatalTraCIError) as e:
+            raise SimulationError(f"SUMO could not load {self._files()}: {e or type(e).__name__}") from e
+
+    def _read_static(self) -> None:
+        self.agents: list[str] = list(self.scenario.tls_ids)
+        self._lane_shapes = shapes = {lane: np.array(libsumo.lane.getShape(lane), np.float64)
+                                      for lane in libsumo.lane.getIDList()}
+        self._lane_widths = {lane: libsumo.lane.getWidth(lane) for lane in shapes}
+        self.signals: list[Signal] = []
+        for tls in self.agents:
+            logic = libsumo.trafficlight.getAllProgramLogics(tls)[0]
+            greens = green_phases([p.state for p in logic.phases])
+            links = libsumo.trafficlight.getControlledLinks(tls)
+            link_in = [ls[0][0] if ls else "" for ls in links]
+            link_out = [ls[0][1] if ls else "" for ls in links]
+            junctions = list(libsumo.trafficlight.getControlledJunctions(tls))
+            pos = np.array([libsumo.junction.getPosition(j) for j in junctions], np.float64)
+            sig = Signal(tls, greens, junctions, tuple(pos.mean(axis=0)), link_in, link_out,
+                         sorted({l for l in link_in if l}), sorted({l for l in link_out if l}),
+                         PhaseMachine(greens, self.cfg.yellow_time, self.cfg.min_green, self.cfg.max_green,
+                                      self.cfg.max_red))
+            sig.green_in = np.array([[any(link_in[i] == lane and g[i] in "Gg" for i in range(len(g)))
+                                      for lane in sig.incoming] for g in greens], bool).reshape(len(greens), -1)
+            if observation_class(self.cfg.observation).uses_camera:  # else built on a first render()
+                sig.camera = self._camera(sig)
+            self.signals.append(sig)
+        self.n_agents = len(self.signals)
+        self.n_actions = max(s.n_greens for s in self.signals)
+        self.action_mask = np.zeros((self.n_agents, self.n_actions), bool)
+        for k, s in enumerate(self.signals):
+            self.action_mask[k, : s.n_greens] = True
+        self._link_neighbours()
+        # one table of every lane an agent reads; per-agent sums are matrix products over it
+        self.lanes = sorted({l for s in self.signals for l in (*s.incoming, *s.outgoing)})
+        index = {l: i for i, l in enumerate(self.lanes)}
+        L, K = len(self.lanes), self.n_agents
+        self._in_matrix = np.zeros((K, L))
+        self._out_matrix = np.zeros((K, L))
+        self._in_owner: dict[str, int] = {}  # incoming lane -> agent (delay is measured on incoming lanes)
+        for k, s in enumerate(self.signals):
+            self._in_matrix[k, [index[l] for l in s.incoming]] = 1.0
+            self._out_matrix[k, [index[l] for l in s.outgoing]] = 1.0
+            for lane in s.incoming:
+                self._in_owner.setdefault(lane, k)
+        self._in_idx = [np.array([index[l] for l in s.incoming], np.int64) for s in self.signals]
+        self._pressure = [self._pressure_matrix(s, index) for s in self.signals]
+        # one vehicle context subscription covers the whole network: centred on the junction nearest
+        # the middle of the lanes' bounding box, reaching every lane end
+        pts = np.concatenate(list(self._lane_shapes.values()))
+        mid = (pts.min(axis=0) + pts.max(axis=0)) / 2
+        self._ctx_junction = min((j for s in self.signals for j in s.junctions),
+                                 key=lambda j: float(np.hypot(*(np.array(libsumo.junction.getPosition(j)) - mid))))
+        c = np.array(libsumo.junction.getPosition(self._ctx_junction))
+        self._radius = float(np.hypot(*(pts - c).T).max() + 10.0)
+        self._centers = np.array([s.center for s in self.signals], np.float64)
+        n_lanes = max(len(s.incoming) for s in self.signals)
+        self.observations: list[Observation] = [make_observation(self.cfg, n_lanes, self.n_actions)
+                                                for _ in self.signals]
+        self.observation_space = self.observations[0].space()
+        self.action_space = Discrete(self.n_actions)
+
+    def _camera(self, sig: Signal) -> Camera:
+        """The signal's camera: lanes within its view, the junction polygons, a stop bar per link."""
+        shapes, widths = self._lane_shapes, self._lane_widths
+        fov = self.cfg.fov_m * 1.5
+        center = np.array(sig.center)
+        lanes = [(shape, widths[lane]) for lane, shape in shapes.items()
+                 if np.any(np.abs(shape - center).max(axis=1) <= fov)]
+        ends = {}
+        for lane in sig.incoming:
+            shape = shapes[lane]
+            d = shape[-1] - shape[-2]
+            ends[lane] = (shape[-1], d / (np.linalg.norm(d) or 1.0), widths[lane])
+        polys = [np.array(libsumo.junction.getShape(j), np.float64).reshape(-1, 2) for j in sig.junctions]
+        geometry = RoadGeometry(sig.center, lanes, polys[0], stop_bars_for_lanes(ends, sig.link_in), polys[1:])
+        return Camera(geometry, self.cfg.fov_m, self.cfg.frame_size)
+
+    def _link_neighbours(self) -> None:
+        """Agents are neighbours when an edge leaves one and enters the other."""
+        edge = lambda lane: lane.rsplit("_", 1)[0]  # noqa: E731  (SUMO lane ids are EDGE_INDEX)
+        ins = [{edge(l) for l in s.incoming} for s in self.signals]
+        outs = [{edge(l) for l in s.outgoing} for s in self.signals]
+        for i, s in enumerate(self.signals):
+            s.neighbours = [j for j in range(self.n_agents) if j != i and (outs[i] & ins[j] or outs[j] & ins[i])]
+
+    def _pressure_matrix(self, sig: Signal, index: dict[str, int]) -> np.ndarray:
+        """(G x L) weights: a phase's pressure = weights @ vehicle counts, movement by movement.
+
+        A movement is an (incoming lane, outgoing lane) pair; it is served by a phase when one of its
+        links shows G or g. Each movement counts once per phase, however many link indices it has,
+        and the vehicles of an incoming lane are shared equally among the lane's movements, so a
+        lane that feeds two movements is not counted twice (a permissive left and the through)."""
+        moves = sorted({(a, b) for a, b in zip(sig.link_in, sig.link_out) if a and b})
+        per_lane = {a: sum(1 for m in moves if m[0] == a) for a, _ in moves}
+        w = np.zeros((sig.n_greens, len(self.lanes)))
+        for g, state in enumerate(sig.greens):
+            served = {(a, b) for i, (a, b) in enumerate(zip(sig.link_in, sig.link_out)) if a and b and state[i] in "Gg"}
+            for a, b in served:
+                w[g, index[a]] += 1.0 / per_lane[a]
+                w[g, index[b]] -= 1.0 / per_lane[a]
+        return w
+
+    def _actuated_file(self) -> Path:
+        """SUMO's actuated controller over each controlled signal's own greens (in program order)."""
+        path = self.workdir / "actuated.add.xml"
+        if not path.exists():
+            min_dur = max(self.cfg.min_green, 5)
+            logics = []
+            for tls, (greens, _) in network_layout(self.scenario).items():  # from the file: SUMO may not run yet
+                rows = []
+                for i, g in enumerate(greens):
+                    rows.append(f'    <phase duration="{min_dur}" minDur="{min_dur}" maxDur="50" state="{g}"/>')
+                    y = yellow_between(g, greens[(i + 1) % len(greens)])
+                    if y != g and self.cfg.yellow_time > 0:
+                        rows.append(f'    <phase duration="{self.cfg.yellow_time}" state="{y}"/>')
+                logics.append(f'  <tlLogic id="{tls}" programID="{_ACTUATED_ID}" type="actuated" offset="0">\n'
+                              + "\n".join(rows) + "\n  </tlLogic>")
+            path.write_text("<additional>\n" + "\n".join(logics) + "\n</additional>\n")
+        return path
+
+    def close(self) -> None:
+        global _owner
+        if self._closed:
+            return
+        self._closed = True
+        if _owner is self:
+            _owner = None
+        if self._own_workdir:
+            shutil.rmtree(self.workdir, ignore_errors=True)
+
+    def __enter__(self) -> "NetworkEnv":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ---------------------------------------------------------------- the batched API
+    def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        if self._closed:
+            raise RuntimeError("reset() on a closed env")
+        seed = self._next_seed if seed is None else int(seed)
+        self._next_seed = seed + 1
+        self.seed = seed
+        self._start(seed)
+        K = self.n_agents
+        try:
+            if self.program == "actuated":
+                for s in self.signals:
+                    libsumo.trafficlight.setProgram(s.tls_id, _ACTUATED_ID)
+            self._shown = [""] * K
+            if self.program == "agent":
+                for k, s in enumerate(self.signals):
+                    s.phase.reset(0)
+                    self._shown[k] = s.phase.state()
+                    libsumo.trafficlight.setRedYellowGreenState(s.tls_id, self._shown[k])
+            self._subscribe_vehicles()
+            for lane in self.lanes:
+                libsumo.lane.subscribe(lane, _LANE_VARS)
+            libsumo.simulationStep()  # the first second: subscriptions now hold values
+        except (libsumo.TraCIException, libsumo.FatalTraCIError) as e:
+            raise SimulationError(f"SUMO failed at the start of an episode (seed {seed}) of {self._files()}: "
+                                  f"{e or type(e).__name__}") from e
+        self._green_idx = np.zeros(K, np.int64)
+        self._read_shown_states()
+        self._halting = np.zeros(len(self.lanes))
+        self._counts = np.zeros(len(self.lanes))
+        self._read_lanes(full=True)
+        self._read_vehicles()
+        self._delay = self._agent_delays()
+        self._ep = {"queue_sum": np.zeros(K), "seconds": 0, "reward_sum": np.zeros(K), "decisions": 0,
+                    "switches": np.zeros(K, np.int64), "forced": np.zeros(K, np.int64),
+                    "green_steps": np.zeros((K, self.n_actions), np.int64)}
+        greens = self._current_greens()
+        obs = np.stack([o.reset(self._view(k, greens[k])) for k, o in enumerate(self.observations)])
+        return obs, self._info(np.zeros(K, bool), np.zeros(K), np.zeros(K, bool))
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, bool, bool, dict]:
+        K = self.n_agents
+        switched = np.zeros(K, bool)
+        forced = np.zeros(K, bool)
+        if self.program == "agent":
+            acts = self._check_actions(actions)
+            demand = self._demand()
+            for k, s in enumerate(self.signals):
+                switched[k] = s.phase.request(int(acts[k]), demand[k])
+                forced[k] = s.phase.forced
+        elif actions is not None:
+            raise ValueError(f"step(actions) under program {self.program!r}: SUMO drives the signals, pass None")
+        wait_added = np.zeros(K)
+        sim_error = ""
+        last = self.cfg.delta_t - 1
+        try:
+            for second in range(self.cfg.delta_t):
+                if second == last:
+                    self._subscribe_vehicles()
+                if self.program == "agent":
+                    for k, s in enumerate(self.signals):
+                        state = s.phase.state()
+                        if state != self._shown[k]:
+                            libsumo.trafficlight.setRedYellowGreenState(s.tls_id, state)
+                            self._shown[k] = state
+                libsumo.simulationStep()
+                if self.program == "agent":
+                    for s in self.signals:
+                        s.phase.advance(1)
+                queue = self._read_lanes(full=second == last)
+                wait_added += queue  # every halting vehicle waits one more second
+                self._ep["queue_sum"] += queue
+                self._ep["seconds"] += 1
+            self._read_vehicles()
+            self._read_shown_states()
+        except (libsumo.TraCIException, libsumo.FatalTraCIError) as e:  # end the episode, keep the actor alive
+            sim_error = str(e) or type(e).__name__
+        prev = self._delay
+        self._delay = self._agent_delays()
+        queue_now = self._in_matrix @ self._halting
+        pressure = self._in_matrix @ self._counts - self._out_matrix @ self._counts
+        r = np.array([reward(self.cfg.reward, StepMeasures(float(self._delay[k]), float(prev[k]), int(queue_now[k]),
+                                                           float(wait_added[k]), float(pressure[k])))
+                      for k in range(K)]) * self.cfg.reward_scale
+        if self.cfg.neighbour_reward_weight and K > 1:
+            r = r + self.cfg.neighbour_reward_weight * np.array(
+                [sum(r[j] for j in s.neighbours) for s in self.signals])
+        if self.program != "agent":  # SUMO switched on its own: count changes of the green shown
+            before = self._green_idx.copy()
+            switched = self._current_greens() != before
+        greens = self._current_greens()
+        self._ep["reward_sum"] += r
+        self._ep["decisions"] += 1
+        self._ep["switches"] += switched
+        self._ep["forced"] += forced
+        self._ep["green_steps"][np.arange(K), greens] += 1
+        obs = np.stack([o.step(self._view(k, greens[k])) for k, o in enumerate(self.observations)])
+        truncated = bool(sim_error) or libsumo.simulation.getTime() >= self.end
+        info = self._info(switched, wait_added, forced)
+        if sim_error:
+            info["sim_error"] = sim_error
+        if truncated:
+            info["episode"] = self._episode_metrics()
+        return obs, r, False, truncated, info
+
+    def _check_actions(self, actions: Any) -> np.ndarray:
+        if actions is None:
+            raise ValueError("step(None) is only valid when SUMO drives the signals (program 'actuated' or 'network')")
+        acts = np.asarray(actions).reshape(-1)
+        if acts.shape != (self.n_agents,):
+            raise ValueError(f"step() needs one action per agent ({self.n_agents}), got shape {np.shape(actions)}")
+        for k, a in enumerate(acts):
+            if not 0 <= int(a) < self.signals[k].n_greens:
+                raise ValueError(f"action {int(a)} for signal {self.agents[k]!r}: it has green phases "
+                                 f"0..{self.signals[k].n_greens - 1} (info['action_mask'])")
+        return acts
+
+    def render(self, agent: int = 0) -> np.ndarray:
+        """The camera frame of one agent's junction now."""
+        return self._frame(agent)
+
+    # ---------------------------------------------------------------- measurements
+    def _subscribe_vehicles(self) -> None:
+        """Every vehicle in the network, for the coming simulated second only: SUMO evaluates a context
+        subscription every step it is active, and we read it once per decision."""
+        now = libsumo.simulation.getTime()
+        libsumo.junction.subscribeContext(self._ctx_junction, tc.CMD_GET_VEHICLE_VARIABLE, self._radius,
+                                          _VEH_VARS, now, now + 1)
+
+    def _read_lanes(self, full: bool = True) -> np.ndarray:
+        """Halting vehicles on each agent's incoming lanes now (K,); with full, also every lane's counts."""
+        res = libsumo.lane.getAllSubscriptionResults()
+        halting = self._halting
+        for i, lane in enumerate(self.lanes):
+            v = res.get(lane)
+            if v:
+                halting[i] = v[_HALT]
+                if full:
+                    self._counts[i] = v[_COUNT]
+        return self._in_matrix @ halting
+
+    def _read_vehicles(self) -> None:
+        """The vehicles of the last context subscription as arrays (one pass over SUMO's results)."""
+        vehicles = libsumo.junction.getContextSubscriptionResults(self._ctx_junction)
+        vs = list(vehicles.values())
+        self._veh = vs
+        n = len(vs)
+        if n:
+            pos = np.array([v[tc.VAR_POSITION] for v in vs], np.float64)
+            self._veh_x, self._veh_y = pos[:, 0], pos[:, 1]
+            self._veh_angle = np.array([v[tc.VAR_ANGLE] for v in vs], np.float64)
+            self._veh_len = np.array([v[tc.VAR_LENGTH] for v in vs], np.float64)
+            self._veh_wid = np.array([v[tc.VAR_WIDTH] for v in vs], np.float64)
+        else:
+            z = np.zeros(0, np.float64)
+            self._veh_x = self._veh_y = self._veh_angle = self._veh_len = self._veh_wid = z
+
+    def _agent_delays(self) -> np.ndarray:
+        """D_t per agent: accumulated waiting seconds of the vehicles on its incoming lanes."""
+        delay = np.zeros(self.n_agents)
+        owner = self._in_owner
+        for v in self._veh:  # in SUMO's order, so a sum is the same float whatever the network size
+            k = owner.get(v[tc.VAR_LANE_ID])
+            if k is not None:
+                delay[k] += v[tc.VAR_ACCUMULATED_WAITING_TIME]
+        return delay
+
+    def _demand(self) -> np.ndarray:
+        """(K, A) bool: which greens of each agent have a halting vehicle on one of their lanes now."""
+        out = np.zeros((self.n_agents, self.n_actions), bool)
+        for k, s in enumerate(self.signals):
+            out[k, : s.n_greens] = s.green_in @ self._halting[self._in_idx[k]] > 0
+        return out
+
+    def action_pressures(self) -> np.ndarray:
+        """(K, A): per agent and green, the movement-based pressure (vehicles in - out); -inf where masked."""
+        out = np.full((self.n_agents, self.n_actions), -np.inf)
+        for k, w in enumerate(self._pressure):
+            out[k, : w.shape[0]] = w @ self._counts
+        return out
+
+    def _read_shown_states(self) -> None:
+        """Under SUMO's own programs, read once per decision which state each signal shows."""
+        if self.program != "agent":
+            self._shown = [libsumo.trafficlight.getRedYellowGreenState(s.tls_id) for s in self.signals]
+
+    def _current_greens(self) -> np.ndarray:
+        if self.program == "agent":
+            return np.array([s.phase.green for s in self.signals], np.int64)
+        for k, s in enumerate(self.signals):
+            if self._shown[k] in s.greens:
+                self._green_idx[k] = s.greens.index(self._shown[k])
+        return self._green_idx.copy()
+
+    def _frame(self, k: int) -> np.ndarray:
+        sig = self.signals[k]
+        if sig.camera is None:
+            sig.camera = self._camera(sig)
+        reach = self.cfg.fov_m + _MAX_VEHICLE_M
+        cx, cy = sig.center
+        near = (np.abs(self._veh_x - cx) <= reach) & (np.abs(self._veh_y - cy) <= reach)
+        snap = Snapshot(self._veh_x[near], self._veh_y[near], self._veh_angle[near], self._veh_len[near],
+                        self._veh_wid[near], self._shown[k])
+        return sig.camera.render(snap)
+
+    def _view(self, k: int, green: int) -> SignalView:
+        """Agent k's measurements at this decision, as observations read them."""
+        idx = self._in_idx[k]
+        return SignalView(self._halting[idx], self._counts[idx], int(green), self.n_actions, lambda: self._frame(k))
+
+    def _info(self, switched: np.ndarray, wait_added: np.ndarray, forced: np.ndarray) -> dict[str, Any]:
+        return {"sim_time": libsumo.simulation.getTime(), "queue": (self._in_matrix @ self._halting).astype(np.int64),
+                "delay": self._delay.copy(), "wait_added": wait_added, "green": self._current_greens(),
+                "switched": switched, "forced": forced, "demand": self._demand(),
+                "action_pressures": self.action_pressures(),
+                "action_mask": self.action_mask, "seed": self.seed}
+
+    def _episode_metrics(self) -> dict[str, Any]:
+        """Per-episode metrics (docs/design.md, Definitions), network-wide, plus one dict per signal."""
+        def stat(name: str) -> float:
+            try:
+                return float(libsumo.simulation.getParameter("", f"device.tripinfo.vehicleTripStatistics.{name}"))
+            except (libsumo.TraCIException, ValueError):
+                return 0.0
+        finished = int(stat("count"))
+        running = self._veh
+        wait = stat("waitingTime") * finished + sum(v[tc.VAR_ACCUMULATED_WAITING_TIME] for v in running)
+        loss = stat("timeLoss") * finished + sum(v[tc.VAR_TIMELOSS] for v in running)
+        n = max(finished + len(running), 1)
+        try:
+            teleports = int(libsumo.simulation.getParameter("", "stats.teleports.total"))
+        except (libsumo.TraCIException, ValueError):
+            teleports = 0
+        # Vehicles due to depart that SUMO could not insert because their lane is full back to its
+        # start: a spill-back the waiting time above cannot see (they are not in the network yet).
+        pending = list(libsumo.simulation.getPendingVehicles())
+        now = libsumo.simulation.getTime()
+        pending_delay = sum(max(0.0, libsumo.vehicle.getDepartDelay(p)) for p in pending)
+        delay = ((stat("timeLoss") + stat("departDelay")) * finished
+                 + sum(v[tc.VAR_TIMELOSS] + max(0.0, v[tc.VAR_DEPART_DELAY]) for v in running) + pending_delay)
+        ep = self._ep
+        seconds = max(ep["seconds"], 1)
+        decisions = max(ep["decisions"], 1)
+        signals = [{"tls_id": s.tls_id, "mean_queue": float(ep["queue_sum"][k] / seconds),
+                    "mean_reward": float(ep["reward_sum"][k] / decisions), "switches": int(ep["switches"][k]),
+                    "forced_switches": int(ep["forced"][k]),
+                    "green_share": (ep["green_steps"][k, : s.n_greens] / decisions).tolist()}
+                   for k, s in enumerate(self.signals)]
+        return {"mean_queue": float(ep["queue_sum"].mean() / seconds),
+                "mean_waiting_time": wait / n, "mean_time_loss": loss / n,
+                "mean_delay": delay / max(finished + len(running) + len(pending), 1),
+                "mean_trip_duration": stat("duration"),
+                "vehicles_finished": finished, "vehicles_unfinished": len(running), "vehicles_pending": len(pending),
+                "pending_delay_s": pending_delay,
+                "throughput_per_hour": finished * 3600.0 / max(now - self.begin, 1.0),
+                "mean_reward": float(ep["reward_sum"].mean() / decisions),
+                "teleports": teleports, "switches": int(ep["switches"].sum()),
+                "forced_switches": int(ep["forced"].sum()), "decisions": ep["decisions"],
+                "seed": self.seed, "signals": signals}
+
+    # for builders and tools that read shapes without stepping
+    @property
+    def n_lanes(self) -> int:
+        return self.observations[0].n_lanes
+
+
+__all__ = ["NetworkEnv", "Signal", "make_network_env", "PROGRAMS", "SimulationError", "Box"]
