@@ -103,28 +103,51 @@ class Camera:
                 cv2.fillPoly(img, [self._to_fixed(shape)], ROAD, shift=_SHIFT)
         return img
 
+    @property
+    def inset_m(self) -> float:
+        """fillPoly also fills every pixel an edge passes through; an inset of half a pixel per side
+        makes the drawn extent of a vehicle match its true size."""
+        return 0.5 / self.px_per_m
+
     def vehicle_corners(self, snap: Snapshot, inset_m: float = 0.0) -> np.ndarray:
         """(n, 4, 2) corners in metres of each vehicle's rectangle, shrunk by inset_m on every side."""
-        theta = np.deg2rad(snap.angle)
-        heading = np.stack([np.sin(theta), np.cos(theta)], axis=-1)  # unit vector of travel
-        normal = np.stack([np.cos(theta), -np.sin(theta)], axis=-1)  # to the vehicle's right
-        length = np.maximum(snap.length - 2 * inset_m, 0.0)[:, None]
-        front = np.stack([snap.x, snap.y], axis=-1) - heading * inset_m
-        back = front - heading * length
-        half = normal * (np.maximum(snap.width / 2.0 - inset_m, 0.0)[:, None])
-        return np.stack([front - half, front + half, back + half, back - half], axis=1)
+        return vehicle_corners(snap.x, snap.y, snap.angle, snap.length, snap.width, inset_m)
 
     def render(self, snap: Snapshot) -> np.ndarray:
+        corners = self.vehicle_corners(snap, self.inset_m) if len(snap.x) else np.zeros((0, 4, 2))
+        return self.render_corners(corners, snap.signal_state)
+
+    def render_corners(self, corners_m: np.ndarray, signal_state: str = "") -> np.ndarray:
+        """The frame for vehicles given as (n, 4, 2) corners in metres (already inset by `inset_m`):
+        several cameras can share one `vehicle_corners` of every vehicle in a network."""
         img = self.background.copy()
-        if snap.signal_state and self._bars:
+        if signal_state and self._bars:
             by_level: dict[int, list[np.ndarray]] = {}
-            for bar, c in zip(self._bars, snap.signal_state):
+            for bar, c in zip(self._bars, signal_state):
                 by_level.setdefault(SIGNAL_LEVEL.get(c, 110), []).append(bar)
             for level, polys in by_level.items():
                 cv2.fillPoly(img, polys, level, shift=_SHIFT)
-        if len(snap.x):
-            # fillPoly also fills every pixel an edge passes through; an inset of half a pixel per
-            # side makes the drawn extent match the true size
-            corners = self._to_fixed(self.vehicle_corners(snap, inset_m=0.5 / self.px_per_m))
-            cv2.fillPoly(img, list(corners), VEHICLE, shift=_SHIFT)
+        if len(corners_m):
+            cv2.fillPoly(img, list(self._to_fixed(corners_m)), VEHICLE, shift=_SHIFT)
         return img
+
+
+def vehicle_corners(x: np.ndarray, y: np.ndarray, angle: np.ndarray, length: np.ndarray, width: np.ndarray,
+                    inset_m: float = 0.0) -> np.ndarray:
+    """(n, 4, 2) corners in metres of each vehicle's rectangle (front bumper at (x, y), SUMO heading
+    `angle`), shrunk by inset_m on every side: front-left, front-right, back-right, back-left, where
+    front = position - heading x inset, back = front - heading x length, +-normal x half width."""
+    theta = np.deg2rad(angle)
+    hx, hy = np.sin(theta), np.cos(theta)  # unit vector of travel
+    nx, ny = np.cos(theta), -np.sin(theta)  # to the vehicle's right
+    length = np.maximum(length - 2 * inset_m, 0.0)
+    half = np.maximum(width / 2.0 - inset_m, 0.0)
+    fx, fy = x - hx * inset_m, y - hy * inset_m
+    bx, by = fx - hx * length, fy - hy * length
+    wx, wy = nx * half, ny * half
+    out = np.empty((len(fx), 4, 2))
+    out[:, 0, 0], out[:, 0, 1] = fx - wx, fy - wy
+    out[:, 1, 0], out[:, 1, 1] = fx + wx, fy + wy
+    out[:, 2, 0], out[:, 2, 1] = bx + wx, by + wy
+    out[:, 3, 0], out[:, 3, 1] = bx - wx, by - wy
+    return out

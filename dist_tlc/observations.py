@@ -74,7 +74,7 @@ class Observation:
         self.stack = int(env_cfg.frame_stack) if self.stacked else 1
         self.frame_shape = tuple(int(s) for s in self.frame_shape_for())
         self.shape = (self.stack, *self.frame_shape) if self.stacked else self.frame_shape
-        self._frames: FrameStack[np.ndarray] = FrameStack(self.stack)
+        self._stack = np.zeros(self.shape, self.dtype)
 
     # ------------------------------------------------------------- what a plug-in writes
     def frame_shape_for(self) -> tuple[int, ...]:
@@ -88,15 +88,21 @@ class Observation:
         return Box(self.low, self.high, self.shape, self.dtype)
 
     def reset(self, view: SignalView) -> np.ndarray:
-        self._frames.restart(self.frame(view))
-        return self._current()
+        """The first observation of an episode: its first frame fills the whole stack."""
+        frame = self.frame(view)
+        if not self.stacked:
+            return frame
+        self._stack = np.repeat(frame[None], self.stack, axis=0)
+        return self._stack.copy()
 
     def step(self, view: SignalView) -> np.ndarray:
-        self._frames.append(self.frame(view))
-        return self._current()
-
-    def _current(self) -> np.ndarray:
-        return np.stack(self._frames) if self.stacked else self._frames[-1]
+        """The newest frame pushed in, the oldest dropped (a copy: callers keep observations)."""
+        frame = self.frame(view)
+        if not self.stacked:
+            return frame
+        self._stack[:-1] = self._stack[1:]
+        self._stack[-1] = frame
+        return self._stack.copy()
 
     def newest_frame(self, obs: np.ndarray) -> np.ndarray:
         """The frame an observation added last (what an Ape-X actor sends once)."""

@@ -136,6 +136,145 @@ def cmd_env(args: argparse.Namespace) -> int:
     return 0
 
 
+# ----------------------------------------------------------------- grid: many signals in one simulation
+# each variant runs in a fresh interpreter (libsumo holds one simulation per process, and the RSS
+# of a process is then its own); each prints one JSON line
+_GRID_OURS = r"""
+import json, resource, sys, time
+import numpy as np
+from dist_tlc.config import load_config
+from dist_tlc.env import make_network_env
+cfg_path, observation, seed = sys.argv[1], sys.argv[2], int(sys.argv[3])
+cfg = load_config(cfg_path, {"env.observation": observation})
+rng = np.random.default_rng(seed)
+with make_network_env(cfg) as env:
+    greens = env.action_mask.sum(axis=1)
+    t0 = time.perf_counter()
+    _, info = env.reset(seed=seed)
+    n = 0
+    while "episode" not in info:
+        _, _, _, _, info = env.step(rng.integers(0, greens))
+        n += 1
+    wall = time.perf_counter() - t0
+    agents = env.n_agents
+rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+print(json.dumps({"decisions": n, "agents": agents, "wall_s": wall, "peak_rss_bytes": rss,
+                  "vehicles_finished": info["episode"]["vehicles_finished"]}))
+"""
+_GRID_SUMO_RL = r"""
+import json, resource, sys, time
+import numpy as np
+from sumo_rl import SumoEnvironment
+net, routes, seconds, seed = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+env = SumoEnvironment(net_file=net, route_file=routes, use_gui=False, num_seconds=seconds, delta_time=5,
+                      yellow_time=3, min_green=5, single_agent=False, sumo_seed=seed, sumo_warnings=False,
+                      time_to_teleport=300)
+rng = np.random.default_rng(seed)
+t0 = time.perf_counter()
+obs = env.reset(seed=seed)
+obs = obs[0] if isinstance(obs, tuple) else obs
+n, done = 0, False
+while not done:
+    actions = {ts: int(rng.integers(env.action_spaces(ts).n)) for ts in env.ts_ids}
+    out = env.step(actions)
+    dones = out[2]
+    done = dones["__all__"] if isinstance(dones, dict) else bool(dones)
+    n += 1
+wall = time.perf_counter() - t0
+agents = len(env.ts_ids)
+env.close()
+import sumo_rl
+rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+print(json.dumps({"decisions": n, "agents": agents, "wall_s": wall, "peak_rss_bytes": rss,
+                  "version": getattr(sumo_rl, "__version__", "?")}))
+"""
+_GRID_BARE = r"""
+import json, resource, sys, time
+import libsumo
+net, routes, seconds, seed = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+libsumo.start(["sumo", "-n", net, "-r", routes, "--seed", str(seed), "--no-step-log", "true", "--no-warnings", "true",
+               "--time-to-teleport", "300", "--step-length", "1", "--duration-log.disable", "true"])
+t0 = time.perf_counter()
+for _ in range(seconds):
+    libsumo.simulationStep()
+wall = time.perf_counter() - t0
+print(json.dumps({"steps": seconds, "wall_s": wall,
+                  "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
+"""
+
+
+def _run_json(python: str, script: str, args: list[str], env: dict | None = None) -> dict:
+    try:
+        proc = subprocess.run([python, "-c", script, *args], capture_output=True, text=True, env=env)
+    except OSError as e:
+        return {"skipped": f"cannot run {python}: {e.strerror}"}
+    if proc.returncode != 0:
+        return {"skipped": f"failed: {(proc.stderr.strip().splitlines() or ['no output'])[-1]}"}
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def cmd_grid(args: argparse.Namespace) -> int:
+    """Agent-decisions/s of NetworkEnv (camera, vector) and of sumo-rl's multi-agent SumoEnvironment on
+    generated grids of 1, 4, 16, 100 signals, with bare SUMO's own step cost on the same network."""
+    from dist_tlc.tools import bench_util
+    env = dict(os.environ, LIBSUMO_AS_TRACI="1")
+    if "SUMO_HOME" not in env:
+        import sumo
+        env["SUMO_HOME"] = sumo.SUMO_HOME
+    results: dict[str, Any] = {"command": " ".join(sys.argv), "machine": bench_util.machine(), "seconds": args.seconds,
+                               "repeats": args.repeats, "sizes": {}}
+    with tempfile.TemporaryDirectory(prefix="dist_tlc_bench_grid_") as tmp:
+        for side in args.sides:
+            net, routes = bench_util.build_grid(Path(tmp) / f"g{side}", side, lanes=2, entry_rate=args.entry_rate,
+                                                seconds=args.seconds)
+            cfg = Path(tmp) / f"g{side}" / "bench.toml"
+            cfg.write_text(f'[scenario]\nkind = "files"\nnet_file = "{net}"\nroute_file = "{routes}"\n'
+                           f'tls_ids = "all"\nepisode_seconds = {args.seconds}\n'
+                           '[env]\ndelta_t = 5\nyellow_time = 3\nmin_green = 5\ntime_to_teleport = 300\n')
+            runs: dict[str, list[dict]] = {"camera": [], "vector": [], "sumo-rl": [], "bare SUMO": []}
+            for i in range(args.repeats):  # variants take turns, so a load spike hits all of them
+                seed = args.seed + i
+                for observation in ("camera", "vector"):
+                    runs[observation].append(_run_json(sys.executable, _GRID_OURS, [str(cfg), observation, str(seed)]))
+                if side <= args.sumo_rl_max_side:
+                    runs["sumo-rl"].append(_run_json(args.sumo_rl_python, _GRID_SUMO_RL,
+                                                     [str(net), str(routes), str(args.seconds), str(seed)], env))
+                runs["bare SUMO"].append(_run_json(sys.executable, _GRID_BARE,
+                                                   [str(net), str(routes), str(args.seconds), str(seed)]))
+            row: dict[str, Any] = {"signals": side * side}
+            for name, rs in runs.items():
+                ok = [r for r in rs if "skipped" not in r]
+                if not ok:
+                    row[name] = {"skipped": rs[0]["skipped"] if rs else "not run"}
+                    continue
+                if name == "bare SUMO":
+                    row[name] = {"us_per_step": 1e6 * statistics.median(r["wall_s"] / r["steps"] for r in ok),
+                                 "peak_rss_mib": statistics.median(r["peak_rss_bytes"] for r in ok) / 2**20}
+                    continue
+                rate = statistics.median(r["decisions"] * r["agents"] / r["wall_s"] for r in ok)
+                row[name] = {"agent_decisions_per_s": rate, "decisions_per_s": statistics.median(
+                    r["decisions"] / r["wall_s"] for r in ok), "peak_rss_mib": statistics.median(
+                    r["peak_rss_bytes"] for r in ok) / 2**20, "runs": ok}
+            bare = row["bare SUMO"].get("us_per_step")
+            if bare:  # the floor: 5 bare SUMO steps per decision, spread over the agents
+                row["bare SUMO"]["agent_decisions_per_s_limit"] = side * side * 1e6 / (5 * bare)
+            theirs = row["sumo-rl"].get("agent_decisions_per_s")
+            line = [f"{side * side:4d} signals:"]
+            for name in ("camera", "vector", "sumo-rl"):
+                r = row[name]
+                if "skipped" in r:
+                    line.append(f"{name} skipped ({r['skipped']})")
+                    continue
+                ratio = f" ({r['agent_decisions_per_s'] / theirs:.2f}x sumo-rl)" if theirs and name != "sumo-rl" else ""
+                line.append(f"{name} {r['agent_decisions_per_s']:8.0f} agent-decisions/s, {r['peak_rss_mib']:.0f} MiB{ratio}")
+            if bare:
+                line.append(f"bare SUMO {bare:.0f} us/step (limit {row['bare SUMO']['agent_decisions_per_s_limit']:.0f})")
+            print(" | ".join(line), flush=True)
+            results["sizes"][str(side * side)] = row
+    write_json(args, results)
+    return 0
+
+
 # ----------------------------------------------------------------- shared: the real distributed trainer
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 
@@ -647,6 +786,19 @@ def main(argv: list[str] | None = None) -> int:
                      help="interpreter that can import sumo_rl (default: this one)")
     env.add_argument("--json", type=Path, help="also write the figures to this file")
     env.set_defaults(run=cmd_env)
+
+    grid = sub.add_parser("grid", help="agent-decisions/s and RSS of NetworkEnv (camera, vector) and sumo-rl on "
+                                       "generated grids, with bare SUMO's step cost")
+    grid.add_argument("--sides", type=lambda t: [int(x) for x in t.split(",")], default=[1, 2, 4, 10],
+                      help="grid sides, comma-separated (default 1,2,4,10: 1, 4, 16 and 100 signals)")
+    grid.add_argument("--seconds", type=int, default=600, help="simulated seconds per episode (default 600)")
+    grid.add_argument("--repeats", type=int, default=3, help="episodes per variant; the median is reported")
+    grid.add_argument("--entry-rate", type=float, default=0.08, help="vehicles per second per fringe entry")
+    grid.add_argument("--seed", type=int, default=0)
+    grid.add_argument("--sumo-rl-python", default=sys.executable, help="interpreter that can import sumo_rl")
+    grid.add_argument("--sumo-rl-max-side", type=int, default=10, help="largest grid side sumo-rl runs on")
+    grid.add_argument("--json", type=Path, help="also write the figures to this file")
+    grid.set_defaults(run=cmd_grid)
 
     def trainer_args(p: argparse.ArgumentParser, seconds: float, config: str) -> None:
         p.add_argument("--seconds", type=float, default=seconds, help=f"wall seconds per trainer run (default {seconds:g})")

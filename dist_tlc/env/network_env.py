@@ -20,19 +20,21 @@ agents together), and an info dict of per-agent arrays (docs/design.md, "Network
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
+import sys
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 
 import libsumo
 from libsumo import constants as tc
 
-from ..camera import Camera, RoadGeometry, Snapshot, stop_bars_for_lanes
+from ..camera import Camera, RoadGeometry, stop_bars_for_lanes, vehicle_corners
 from ..config import Config, EnvConfig
 from ..observations import Observation, SignalView, make_observation, observation_class
 from ..scenario import Scenario, load_scenario, network_layout
@@ -45,14 +47,36 @@ from .spaces import Box, Discrete
 # greens (built by _actuated_file); "network": the programs in the network file, as they are. Under
 # the last two, step(None) lets SUMO drive every controlled signal.
 PROGRAMS = ("agent", "actuated", "network")
-_VEH_VARS = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_LENGTH, tc.VAR_WIDTH, tc.VAR_LANE_ID,
-             tc.VAR_ACCUMULATED_WAITING_TIME, tc.VAR_TIMELOSS, tc.VAR_DEPART_DELAY]
-_LANE_VARS = [tc.LAST_STEP_VEHICLE_HALTING_NUMBER, tc.LAST_STEP_VEHICLE_NUMBER]
-_HALT, _COUNT = tc.LAST_STEP_VEHICLE_HALTING_NUMBER, tc.LAST_STEP_VEHICLE_NUMBER
+# vehicle variables read at each decision: SUMO evaluates and converts each one for every vehicle,
+# so only what is needed: lane and waiting time always (delay, counts), the picture's for frames,
+# time loss and depart delay at the episode's last decision (its metrics)
+_VEH_BASE = [tc.VAR_LANE_ID, tc.VAR_ACCUMULATED_WAITING_TIME, tc.VAR_SPEED]
+_VEH_PICTURE = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_LENGTH, tc.VAR_WIDTH]
+_VEH_END = [tc.VAR_TIMELOSS, tc.VAR_DEPART_DELAY]
+_HALT = tc.LAST_STEP_VEHICLE_HALTING_NUMBER  # read every second, per edge where it can be (see _units)
+_HALTING_SPEED = 0.1  # m/s: SUMO's halting threshold (SUMO_const_haltingSpeed), for halting from vehicles
 _ACTUATED_ID = "dist_tlc_actuated"
 _MAX_VEHICLE_M = 30.0  # vehicles whose front is this far outside a frame cannot reach into it
 _owner: "NetworkEnv | None" = None  # libsumo holds one simulation per process
 _started = False
+
+
+@contextlib.contextmanager
+def _stdout_to_log(path: Path) -> Iterator[None]:
+    """File descriptor 1 to `path` for a libsumo call that prints (SUMO writes to the C stdout)."""
+    sys.stdout.flush()
+    try:
+        saved = os.dup(1)
+    except OSError:  # no stdout at all: nothing to keep clean
+        yield
+        return
+    try:
+        with open(path, "ab") as f:
+            os.dup2(f.fileno(), 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def make_network_env(cfg: Config, program: str = "agent", workdir: Path | None = None) -> "NetworkEnv":
@@ -116,7 +140,9 @@ class NetworkEnv:
                 "--duration-log.disable", "true", "--log", str(self.workdir / "sumo.log"),
                 "--time-to-teleport", str(self.cfg.time_to_teleport),
                 "--waiting-time-memory", "1000000",  # waiting time accumulates over the whole trip
-                "--tripinfo-output", os.devnull,  # enables SUMO's per-trip statistics we read at the end
+                # SUMO's per-trip statistics, read at the episode's end; cheaper than a tripinfo device
+                # (--tripinfo-output), which costs ~25% of a step here; SUMO prints them at each load
+                "--duration-log.statistics", "true",
                 "--begin", f"{self.begin:g}", "--step-length", "1"]
         if self.program == "actuated":
             args += ["--additional-files", str(self._actuated_file())]
@@ -132,11 +158,12 @@ class NetworkEnv:
         global _started
         args = self._sumo_args(seed)
         try:
-            if _started:
-                libsumo.load(args)
-            else:
-                libsumo.start(["sumo"] + args)
-                _started = True
+            with _stdout_to_log(self.workdir / "sumo.stdout"):  # SUMO prints its statistics at each load
+                if _started:
+                    libsumo.load(args)
+                else:
+                    libsumo.start(["sumo"] + args)
+                    _started = True
         except (libsumo.TraCIException, libsumo.FatalTraCIError) as e:
             raise SimulationError(f"SUMO could not load {self._files()}: {e or type(e).__name__}") from e
 
@@ -145,6 +172,10 @@ class NetworkEnv:
         self._lane_shapes = shapes = {lane: np.array(libsumo.lane.getShape(lane), np.float64)
                                       for lane in libsumo.lane.getIDList()}
         self._lane_widths = {lane: libsumo.lane.getWidth(lane) for lane in shapes}
+        self._edge_lanes: dict[str, list[str]] = {}  # normal edges only: internal ones start with ':'
+        for lane in shapes:
+            if not lane.startswith(":"):
+                self._edge_lanes.setdefault(libsumo.lane.getEdgeID(lane), []).append(lane)
         self.signals: list[Signal] = []
         for tls in self.agents:
             logic = libsumo.trafficlight.getAllProgramLogics(tls)[0]
@@ -175,12 +206,15 @@ class NetworkEnv:
         L, K = len(self.lanes), self.n_agents
         self._in_matrix = np.zeros((K, L))
         self._out_matrix = np.zeros((K, L))
-        self._in_owner: dict[str, int] = {}  # incoming lane -> agent (delay is measured on incoming lanes)
+        self._lane_index = index
+        self._lane_owner = np.full(L, -1, np.int64)  # incoming lane -> its agent (delay is measured there)
         for k, s in enumerate(self.signals):
             self._in_matrix[k, [index[l] for l in s.incoming]] = 1.0
             self._out_matrix[k, [index[l] for l in s.outgoing]] = 1.0
             for lane in s.incoming:
-                self._in_owner.setdefault(lane, k)
+                if self._lane_owner[index[lane]] < 0:
+                    self._lane_owner[index[lane]] = k
+        self._units()
         self._in_idx = [np.array([index[l] for l in s.incoming], np.int64) for s in self.signals]
         self._pressure = [self._pressure_matrix(s, index) for s in self.signals]
         # one vehicle context subscription covers the whole network: centred on the junction nearest
@@ -192,11 +226,35 @@ class NetworkEnv:
         c = np.array(libsumo.junction.getPosition(self._ctx_junction))
         self._radius = float(np.hypot(*(pts - c).T).max() + 10.0)
         self._centers = np.array([s.center for s in self.signals], np.float64)
+        # frames need the vehicles' geometry: always for a camera observation, else once render() asked
+        self._picture = observation_class(self.cfg.observation).uses_camera
         n_lanes = max(len(s.incoming) for s in self.signals)
         self.observations: list[Observation] = [make_observation(self.cfg, n_lanes, self.n_actions)
                                                 for _ in self.signals]
         self.observation_space = self.observations[0].space()
         self.action_space = Discrete(self.n_actions)
+
+    def _units(self) -> None:
+        """What is read every second: the halting vehicles of each agent's incoming lanes (the queue,
+        the waiting seconds added), one value per incoming edge whose lanes are all incoming lanes of
+        one agent (a lane's halting is then summed by SUMO), else per lane. One subscription read of
+        each kind per second, summed per agent with one matrix product."""
+        owner = {l: int(self._lane_owner[i]) for l, i in self._lane_index.items() if self._lane_owner[i] >= 0}
+        by_edge: dict[str, list[str]] = {}
+        for lane in owner:
+            by_edge.setdefault(lane.rsplit("_", 1)[0], []).append(lane)
+        self._unit_edges, self._unit_lanes = [], []
+        for edge, lanes in sorted(by_edge.items()):
+            whole = edge in self._edge_lanes and sorted(self._edge_lanes[edge]) == sorted(lanes)
+            if whole and len({owner[l] for l in lanes}) == 1:
+                self._unit_edges.append(edge)
+            else:
+                self._unit_lanes += sorted(lanes)
+        units = [self._edge_lanes[e][0] for e in self._unit_edges] + self._unit_lanes  # a lane stands for its owner
+        self._unit_matrix = np.zeros((self.n_agents, len(units)))
+        for u, lane in enumerate(units):
+            self._unit_matrix[owner[lane], u] = 1.0
+        self._unit_halting = np.zeros(len(units))
 
     def _camera(self, sig: Signal) -> Camera:
         """The signal's camera: lanes within its view, the junction polygons, a stop bar per link."""
@@ -292,9 +350,11 @@ class NetworkEnv:
                     s.phase.reset(0)
                     self._shown[k] = s.phase.state()
                     libsumo.trafficlight.setRedYellowGreenState(s.tls_id, self._shown[k])
-            self._subscribe_vehicles()
-            for lane in self.lanes:
-                libsumo.lane.subscribe(lane, _LANE_VARS)
+            self._subscribe_vehicles(final=False)
+            for edge in self._unit_edges:
+                libsumo.edge.subscribe(edge, [_HALT])
+            for lane in self._unit_lanes:
+                libsumo.lane.subscribe(lane, [_HALT])
             libsumo.simulationStep()  # the first second: subscriptions now hold values
         except (libsumo.TraCIException, libsumo.FatalTraCIError) as e:
             raise SimulationError(f"SUMO failed at the start of an episode (seed {seed}) of {self._files()}: "
@@ -303,9 +363,8 @@ class NetworkEnv:
         self._read_shown_states()
         self._halting = np.zeros(len(self.lanes))
         self._counts = np.zeros(len(self.lanes))
-        self._read_lanes(full=True)
+        self._read_lanes()
         self._read_vehicles()
-        self._delay = self._agent_delays()
         self._ep = {"queue_sum": np.zeros(K), "seconds": 0, "reward_sum": np.zeros(K), "decisions": 0,
                     "switches": np.zeros(K, np.int64), "forced": np.zeros(K, np.int64),
                     "green_steps": np.zeros((K, self.n_actions), np.int64)}
@@ -319,7 +378,7 @@ class NetworkEnv:
         forced = np.zeros(K, bool)
         if self.program == "agent":
             acts = self._check_actions(actions)
-            demand = self._demand()
+            demand = self._last_demand  # the state at the end of the last step (what its info showed)
             for k, s in enumerate(self.signals):
                 switched[k] = s.phase.request(int(acts[k]), demand[k])
                 forced[k] = s.phase.forced
@@ -327,11 +386,12 @@ class NetworkEnv:
             raise ValueError(f"step(actions) under program {self.program!r}: SUMO drives the signals, pass None")
         wait_added = np.zeros(K)
         sim_error = ""
+        prev = self._delay
         last = self.cfg.delta_t - 1
         try:
             for second in range(self.cfg.delta_t):
-                if second == last:
-                    self._subscribe_vehicles()
+                if second == last:  # the episode ends after this second: its metrics need more
+                    self._subscribe_vehicles(final=libsumo.simulation.getTime() + 1 >= self.end)
                 if self.program == "agent":
                     for k, s in enumerate(self.signals):
                         state = s.phase.state()
@@ -342,7 +402,7 @@ class NetworkEnv:
                 if self.program == "agent":
                     for s in self.signals:
                         s.phase.advance(1)
-                queue = self._read_lanes(full=second == last)
+                queue = self._read_lanes()
                 wait_added += queue  # every halting vehicle waits one more second
                 self._ep["queue_sum"] += queue
                 self._ep["seconds"] += 1
@@ -350,8 +410,6 @@ class NetworkEnv:
             self._read_shown_states()
         except (libsumo.TraCIException, libsumo.FatalTraCIError) as e:  # end the episode, keep the actor alive
             sim_error = str(e) or type(e).__name__
-        prev = self._delay
-        self._delay = self._agent_delays()
         queue_now = self._in_matrix @ self._halting
         pressure = self._in_matrix @ self._counts - self._out_matrix @ self._counts
         r = np.array([reward(self.cfg.reward, StepMeasures(float(self._delay[k]), float(prev[k]), int(queue_now[k]),
@@ -395,50 +453,80 @@ class NetworkEnv:
         return self._frame(agent)
 
     # ---------------------------------------------------------------- measurements
-    def _subscribe_vehicles(self) -> None:
+    def _subscribe_vehicles(self, final: bool) -> None:
         """Every vehicle in the network, for the coming simulated second only: SUMO evaluates a context
         subscription every step it is active, and we read it once per decision."""
         now = libsumo.simulation.getTime()
+        wanted = _VEH_BASE + (_VEH_PICTURE if self._picture else []) + (_VEH_END if final else [])
         libsumo.junction.subscribeContext(self._ctx_junction, tc.CMD_GET_VEHICLE_VARIABLE, self._radius,
-                                          _VEH_VARS, now, now + 1)
+                                          wanted, now, now + 1)
 
-    def _read_lanes(self, full: bool = True) -> np.ndarray:
-        """Halting vehicles on each agent's incoming lanes now (K,); with full, also every lane's counts."""
-        res = libsumo.lane.getAllSubscriptionResults()
-        halting = self._halting
-        for i, lane in enumerate(self.lanes):
-            v = res.get(lane)
-            if v:
-                halting[i] = v[_HALT]
-                if full:
-                    self._counts[i] = v[_COUNT]
-        return self._in_matrix @ halting
+    def _read_lanes(self) -> np.ndarray:
+        """Halting vehicles on each agent's incoming lanes now (K,), from one read per kind of unit."""
+        halting = self._unit_halting
+        u = 0
+        for names, domain in ((self._unit_edges, libsumo.edge), (self._unit_lanes, libsumo.lane)):
+            if names:
+                res = domain.getAllSubscriptionResults()
+                for name in names:
+                    v = res.get(name)
+                    if v:
+                        halting[u] = v[_HALT]
+                    u += 1
+        return self._unit_matrix @ halting
 
     def _read_vehicles(self) -> None:
-        """The vehicles of the last context subscription as arrays (one pass over SUMO's results)."""
+        """The vehicles of the last context subscription as arrays (one pass over SUMO's results),
+        and from them each lane's vehicle count and each agent's delay D_t (the accumulated waiting
+        seconds of the vehicles on its incoming lanes)."""
         vehicles = libsumo.junction.getContextSubscriptionResults(self._ctx_junction)
         vs = list(vehicles.values())
         self._veh = vs
-        n = len(vs)
-        if n:
+        self._veh_ids = list(vehicles)
+        self._geometry_read = self._picture
+        self._corners: np.ndarray | None = None
+        if vs and self._picture:
             pos = np.array([v[tc.VAR_POSITION] for v in vs], np.float64)
             self._veh_x, self._veh_y = pos[:, 0], pos[:, 1]
             self._veh_angle = np.array([v[tc.VAR_ANGLE] for v in vs], np.float64)
             self._veh_len = np.array([v[tc.VAR_LENGTH] for v in vs], np.float64)
             self._veh_wid = np.array([v[tc.VAR_WIDTH] for v in vs], np.float64)
+        if vs:
+            index = self._lane_index
+            lane = np.array([index.get(v[tc.VAR_LANE_ID], -1) for v in vs], np.int64)
+            known = lane >= 0
+            self._counts = np.bincount(lane[known], minlength=len(self.lanes)).astype(np.float64)
+            owner = np.where(known, self._lane_owner[np.maximum(lane, 0)], -1)
+            mine = owner >= 0
+            halted = np.array([v[tc.VAR_SPEED] < _HALTING_SPEED for v in vs], np.float64)
+            self._halting = np.bincount(lane[known], weights=halted[known], minlength=len(self.lanes))
+            waiting = np.array([v[tc.VAR_ACCUMULATED_WAITING_TIME] for v in vs], np.float64)
+            # bincount adds in the vehicles' order (SUMO's), so a sum is the same float however many agents
+            self._delay = np.bincount(owner[mine], weights=waiting[mine], minlength=self.n_agents)
         else:
+            self._counts = np.zeros(len(self.lanes))
+            self._halting = np.zeros(len(self.lanes))
+            self._delay = np.zeros(self.n_agents)
+        if not vs or not self._picture:
             z = np.zeros(0, np.float64)
             self._veh_x = self._veh_y = self._veh_angle = self._veh_len = self._veh_wid = z
 
-    def _agent_delays(self) -> np.ndarray:
-        """D_t per agent: accumulated waiting seconds of the vehicles on its incoming lanes."""
-        delay = np.zeros(self.n_agents)
-        owner = self._in_owner
-        for v in self._veh:  # in SUMO's order, so a sum is the same float whatever the network size
-            k = owner.get(v[tc.VAR_LANE_ID])
-            if k is not None:
-                delay[k] += v[tc.VAR_ACCUMULATED_WAITING_TIME]
-        return delay
+    def _read_geometry_now(self) -> None:
+        """Positions, headings and sizes of the vehicles of the last read, one call each (render() of
+        an env whose observation has no frames; from the next decision on they come with the read)."""
+        ids = self._veh_ids
+        v = libsumo.vehicle
+        pos = np.array([v.getPosition(i) for i in ids], np.float64).reshape(-1, 2)
+        self._veh_x, self._veh_y = pos[:, 0], pos[:, 1]
+        self._veh_angle = np.array([v.getAngle(i) for i in ids], np.float64)
+        self._veh_len = np.array([v.getLength(i) for i in ids], np.float64)
+        self._veh_wid = np.array([v.getWidth(i) for i in ids], np.float64)
+        self._geometry_read = self._picture = True
+        self._corners = None
+
+    def _remember_demand(self) -> np.ndarray:
+        self._last_demand = self._demand()
+        return self._last_demand
 
     def _demand(self) -> np.ndarray:
         """(K, A) bool: which greens of each agent have a halting vehicle on one of their lanes now."""
@@ -471,12 +559,15 @@ class NetworkEnv:
         sig = self.signals[k]
         if sig.camera is None:
             sig.camera = self._camera(sig)
+        if not self._geometry_read:
+            self._read_geometry_now()
+        if self._corners is None:  # every vehicle's rectangle once per decision, shared by all cameras
+            self._corners = vehicle_corners(self._veh_x, self._veh_y, self._veh_angle, self._veh_len, self._veh_wid,
+                                            sig.camera.inset_m)
         reach = self.cfg.fov_m + _MAX_VEHICLE_M
         cx, cy = sig.center
         near = (np.abs(self._veh_x - cx) <= reach) & (np.abs(self._veh_y - cy) <= reach)
-        snap = Snapshot(self._veh_x[near], self._veh_y[near], self._veh_angle[near], self._veh_len[near],
-                        self._veh_wid[near], self._shown[k])
-        return sig.camera.render(snap)
+        return sig.camera.render_corners(self._corners[near], self._shown[k])
 
     def _view(self, k: int, green: int) -> SignalView:
         """Agent k's measurements at this decision, as observations read them."""
@@ -486,7 +577,7 @@ class NetworkEnv:
     def _info(self, switched: np.ndarray, wait_added: np.ndarray, forced: np.ndarray) -> dict[str, Any]:
         return {"sim_time": libsumo.simulation.getTime(), "queue": (self._in_matrix @ self._halting).astype(np.int64),
                 "delay": self._delay.copy(), "wait_added": wait_added, "green": self._current_greens(),
-                "switched": switched, "forced": forced, "demand": self._demand(),
+                "switched": switched, "forced": forced, "demand": self._remember_demand(),
                 "action_pressures": self.action_pressures(),
                 "action_mask": self.action_mask, "seed": self.seed}
 
@@ -500,7 +591,8 @@ class NetworkEnv:
         finished = int(stat("count"))
         running = self._veh
         wait = stat("waitingTime") * finished + sum(v[tc.VAR_ACCUMULATED_WAITING_TIME] for v in running)
-        loss = stat("timeLoss") * finished + sum(v[tc.VAR_TIMELOSS] for v in running)
+        # (an episode cut short by a SUMO error has no final read: its rows are left out of every table)
+        loss = stat("timeLoss") * finished + sum(v.get(tc.VAR_TIMELOSS, 0.0) for v in running)
         n = max(finished + len(running), 1)
         try:
             teleports = int(libsumo.simulation.getParameter("", "stats.teleports.total"))
@@ -512,7 +604,8 @@ class NetworkEnv:
         now = libsumo.simulation.getTime()
         pending_delay = sum(max(0.0, libsumo.vehicle.getDepartDelay(p)) for p in pending)
         delay = ((stat("timeLoss") + stat("departDelay")) * finished
-                 + sum(v[tc.VAR_TIMELOSS] + max(0.0, v[tc.VAR_DEPART_DELAY]) for v in running) + pending_delay)
+                 + sum(v.get(tc.VAR_TIMELOSS, 0.0) + max(0.0, v.get(tc.VAR_DEPART_DELAY, 0.0)) for v in running)
+                 + pending_delay)
         ep = self._ep
         seconds = max(ep["seconds"], 1)
         decisions = max(ep["decisions"], 1)

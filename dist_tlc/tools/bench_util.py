@@ -173,3 +173,49 @@ def steady_window(rows: list[dict[str, str]], warmup_s: float) -> dict[str, floa
             "decisions_per_s": (b["train/steps"] - a["train/steps"]) / dt,
             "updates_per_s": (b["train/updates"] - a["train/updates"]) / dt,
             "staleness_mean": float(np.mean(stal)) if stal else float("nan")}
+
+
+# ----------------------------------------------------------------- generated grids (bench.py grid)
+def sumo_binary(name: str) -> str:
+    """A SUMO tool binary (netgenerate, duarouter, ...): beside this Python, or in the eclipse-sumo wheel."""
+    import shutil
+    import sys
+    from pathlib import Path
+    found = shutil.which(name) or shutil.which(name, path=str(Path(sys.executable).parent))
+    if found:
+        return found
+    import sumo  # the eclipse-sumo wheel
+    return str(Path(sumo.SUMO_HOME) / "bin" / name)
+
+
+def build_grid(out_dir: Any, side: int, lanes: int = 2, entry_rate: float = 0.08, seconds: int = 3600,
+               seed: int = 0) -> tuple[Any, Any]:
+    """A side x side grid of signals (netgenerate, 200 m blocks, 200 m fringe roads, `lanes` lanes, its
+    guessed fixed-time programs) and <flow>s from every fringe entry to random fringe exits, `entry_rate`
+    vehicles per second per entry in all. Returns (net file, route file)."""
+    import xml.etree.ElementTree as ET
+    from pathlib import Path
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    net = out / f"grid{side}x{side}.net.xml"
+    proc = subprocess.run([sumo_binary("netgenerate"), "--grid", "--grid.x-number", str(side), "--grid.y-number",
+                           str(side), "--grid.length", "200", "--grid.attach-length", "200", "--default.lanenumber",
+                           str(lanes), "--tls.guess", "true", "--no-turnarounds", "true", "--seed", str(seed),
+                           "--xml-validation", "never", "-o", str(net)], capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"netgenerate failed: {proc.stderr}")
+    root = ET.parse(net).getroot()
+    dead = {j.get("id") for j in root.iter("junction") if j.get("type") == "dead_end"}
+    edges = [e for e in root.iter("edge") if e.get("function") != "internal"]
+    entries = sorted((e.get("id"), e.get("from")) for e in edges if e.get("from") in dead)
+    exits = sorted((e.get("id"), e.get("to")) for e in edges if e.get("to") in dead)
+    rng = np.random.default_rng(seed)
+    rows = []
+    for k, (a, origin) in enumerate(entries):
+        others = [x for x, end in exits if end != origin]  # never back out where it came in
+        for j, b in enumerate(rng.choice(others, size=min(3, len(others)), replace=False)):
+            rows.append(f'  <flow id="f{k}_{j}" from="{a}" to="{b}" begin="0" end="{seconds}" '
+                        f'probability="{entry_rate / 3:.5f}" departLane="best" departSpeed="max"/>')
+    routes = out / f"grid{side}x{side}.rou.xml"
+    routes.write_text("<routes>\n" + "\n".join(rows) + "\n</routes>\n")
+    return net, routes
