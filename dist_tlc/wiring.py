@@ -28,7 +28,7 @@ import torch
 
 from .actor import Actor, EpisodeRunner, train_seed
 from .algos import get_algo
-from .config import Config, from_dict, merge_for_resume
+from .config import Config, ConfigError, from_dict, merge_for_resume
 from .evaluator import Evaluator
 from .events import EVALUATOR_ID, LEARNER_PROCESS, process_name
 from .host import code_version
@@ -393,6 +393,13 @@ def open_run(cfg: Config, run_dir: str | Path | None, resume: str | Path | None)
     the flags and --set applied): keys of config.RESUMABLE (budgets, workers, intervals, device,
     transport) are taken from it, and any other difference is refused with one ConfigError."""
     from .rundir import new_run_dir
+    from .scenario import load_scenario
+    signals = load_scenario(cfg.scenario).tls_ids
+    if len(signals) > 1:
+        raise ConfigError(f"the trainer trains one signal per simulation; the scenario controls {len(signals)} "
+                          f"({', '.join(signals[:4])}{' ...' if len(signals) > 4 else ''}). Set scenario.tls_id to "
+                          "one of them; launch/evaluate.py and the PettingZoo env (dist_tlc.env.pettingzoo_env) run "
+                          "them all")
     if resume:
         rd = RunDir(resume)
         cfg_run = merge_for_resume(rd.read_config(), cfg)

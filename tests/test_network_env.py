@@ -324,3 +324,31 @@ def test_a_network_with_several_signals_needs_tls_ids(tmp_path):
     with pytest.raises(ScenarioError, match='4 traffic lights.*scenario.tls_ids = "all"'):
         load_scenario(load_config(tmp_path / "one.toml").scenario)
     assert ET.parse(net).getroot().tag == "net"
+
+
+def test_evaluate_prints_a_per_signal_table_and_draws_the_map(tmp_path):
+    import subprocess
+    import sys
+    cfg = mixed_grid(tmp_path, 0.1)
+    root = Path(__file__).resolve().parent.parent
+    proc = subprocess.run([sys.executable, str(root / "launch" / "evaluate.py"), "--config", str(cfg.source),
+                           "--controller", "max-pressure,fixed-time", "--episodes", "1", "--map", str(tmp_path / "m.png"),
+                           "--json", str(tmp_path / "rows.json")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "| mean_delay " in proc.stdout and "per signal, mean over episodes:" in proc.stdout
+    table = proc.stdout.split("per signal, mean over episodes:")[1]
+    for tls in ("J00", "J01", "J10", "J11"):
+        assert f"| {tls} " in table
+    assert (tmp_path / "m.png").stat().st_size > 10_000
+
+
+def test_the_trainer_refuses_a_scenario_with_several_signals(tmp_path):
+    import subprocess
+    import sys
+    cfg = mixed_grid(tmp_path)
+    root = Path(__file__).resolve().parent.parent
+    proc = subprocess.run([sys.executable, str(root / "launch" / "train.py"), "--config", str(cfg.source), "--debug",
+                           "--max-steps", "10", "--run-dir", str(tmp_path / "run")], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "the trainer trains one signal per simulation; the scenario controls 4" in proc.stderr
