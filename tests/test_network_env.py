@@ -352,3 +352,28 @@ def test_the_trainer_refuses_a_scenario_with_several_signals(tmp_path):
                           timeout=120)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert "the trainer trains one signal per simulation; the scenario controls 4" in proc.stderr
+
+
+def test_a_sumocfg_brings_its_additional_files_and_names_what_it_ignores(tmp_path, caplog):
+    import logging
+    net = nf.grid(tmp_path)
+    entries, exits = nf.fringe_edges(net)
+    (tmp_path / "types.add.xml").write_text('<additional>\n  <vType id="bus" vClass="bus" length="12"/>\n</additional>\n')
+    (tmp_path / "b.rou.xml").write_text(f'<routes>\n  <flow id="b" type="bus" from="{entries[0]}" to="{exits[-1]}" '
+                                        'begin="0" end="300" probability="0.05"/>\n</routes>\n')
+    (tmp_path / "b.sumocfg").write_text(
+        '<configuration>\n  <input><net-file value="g.net.xml"/><route-files value="b.rou.xml"/>'
+        '<additional-files value="types.add.xml"/></input>\n  <time><step-length value="0.5"/></time>\n'
+        '</configuration>\n')
+    (tmp_path / "c.toml").write_text('[scenario]\nkind = "files"\nsumocfg = "b.sumocfg"\ntls_ids = "all"\n'
+                                     'episode_seconds = 200\n[env]\nobservation = "vector"\n')
+    with caplog.at_level(logging.WARNING, logger="dist_tlc.scenario"):
+        sc = load_scenario(load_config(tmp_path / "c.toml").scenario)
+    assert sc.extra_args == ["--additional-files", str((tmp_path / "types.add.xml").resolve())]
+    assert "not used: step-length" in caplog.text
+    from dist_tlc.env import make_network_env
+    with make_network_env(load_config(tmp_path / "c.toml")) as env:  # SUMO knows the bus type
+        _, info = env.reset(seed=0)
+        while "episode" not in info:
+            *_, info = env.step(np.zeros(env.n_agents, np.int64))
+    assert info["episode"]["vehicles_finished"] + info["episode"]["vehicles_unfinished"] > 0

@@ -61,8 +61,9 @@ def load_scenario(cfg: ScenarioConfig) -> Scenario:
         end = cfg.end if cfg.end >= 0 else begin + cfg.episode_seconds
         return Scenario(net_file=net, tls_ids=[paper.TLS_ID], generated=cfg, begin=begin, end=end)
     window: tuple[float | None, float | None] = (None, None)
+    additional: list[Path] = []
     if cfg.sumocfg:
-        net, routes, window = _read_sumocfg(Path(cfg.sumocfg))
+        net, routes, window, additional = _read_sumocfg(Path(cfg.sumocfg))
     else:
         net = _existing(Path(cfg.net_file), "network (scenario.net_file)")
         routes = [_existing(Path(p.strip()), "route file (scenario.route_file)")
@@ -77,8 +78,10 @@ def load_scenario(cfg: ScenarioConfig) -> Scenario:
     tls = _pick_signals(net, tls_ids, cfg.tls_ids, cfg.tls_id)
     roots = [_check_routes(r, edges) for r in routes]
     _check_departures(routes, roots, begin, end, cfg.sumocfg or cfg.route_file)
-    routes = _check_routability(net, net_root, routes, roots, cfg.skip_unroutable)
-    return Scenario(net_file=net, tls_ids=tls, route_files=routes, begin=begin, end=end)
+    extra_roots = [_parse(a) for a in additional]  # vehicle types may live there
+    routes = _check_routability(net, net_root, routes, roots, cfg.skip_unroutable, extra_roots)
+    extra = ["--additional-files", ",".join(map(str, additional))] if additional else []
+    return Scenario(net_file=net, tls_ids=tls, route_files=routes, begin=begin, end=end, extra_args=extra)
 
 
 def _existing(path: Path, what: str) -> Path:
@@ -94,8 +97,13 @@ def _parse(path: Path) -> ET.Element:
         raise ScenarioError(f"{path} is not well-formed XML: {e}") from None
 
 
-def _read_sumocfg(path: Path) -> tuple[Path, list[Path], tuple[float | None, float | None]]:
-    """(network, route files, (begin, end) of its <time> section where given)."""
+# what dist_tlc takes from a .sumocfg; it sets the simulation options itself (step length 1 s, its
+# teleport time, seed, outputs), so any other option there is not used, and a warning says which
+_SUMOCFG_USED = {"net-file", "route-files", "additional-files", "begin", "end"}
+
+
+def _read_sumocfg(path: Path) -> tuple[Path, list[Path], tuple[float | None, float | None], list[Path]]:
+    """(network, route files, (begin, end) of its <time> section where given, additional files)."""
     root = _parse(_existing(path, "SUMO config (scenario.sumocfg)"))
     base = path.resolve().parent
 
@@ -120,7 +128,12 @@ def _read_sumocfg(path: Path) -> tuple[Path, list[Path], tuple[float | None, flo
         except ValueError:
             raise ScenarioError(f"{path}: <{tag} value={found[0]!r}> is not a number of seconds") from None
     window = (time_of("begin"), time_of("end"))
-    return net, [_existing(base / r, f"route file named in {path}") for r in routes], window
+    additional = [_existing(base / a, f"additional file named in {path}") for a in values("additional-files")]
+    unused = sorted({el.tag for section in root for el in section} - _SUMOCFG_USED)
+    if unused:
+        LOG.warning("%s: dist_tlc uses its net, route and additional files and its <time> window, and sets the "
+                    "other simulation options itself; not used: %s", path, ", ".join(unused))
+    return net, [_existing(base / r, f"route file named in {path}") for r in routes], window, additional
 
 
 def _read_network(net: Path, root: ET.Element) -> tuple[set[str], list[str]]:
@@ -402,13 +415,14 @@ def _unroutable(root: ET.Element, graph: _RoadGraph, classes: dict[str, list[str
     return bad, checked
 
 
-def _check_routability(net: Path, net_root: ET.Element, routes: list[Path], roots: list[ET.Element],
-                       skip: bool) -> list[Path]:
-    """Refuse route files with vehicles that cannot be routed, or (skip) point at filtered copies."""
+def _check_routability(net: Path, net_root: ET.Element, routes: list[Path], roots: list[ET.Element], skip: bool,
+                       extra_roots: list[ET.Element] = ()) -> list[Path]:
+    """Refuse route files with vehicles that cannot be routed, or (skip) point at filtered copies.
+    extra_roots: other parsed files (additional files) whose vehicle types the routes may use."""
     if not any(el.tag in _VEHICLES for root in roots for el in root):
         return routes
     graph = _RoadGraph(net_root)
-    classes = _vehicle_classes(roots)
+    classes = _vehicle_classes([*roots, *extra_roots])
     out = []
     for path, root in zip(routes, roots):
         bad, checked = _unroutable(root, graph, classes)
