@@ -41,26 +41,34 @@ import numpy as np
 from dist_tlc.config import Config
 from dist_tlc.scenario import paper
 
-# sumo-rl half, run by another interpreter: argv = net, routes, seconds, seed; prints one JSON line
+# sumo-rl, run by another interpreter: argv = net, routes, seconds, seed, "single" | "multi"; one JSON
+# line. Single-agent for the one-signal comparison, multi-agent (dicts by signal) for the grids.
 _SUMO_RL_SCRIPT = r"""
-import json, sys, time
+import json, resource, sys, time
 import numpy as np
 from sumo_rl import SumoEnvironment
-net, routes, seconds, seed = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+net, routes, seconds, seed, mode = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), sys.argv[5]
 env = SumoEnvironment(net_file=net, route_file=routes, use_gui=False, num_seconds=seconds, delta_time=5,
-                      yellow_time=3, min_green=5, single_agent=True, sumo_seed=seed, sumo_warnings=False,
+                      yellow_time=3, min_green=5, single_agent=mode == "single", sumo_seed=seed, sumo_warnings=False,
                       time_to_teleport=300)
 rng = np.random.default_rng(seed)
 t0 = time.perf_counter()
 env.reset(seed=seed)
 n, done = 0, False
 while not done:
-    _, _, terminated, truncated, _ = env.step(int(rng.integers(env.action_space.n)))
-    n, done = n + 1, terminated or truncated
+    if mode == "single":
+        _, _, terminated, truncated, _ = env.step(int(rng.integers(env.action_space.n)))
+        done = terminated or truncated
+    else:
+        dones = env.step({ts: int(rng.integers(env.action_spaces(ts).n)) for ts in env.ts_ids})[2]
+        done = dones["__all__"] if isinstance(dones, dict) else bool(dones)
+    n += 1
 wall = time.perf_counter() - t0
+agents = len(env.ts_ids)
 env.close()
 import sumo_rl
-print(json.dumps({"decisions": n, "wall_s": wall, "version": getattr(sumo_rl, "__version__", "?")}))
+print(json.dumps({"decisions": n, "agents": agents, "wall_s": wall, "version": getattr(sumo_rl, "__version__", "?"),
+                  "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
 """
 
 
@@ -95,7 +103,7 @@ def run_sumo_rl(python: str, seconds: int, seed: int, workdir: Path) -> dict:
             pass
     try:
         proc = subprocess.run([python, "-c", _SUMO_RL_SCRIPT, str(paper.PAPER_NET), str(routes), str(seconds),
-                               str(seed)], capture_output=True, text=True, env=env)
+                               str(seed), "single"], capture_output=True, text=True, env=env)
     except OSError as e:
         return {"skipped": f"cannot run {python}: {e.strerror}"}
     if proc.returncode != 0:
@@ -161,33 +169,6 @@ rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 print(json.dumps({"decisions": n, "agents": agents, "wall_s": wall, "peak_rss_bytes": rss,
                   "vehicles_finished": info["episode"]["vehicles_finished"]}))
 """
-_GRID_SUMO_RL = r"""
-import json, resource, sys, time
-import numpy as np
-from sumo_rl import SumoEnvironment
-net, routes, seconds, seed = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
-env = SumoEnvironment(net_file=net, route_file=routes, use_gui=False, num_seconds=seconds, delta_time=5,
-                      yellow_time=3, min_green=5, single_agent=False, sumo_seed=seed, sumo_warnings=False,
-                      time_to_teleport=300)
-rng = np.random.default_rng(seed)
-t0 = time.perf_counter()
-obs = env.reset(seed=seed)
-obs = obs[0] if isinstance(obs, tuple) else obs
-n, done = 0, False
-while not done:
-    actions = {ts: int(rng.integers(env.action_spaces(ts).n)) for ts in env.ts_ids}
-    out = env.step(actions)
-    dones = out[2]
-    done = dones["__all__"] if isinstance(dones, dict) else bool(dones)
-    n += 1
-wall = time.perf_counter() - t0
-agents = len(env.ts_ids)
-env.close()
-import sumo_rl
-rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-print(json.dumps({"decisions": n, "agents": agents, "wall_s": wall, "peak_rss_bytes": rss,
-                  "version": getattr(sumo_rl, "__version__", "?")}))
-"""
 _GRID_BARE = r"""
 import json, resource, sys, time
 import libsumo
@@ -237,8 +218,8 @@ def cmd_grid(args: argparse.Namespace) -> int:
                 for observation in ("camera", "vector"):
                     runs[observation].append(_run_json(sys.executable, _GRID_OURS, [str(cfg), observation, str(seed)]))
                 if side <= args.sumo_rl_max_side:
-                    runs["sumo-rl"].append(_run_json(args.sumo_rl_python, _GRID_SUMO_RL,
-                                                     [str(net), str(routes), str(args.seconds), str(seed)], env))
+                    runs["sumo-rl"].append(_run_json(args.sumo_rl_python, _SUMO_RL_SCRIPT,
+                                                     [str(net), str(routes), str(args.seconds), str(seed), "multi"], env))
                 runs["bare SUMO"].append(_run_json(sys.executable, _GRID_BARE,
                                                    [str(net), str(routes), str(args.seconds), str(seed)]))
             row: dict[str, Any] = {"signals": side * side}

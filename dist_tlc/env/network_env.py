@@ -254,7 +254,7 @@ class NetworkEnv:
         self._unit_matrix = np.zeros((self.n_agents, len(units)))
         for u, lane in enumerate(units):
             self._unit_matrix[owner[lane], u] = 1.0
-        self._unit_halting = np.zeros(len(units))
+        self._unit_halting = np.zeros((self.cfg.delta_t, len(units)))  # one row per second of a decision
 
     def _camera(self, sig: Signal) -> Camera:
         """The signal's camera: lanes within its view, the junction polygons, a stop bar per link."""
@@ -384,10 +384,10 @@ class NetworkEnv:
                 forced[k] = s.phase.forced
         elif actions is not None:
             raise ValueError(f"step(actions) under program {self.program!r}: SUMO drives the signals, pass None")
-        wait_added = np.zeros(K)
         sim_error = ""
         prev = self._delay
         last = self.cfg.delta_t - 1
+        seconds = 0
         try:
             for second in range(self.cfg.delta_t):
                 if second == last:  # the episode ends after this second: its metrics need more
@@ -402,14 +402,16 @@ class NetworkEnv:
                 if self.program == "agent":
                     for s in self.signals:
                         s.phase.advance(1)
-                queue = self._read_lanes()
-                wait_added += queue  # every halting vehicle waits one more second
-                self._ep["queue_sum"] += queue
-                self._ep["seconds"] += 1
+                self._read_lanes(second)
+                seconds += 1
             self._read_vehicles()
             self._read_shown_states()
         except (libsumo.TraCIException, libsumo.FatalTraCIError) as e:  # end the episode, keep the actor alive
             sim_error = str(e) or type(e).__name__
+        # every halting vehicle waits one more second: the step's queue, second by second, per agent
+        wait_added = (self._unit_halting[:seconds] @ self._unit_matrix.T).sum(axis=0)
+        self._ep["queue_sum"] += wait_added
+        self._ep["seconds"] += seconds
         queue_now = self._in_matrix @ self._halting
         pressure = self._in_matrix @ self._counts - self._out_matrix @ self._counts
         r = np.array([reward(self.cfg.reward, StepMeasures(float(self._delay[k]), float(prev[k]), int(queue_now[k]),
@@ -461,9 +463,9 @@ class NetworkEnv:
         libsumo.junction.subscribeContext(self._ctx_junction, tc.CMD_GET_VEHICLE_VARIABLE, self._radius,
                                           wanted, now, now + 1)
 
-    def _read_lanes(self) -> np.ndarray:
-        """Halting vehicles on each agent's incoming lanes now (K,), from one read per kind of unit."""
-        halting = self._unit_halting
+    def _read_lanes(self, second: int = 0) -> None:
+        """Halting vehicles per unit now, into row `second`, from one read per kind of unit."""
+        halting = self._unit_halting[second]
         u = 0
         for names, domain in ((self._unit_edges, libsumo.edge), (self._unit_lanes, libsumo.lane)):
             if names:
@@ -473,7 +475,6 @@ class NetworkEnv:
                     if v:
                         halting[u] = v[_HALT]
                     u += 1
-        return self._unit_matrix @ halting
 
     def _read_vehicles(self) -> None:
         """The vehicles of the last context subscription as arrays (one pass over SUMO's results),
