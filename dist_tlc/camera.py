@@ -81,6 +81,7 @@ class Camera:
         self._origin = np.array([geometry.center[0] - fov_m, geometry.center[1] + fov_m])
         self.background = self._draw_background()
         self._bars = [self._to_fixed(b) for b in geometry.stop_bars]
+        self._with_bars: dict[str, np.ndarray] = {}  # signal state -> background with its bars drawn
 
     def _to_px(self, xy: np.ndarray) -> np.ndarray:
         """SUMO metres (y up) -> float pixel coordinates (row down)."""
@@ -113,6 +114,22 @@ class Camera:
         """(n, 4, 2) corners in metres of each vehicle's rectangle, shrunk by inset_m on every side."""
         return vehicle_corners(snap.x, snap.y, snap.angle, snap.length, snap.width, inset_m)
 
+    def _background_for(self, signal_state: str) -> np.ndarray:
+        """The static picture with the stop bars of one signal state (a signal shows a handful of
+        states, its greens and yellows, so each is drawn once)."""
+        img = self._with_bars.get(signal_state)
+        if img is None:
+            img = self.background.copy()
+            if signal_state and self._bars:
+                by_level: dict[int, list[np.ndarray]] = {}
+                for bar, c in zip(self._bars, signal_state):
+                    by_level.setdefault(SIGNAL_LEVEL.get(c, 110), []).append(bar)
+                for level, polys in by_level.items():
+                    cv2.fillPoly(img, polys, level, shift=_SHIFT)
+            if len(self._with_bars) < 64:  # states shown under SUMO's own programs are few too
+                self._with_bars[signal_state] = img
+        return img
+
     def render(self, snap: Snapshot) -> np.ndarray:
         corners = self.vehicle_corners(snap, self.inset_m) if len(snap.x) else np.zeros((0, 4, 2))
         return self.render_corners(corners, snap.signal_state)
@@ -120,13 +137,7 @@ class Camera:
     def render_corners(self, corners_m: np.ndarray, signal_state: str = "") -> np.ndarray:
         """The frame for vehicles given as (n, 4, 2) corners in metres (already inset by `inset_m`):
         several cameras can share one `vehicle_corners` of every vehicle in a network."""
-        img = self.background.copy()
-        if signal_state and self._bars:
-            by_level: dict[int, list[np.ndarray]] = {}
-            for bar, c in zip(self._bars, signal_state):
-                by_level.setdefault(SIGNAL_LEVEL.get(c, 110), []).append(bar)
-            for level, polys in by_level.items():
-                cv2.fillPoly(img, polys, level, shift=_SHIFT)
+        img = self._background_for(signal_state).copy()
         if len(corners_m):
             cv2.fillPoly(img, list(self._to_fixed(corners_m)), VEHICLE, shift=_SHIFT)
         return img

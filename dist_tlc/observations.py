@@ -87,22 +87,30 @@ class Observation:
     def space(self) -> Box:
         return Box(self.low, self.high, self.shape, self.dtype)
 
-    def reset(self, view: SignalView) -> np.ndarray:
-        """The first observation of an episode: its first frame fills the whole stack."""
+    def reset(self, view: SignalView, out: np.ndarray | None = None) -> np.ndarray:
+        """The first observation of an episode: its first frame fills the whole stack. With `out`
+        (a slot of a batch), written there and returned."""
         frame = self.frame(view)
-        if not self.stacked:
-            return frame
-        self._stack = np.repeat(frame[None], self.stack, axis=0)
-        return self._stack.copy()
+        if self.stacked:
+            self._stack = np.repeat(frame[None], self.stack, axis=0)
+            frame = self._stack
+        if out is None:
+            return frame.copy() if self.stacked else frame
+        out[...] = frame
+        return out
 
-    def step(self, view: SignalView) -> np.ndarray:
-        """The newest frame pushed in, the oldest dropped (a copy: callers keep observations)."""
+    def step(self, view: SignalView, out: np.ndarray | None = None) -> np.ndarray:
+        """The newest frame pushed in, the oldest dropped; a copy (callers keep observations), or
+        written into `out`."""
         frame = self.frame(view)
-        if not self.stacked:
-            return frame
-        self._stack[:-1] = self._stack[1:]
-        self._stack[-1] = frame
-        return self._stack.copy()
+        if self.stacked:
+            self._stack[:-1] = self._stack[1:]
+            self._stack[-1] = frame
+            frame = self._stack
+        if out is None:
+            return frame.copy() if self.stacked else frame
+        out[...] = frame
+        return out
 
     def newest_frame(self, obs: np.ndarray) -> np.ndarray:
         """The frame an observation added last (what an Ape-X actor sends once)."""

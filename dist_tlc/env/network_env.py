@@ -369,7 +369,9 @@ class NetworkEnv:
                     "switches": np.zeros(K, np.int64), "forced": np.zeros(K, np.int64),
                     "green_steps": np.zeros((K, self.n_actions), np.int64)}
         greens = self._current_greens()
-        obs = np.stack([o.reset(self._view(k, greens[k])) for k, o in enumerate(self.observations)])
+        obs = self._new_batch()
+        for k, o in enumerate(self.observations):
+            o.reset(self._view(k, greens[k]), out=obs[k])
         return obs, self._info(np.zeros(K, bool), np.zeros(K), np.zeros(K, bool))
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, bool, bool, dict]:
@@ -429,7 +431,9 @@ class NetworkEnv:
         self._ep["switches"] += switched
         self._ep["forced"] += forced
         self._ep["green_steps"][np.arange(K), greens] += 1
-        obs = np.stack([o.step(self._view(k, greens[k])) for k, o in enumerate(self.observations)])
+        obs = self._new_batch()
+        for k, o in enumerate(self.observations):  # each writes its observation into its slot: one copy
+            o.step(self._view(k, greens[k]), out=obs[k])
         truncated = bool(sim_error) or libsumo.simulation.getTime() >= self.end
         info = self._info(switched, wait_added, forced)
         if sim_error:
@@ -437,6 +441,10 @@ class NetworkEnv:
         if truncated:
             info["episode"] = self._episode_metrics()
         return obs, r, False, truncated, info
+
+    def _new_batch(self) -> np.ndarray:
+        o = self.observations[0]
+        return np.empty((self.n_agents, *o.shape), o.dtype)
 
     def _check_actions(self, actions: Any) -> np.ndarray:
         if actions is None:
