@@ -29,10 +29,12 @@ def train_seed(master_seed: int, actor_id: int, episode: int, eval_seed: int) ->
 
 
 class EpisodeRunner:
-    """Steps an env across episodes. Resets lazily, so between episodes the env is free for an
-    evaluator sharing the process (the debug mode) without disturbing the training stream."""
+    """Steps a NetworkEnv across episodes, every signal at once (observations (K, ...), actions and
+    rewards (K,)). Resets lazily, so between episodes the env is free for an evaluator sharing the
+    process (the debug mode) without disturbing the training stream."""
 
     def __init__(self, env: Any, seed_of_episode: Callable[[int], int], first_episode: int = 0):
+        env = getattr(env, "network", env)  # a SignalEnv's NetworkEnv
         self.env, self.seed_of_episode = env, seed_of_episode
         self.episode = first_episode
         self.obs: np.ndarray | None = None
@@ -47,7 +49,7 @@ class EpisodeRunner:
             self.obs, _ = self.env.reset(seed=self.seed_of_episode(self.episode))
         return self.obs
 
-    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, bool, dict]:
         self.ensure_started()
         obs, r, term, trunc, info = self.env.step(action)
         if term or trunc:

@@ -96,9 +96,11 @@ class EnvConfig:
 class ModelConfig:
     dueling: bool = doc("Q head: dueling value/advantage streams (Wang et al. 2016)", False)
     snn_hidden: int = doc("hidden units of the shallow network used with vector observations", 64)
+    signal_identity: str = doc("networks with several signals: 'embedding' (one shared network + a learned vector per signal), 'shared' (one network, no identity), 'independent' (one network per signal, IDQN-style)", "embedding")
 
     def validate(self) -> None:
         _positive("model.snn_hidden", self.snn_hidden)
+        _choice("model.signal_identity", self.signal_identity, ("embedding", "shared", "independent"))
 
 
 @dataclass

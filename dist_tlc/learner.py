@@ -27,8 +27,16 @@ from .transport.messages import LearnerTransport
 
 
 # metrics.csv has the same columns from its first row on (a CSV cannot grow columns later)
-TRAIN_EPISODE_METRICS = ("train/mean_reward", "train/mean_waiting_time", "train/mean_queue")
-EVAL_METRICS = ("eval/epoch", "eval/mean_waiting_time", "eval/mean_queue", "eval/mean_reward")
+TRAIN_EPISODE_METRICS = ("train/mean_reward", "train/mean_waiting_time", "train/mean_queue", "train/mean_delay")
+EVAL_METRICS = ("eval/epoch", "eval/mean_waiting_time", "eval/mean_queue", "eval/mean_reward", "eval/mean_delay")
+# an episode's figures the learner averages (logs, metrics.csv, eval history); mean_delay is the
+# network-wide one (docs/design.md); episodes reported by older actors may lack it
+SUMMARY = ("mean_waiting_time", "mean_queue", "mean_reward", "mean_delay")
+
+
+def _mean_of(rows: list[dict], key: str) -> float | str:
+    values = [float(r[key]) for r in rows if key in r and r[key] != ""]
+    return float(np.mean(values)) if values else ""
 
 
 def resolve_device(name: str) -> torch.device:
@@ -163,7 +171,8 @@ class Learner:
         row = {"episodes": self.episodes, "steps": self.steps, "updates": self.core.updates,
                "actor_id": msg.actor_id, "param_version": msg.param_version}
         row.update({k: ep.get(k, "") for k in ("seed", "mean_queue", "mean_waiting_time", "mean_time_loss",
-                                               "vehicles_finished", "mean_reward", "teleports", "sim_error")})
+                                               "vehicles_finished", "mean_reward", "teleports", "sim_error",
+                                               "mean_delay", "vehicles_pending")})
         self.rundir.append_row("episodes", row)
         every = self.cfg.train.eval_every_episodes
         if every and self.episodes // every > self.eval_epoch:
@@ -180,11 +189,12 @@ class Learner:
         self.eval_answered = max(self.eval_answered, int(msg.meta.get("epoch") or 0))
         if rows:
             summary = {"epoch": msg.meta.get("epoch"), "param_version": msg.param_version,
-                       **{k: float(np.mean([r[k] for r in rows])) for k in ("mean_waiting_time", "mean_queue", "mean_reward")}}
+                       **{k: _mean_of(rows, k) for k in SUMMARY}}
             self.eval_history.append(summary)
             self.rundir.event("eval", **summary, episodes=len(rows), time_s=time_s)
+            delay = f", delay {summary['mean_delay']:.2f} s" if summary["mean_delay"] != "" else ""
             self.rundir.log(f"eval epoch {summary['epoch']} (params v{msg.param_version}): waiting "
-                            f"{summary['mean_waiting_time']:.2f} s, queue {summary['mean_queue']:.2f}, "
+                            f"{summary['mean_waiting_time']:.2f} s, queue {summary['mean_queue']:.2f}{delay}, "
                             f"reward {summary['mean_reward']:.3f}", echo=self.echo)
 
     # ------------------------------------------------------------- loop
@@ -232,14 +242,14 @@ class Learner:
                "train/dropped": sum(self.dropped.values()), "train/dropped_stale": self.dropped.get("stale", 0)}
         row.update({k: "" for k in (*TRAIN_EPISODE_METRICS, *self.core.metric_names, *EVAL_METRICS)})
         if self.recent:
-            for k in ("mean_reward", "mean_waiting_time", "mean_queue"):
-                row[f"train/{k}"] = float(np.mean([e[k] for e in self.recent]))
+            for k in SUMMARY:
+                row[f"train/{k}"] = _mean_of(list(self.recent), k)
         row.update(self.core.metrics())
         if self.eval_history:
-            row["eval/epoch"] = self.eval_history[-1]["epoch"]
-            row["eval/mean_waiting_time"] = self.eval_history[-1]["mean_waiting_time"]
-            row["eval/mean_queue"] = self.eval_history[-1]["mean_queue"]
-            row["eval/mean_reward"] = self.eval_history[-1]["mean_reward"]
+            last = self.eval_history[-1]
+            row["eval/epoch"] = last["epoch"]
+            for k in SUMMARY:
+                row[f"eval/{k}"] = last.get(k, "")
         self.rundir.append_row("metrics", row)
         last_eval = (f"{self.eval_history[-1]['mean_waiting_time']:.2f} s (epoch {self.eval_history[-1]['epoch']})"
                      if self.eval_history else "-")

@@ -83,8 +83,33 @@ class SNNTorso(nn.Module):
         return self.net(obs.float())
 
 
+class SignalEmbedding(nn.Module):
+    """A torso shared by every signal of a network, plus a learned vector per signal added to its
+    features, so one network can tell signals apart where their phases mean different movements
+    (green 2 at one junction is not green 2 at the next). forward(obs, agent): agent (B,) int64
+    is the signal index of each row. The vectors start at zero: at first every signal sees the
+    shared policy."""
+
+    def __init__(self, torso: nn.Module, n_signals: int) -> None:
+        super().__init__()
+        self.torso, self.n_signals = torso, int(n_signals)
+        self.input_shape, self.out_dim = torso.input_shape, torso.out_dim
+        self.signal = nn.Embedding(self.n_signals, torso.out_dim)
+        nn.init.zeros_(self.signal.weight)
+
+    def forward(self, obs: torch.Tensor, agent: torch.Tensor | None = None) -> torch.Tensor:
+        h = self.torso(obs)
+        if agent is None:
+            raise ValueError("a network shared by several signals needs each row's signal index (agent)")
+        return h + self.signal(agent)
+
+
+def _features(torso: nn.Module, obs: torch.Tensor, agent: torch.Tensor | None) -> torch.Tensor:
+    return torso(obs, agent) if isinstance(torso, SignalEmbedding) else torso(obs)
+
+
 class ActorCritic(nn.Module):
-    """A3C head: forward(obs) -> (policy logits (B, n_actions), state value V(s) (B,)).
+    """A3C head: forward(obs[, agent]) -> (policy logits (B, n_actions), state value V(s) (B,)).
 
     The policy pi(a|s) is softmax(logits)."""
 
@@ -97,8 +122,8 @@ class ActorCritic(nn.Module):
         self.policy = nn.Linear(torso.out_dim, n_actions)
         self.value = nn.Linear(torso.out_dim, 1)
 
-    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        h = self.torso(obs)
+    def forward(self, obs: torch.Tensor, agent: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        h = _features(self.torso, obs, agent)
         return self.policy(h), self.value(h).squeeze(-1)
 
 
@@ -120,13 +145,41 @@ class QNetwork(nn.Module):
         else:
             self.q = nn.Linear(torso.out_dim, n_actions)
 
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        h = self.torso(obs)
+    def forward(self, obs: torch.Tensor, agent: torch.Tensor | None = None) -> torch.Tensor:
+        h = _features(self.torso, obs, agent)
         if not self.dueling:
             return self.q(h)
         adv = self.advantage(h)
         # Subtracting the mean advantage makes V and A identifiable.
         return self.value(h) + adv - adv.mean(dim=1, keepdim=True)
+
+
+class IndependentNetworks(nn.Module):
+    """One network per signal (the IDQN-style comparison): forward(obs, agent) routes each row to
+    its signal's network; the outputs are those of one network. Same heads and torsos, K times."""
+
+    def __init__(self, nets: list[nn.Module]) -> None:
+        super().__init__()
+        self.nets = nn.ModuleList(nets)
+        self.torso = nets[0].torso  # for input_shape
+        self.n_actions = nets[0].n_actions
+
+    def forward(self, obs: torch.Tensor, agent: torch.Tensor | None = None):
+        if agent is None:
+            raise ValueError("independent networks need each row's signal index (agent)")
+        parts = [(k, (agent == k).nonzero(as_tuple=True)[0]) for k in torch.unique(agent).tolist()]
+        outs = [(idx, self.nets[k](obs[idx])) for k, idx in parts]
+        first = outs[0][1]
+        if isinstance(first, tuple):
+            return tuple(_scatter(len(obs), [(idx, o[j]) for idx, o in outs]) for j in range(len(first)))
+        return _scatter(len(obs), outs)
+
+
+def _scatter(n: int, parts: list[tuple[torch.Tensor, torch.Tensor]]) -> torch.Tensor:
+    out = parts[0][1].new_empty((n, *parts[0][1].shape[1:]))
+    for idx, value in parts:
+        out[idx] = value
+    return out
 
 
 def build_torso(obs_shape: tuple[int, ...], hidden: int = 64) -> nn.Module:
@@ -162,6 +215,11 @@ def build_model(
     if head == "q":
         return QNetwork(build_torso(obs_shape, hidden), n_actions, dueling=dueling)
     raise ValueError(f"head must be 'actor_critic' or 'q', got {head!r}")
+
+
+def takes_agent(model: nn.Module) -> bool:
+    """Whether forward needs each row's signal index (a network shared by, or split over, signals)."""
+    return isinstance(model, IndependentNetworks) or isinstance(getattr(model, "torso", None), SignalEmbedding)
 
 
 def input_shape(model: nn.Module) -> tuple[int, ...]:

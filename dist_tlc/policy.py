@@ -17,17 +17,25 @@ from torch import nn
 
 from .algos import get_algo
 from .config import Config, ConfigError, from_dict
-from .models import build_torso, greedy_action, input_shape
+from .models import IndependentNetworks, SignalEmbedding, build_torso, greedy_action, input_shape, takes_agent
 from .observations import Observation, make_observation
 from .scenario import load_scenario, network_layout
 
 
+def network_spec(cfg: Config) -> tuple[Observation, np.ndarray]:
+    """(the observation every signal gets, the action mask (K x A) of the K controlled signals) of
+    the configured scenario, without SUMO: in a network, observations have the network's most
+    incoming lanes and greens (padded), actions its most greens."""
+    layout = list(network_layout(load_scenario(cfg.scenario)).values())
+    n_actions = max(len(greens) for greens, _ in layout)
+    mask = np.zeros((len(layout), n_actions), bool)
+    for k, (greens, _) in enumerate(layout):
+        mask[k, : len(greens)] = True
+    return make_observation(cfg.env, max(len(incoming) for _, incoming in layout), n_actions), mask
+
+
 def observation_spec(cfg: Config) -> Observation:
-    """The configured observation of the configured scenario's signals, without SUMO: in a network,
-    every signal's observation has the network's most incoming lanes and greens (padded)."""
-    layout = network_layout(load_scenario(cfg.scenario)).values()
-    return make_observation(cfg.env, max(len(incoming) for _, incoming in layout),
-                            max(len(greens) for greens, _ in layout))
+    return network_spec(cfg)[0]
 
 
 def policy_spec(cfg: Config) -> tuple[tuple[int, ...], int]:
@@ -36,11 +44,22 @@ def policy_spec(cfg: Config) -> tuple[tuple[int, ...], int]:
     return obs.shape, obs.n_actions
 
 
-def build_policy(cfg: Config, obs_shape: tuple[int, ...] | None = None, n_actions: int | None = None) -> nn.Module:
-    """The algorithm's network (its head) on the torso the observation's shape calls for."""
-    if obs_shape is None or n_actions is None:
-        obs_shape, n_actions = policy_spec(cfg)
-    return get_algo(cfg.train.algo).network(build_torso(obs_shape, cfg.model.snn_hidden), n_actions, cfg.model)
+def build_policy(cfg: Config, obs_shape: tuple[int, ...] | None = None, n_actions: int | None = None,
+                 n_signals: int | None = None) -> nn.Module:
+    """The algorithm's network (its head) on the torso the observation's shape calls for. With
+    several signals, model.signal_identity says how they share it: a learned vector per signal
+    ('embedding'), nothing ('shared'), or one network each ('independent')."""
+    if obs_shape is None or n_actions is None or n_signals is None:
+        observation, mask = network_spec(cfg)
+        obs_shape, n_actions, n_signals = observation.shape, observation.n_actions, len(mask)
+    algo, m = get_algo(cfg.train.algo), cfg.model
+    if n_signals > 1 and m.signal_identity == "independent":
+        return IndependentNetworks([algo.network(build_torso(obs_shape, m.snn_hidden), n_actions, m)
+                                    for _ in range(n_signals)])
+    torso = build_torso(obs_shape, m.snn_hidden)
+    if n_signals > 1 and m.signal_identity == "embedding":
+        torso = SignalEmbedding(torso, n_signals)
+    return algo.network(torso, n_actions, m)
 
 
 # ----------------------------------------------------------------- learned policies as controllers
@@ -67,8 +86,9 @@ class GreedyPolicy:
         """The best allowed green: for one observation an int, for a batch (K, ...) an array (K,)."""
         if tuple(obs.shape) == input_shape(self.model):
             return greedy_action(self.model, obs)
+        agent = torch.arange(len(obs)) if takes_agent(self.model) else None  # rows are the signals, in order
         with torch.no_grad():
-            out = self.model(torch.from_numpy(np.ascontiguousarray(obs)))
+            out = self.model(torch.from_numpy(np.ascontiguousarray(obs)), agent)
         scores = (out[0] if isinstance(out, tuple) else out).numpy()
         mask = info.get("action_mask")
         if mask is not None:

@@ -102,7 +102,7 @@ class SumTree:
 # Bytes per transition slot besides frames: refs 2*stack*int64 + min_g, tid, action (int64)
 # + return, discount (float32) + done, valid (bool).
 def _slot_bytes(stack: int) -> int:
-    return 2 * stack * 8 + 3 * 8 + 2 * 4 + 2
+    return 2 * stack * 8 + 3 * 8 + 2 * 4 + 2 + 2  # ... + the signal index (int16)
 
 
 class PrioritizedReplay:
@@ -157,6 +157,7 @@ class PrioritizedReplay:
         self._discounts = np.zeros(c, dtype=np.float32)
         self._dones = np.zeros(c, dtype=bool)
         self._valid = np.zeros(c, dtype=bool)
+        self._agents = np.zeros(c, dtype=np.int16)  # which signal of its simulation a transition is of
         self._tree = SumTree(c)
         self._trans_count = 0  # global transitions ever stored
         self._n_valid = 0
@@ -173,7 +174,7 @@ class PrioritizedReplay:
     def bytes_per_transition(self) -> float:
         """Actually allocated bytes (frames, transition ring, sum tree, actor tables) / capacity."""
         arrays = (self._frames, self._refs, self._min_g, self._tid, self._actions, self._returns,
-                  self._discounts, self._dones, self._valid)
+                  self._discounts, self._dones, self._valid, self._agents)
         total = sum(a.nbytes for a in arrays) + self._tree.nbytes
         total += sum(t[0].nbytes + t[1].nbytes for t in self._actors.values())
         return total / self.capacity
@@ -211,13 +212,16 @@ class PrioritizedReplay:
         discounts: np.ndarray,
         dones: np.ndarray,
         priorities: np.ndarray,
+        agents: np.ndarray | None = None,
     ) -> int:
         """Store an actor's new frames and its n-step transitions; return how many were added.
 
         frame_serials int64[F] strictly increasing, frames [F, *frame_shape];
         obs_refs / next_obs_refs int64[T, stack] frame serials (oldest first);
         actions int64[T]; returns float32[T] n-step returns; discounts float32[T] gamma**k;
-        dones bool[T]; priorities float32[T] the actor's |td| (stored as (|td| + eps) ** alpha).
+        dones bool[T]; priorities float32[T] the actor's |td| (stored as (|td| + eps) ** alpha);
+        agents int[T] the signal each transition is of (in a network; default 0). `actor_id` names
+        the frame stream: one per signal of an actor, whose frames its transitions reference.
         Transitions referencing unknown, too old or overwritten frames are skipped (self.skipped).
         A batch whose first serial is not above the actor's newest is taken as an actor restart.
         """
@@ -240,7 +244,8 @@ class PrioritizedReplay:
         cols = {}
         for name, x, dt in (("actions", actions, np.int64), ("returns", returns, np.float32),
                             ("discounts", discounts, np.float32), ("dones", dones, bool),
-                            ("priorities", priorities, np.float64)):
+                            ("priorities", priorities, np.float64),
+                            ("agents", np.zeros(t if t > 0 else 0) if agents is None else agents, np.int16)):
             cols[name] = np.asarray(x, dtype=dt).ravel()
             if cols[name].shape != (t,):
                 raise ValueError(f"{name} must have shape ({t},), got {np.shape(x)}")
@@ -291,6 +296,7 @@ class PrioritizedReplay:
         self._returns[pos] = cols["returns"][sel]
         self._discounts[pos] = cols["discounts"][sel]
         self._dones[pos] = cols["dones"][sel]
+        self._agents[pos] = cols["agents"][sel]
         self._valid[pos] = True
         self._n_valid += k
         self._tree.update(pos, self._priority(cols["priorities"][sel]))
@@ -338,6 +344,7 @@ class PrioritizedReplay:
             "returns": self._returns[pos].copy(),
             "discounts": self._discounts[pos].copy(),
             "dones": self._dones[pos].copy(),
+            "agents": self._agents[pos].astype(np.int64),
             "weights": (weights / weights.max()).astype(np.float32),
             "indices": self._tid[pos].copy(),
         }
@@ -386,6 +393,7 @@ class PrioritizedReplay:
             "discounts": self._discounts.copy(),
             "dones": self._dones.copy(),
             "valid": self._valid.copy(),
+            "agents": self._agents.copy(),
             "priorities": self._tree.priorities(),
             "actor_ids": np.array(ids, dtype=np.int64),
             "actor_serials": np.array([self._actors[a][0] for a in ids], dtype=np.int64).reshape(-1, self.ref_window),
@@ -406,6 +414,7 @@ class PrioritizedReplay:
         self._frame_count, self._trans_count, self.skipped = (int(x) for x in d["counters"])
         for name in ("refs", "min_g", "tid", "actions", "returns", "discounts", "dones", "valid"):
             getattr(self, "_" + name)[...] = d[name]
+        self._agents[...] = d["agents"] if "agents" in d else 0  # replays saved before networks: one signal
         self._tree = SumTree(self.capacity)
         self._tree.update(np.arange(self.capacity), np.asarray(d["priorities"]))
         self._n_valid = int(self._valid.sum())

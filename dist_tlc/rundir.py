@@ -118,4 +118,6 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
 def _fmt(v: Any) -> Any:
     if isinstance(v, float):
         return f"{v:.6g}"
+    if isinstance(v, (list, dict)):  # per-signal figures, green shares: JSON a reader can parse back
+        return json.dumps(v, separators=(",", ":"))
     return v

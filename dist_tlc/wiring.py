@@ -28,29 +28,37 @@ import torch
 
 from .actor import Actor, EpisodeRunner, train_seed
 from .algos import get_algo
-from .config import Config, ConfigError, from_dict, merge_for_resume
+from .config import Config, from_dict, merge_for_resume
 from .evaluator import Evaluator
 from .events import EVALUATOR_ID, LEARNER_PROCESS, process_name
 from .host import code_version
 from .learner import Learner, resolve_device
-from .policy import build_policy, observation_spec
+from .algos.core import Signals
+from .policy import build_policy, network_spec
 from .rundir import RunDir
 from .transport import ActorEndpoint, ClientKeys, InProcHub, LearnerEndpoint, ServerKeys
 from .transport.messages import ActorTransport, LearnerTransport
 
 # ----------------------------------------------------------------- builders
 def make_env(cfg: Config):
-    from .env import make_env as _make_env  # libsumo is imported only by processes that simulate
-    return _make_env(cfg)
+    """The NetworkEnv of the configured scenario: every controlled signal (one or many) an agent."""
+    from .env import make_network_env  # libsumo is imported only by processes that simulate
+    return make_network_env(cfg)
+
+
+def env_signals(env: Any) -> Signals:
+    net = getattr(env, "network", env)
+    return Signals(net.observations[0], net.action_mask)
 
 
 def make_actor(cfg: Config, actor_id: int, transport: ActorTransport, run_id: str | None, first_episode: int = 0,
                env: Any = None, n_actors: int | None = None) -> Actor:
     env = env or make_env(cfg)
     algo = get_algo(cfg.train.algo)
-    model = build_policy(cfg, env.observation_space.shape, env.n_actions)
+    signals = env_signals(env)
+    model = build_policy(cfg, signals.observation.shape, signals.n_actions, signals.n_agents)
     seed = int(np.random.default_rng([cfg.train.seed, actor_id, 7]).integers(1 << 31))
-    core = algo.make_actor_core(cfg, model, env.observation, actor_id, n_actors or cfg.train.workers, seed)
+    core = algo.make_actor_core(cfg, model, signals, actor_id, n_actors or cfg.train.workers, seed)
     runner = EpisodeRunner(env, lambda k: train_seed(cfg.train.seed, actor_id, k, cfg.train.eval_seed), first_episode)
     return Actor(cfg, actor_id, core, runner, transport, run_id, algo.message_kind, config_hash=cfg.fingerprint())
 
@@ -58,9 +66,10 @@ def make_actor(cfg: Config, actor_id: int, transport: ActorTransport, run_id: st
 def make_learner(cfg: Config, transport: LearnerTransport, rundir: RunDir, run_id: str,
                  resume: dict[str, Any] | None = None, echo: bool = True) -> Learner:
     algo = get_algo(cfg.train.algo)
-    observation = observation_spec(cfg)  # from the network file: the learner starts no simulation
-    model = build_policy(cfg, observation.shape, observation.n_actions)
-    core = algo.make_learner_core(cfg, model, observation, resolve_device(cfg.train.device))
+    observation, mask = network_spec(cfg)  # from the network file: the learner starts no simulation
+    signals = Signals(observation, mask)
+    model = build_policy(cfg, observation.shape, signals.n_actions, signals.n_agents)
+    core = algo.make_learner_core(cfg, model, signals, resolve_device(cfg.train.device))
     return Learner(cfg, algo, core, transport, rundir, run_id, resume=resume, echo=echo)
 
 
@@ -80,7 +89,8 @@ def run_debug(cfg: Config, rundir: RunDir, resume: dict[str, Any] | None = None,
     actor = make_actor(cfg, 0, hub.actor_side(0), run_id, learner.actor_episodes.get(0, 0), n_actors=1)
     evaluator = None
     if cfg.train.eval_every_episodes:
-        evaluator = Evaluator(cfg, build_policy(cfg, actor.runner.env.observation_space.shape, actor.runner.env.n_actions),
+        signals = env_signals(actor.runner.env)
+        evaluator = Evaluator(cfg, build_policy(cfg, signals.observation.shape, signals.n_actions, signals.n_agents),
                               actor.runner.env, hub.actor_side(EVALUATOR_ID, channel="evaluator"), run_id,
                               env_free=lambda: actor.runner.at_boundary, last_epoch=learner.eval_epoch)
     rundir.log(f"debug run {run_id}: {cfg.train.algo}, one actor, in-process transport", echo=echo)
@@ -195,7 +205,8 @@ def _evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id
     curve = ClientKeys.load(keys_dir) if keys_dir else None
     transport = ActorEndpoint(run_id, data_address, param_address, curve=curve, channel="evaluator")
     env = make_env(cfg)
-    model = build_policy(cfg, env.observation_space.shape, env.n_actions)
+    signals = env_signals(env)
+    model = build_policy(cfg, signals.observation.shape, signals.n_actions, signals.n_agents)
     try:
         Evaluator(cfg, model, env, transport, run_id, last_epoch=last_epoch).run(
             should_stop=lambda: not _parent_alive(parent_pid))
@@ -393,13 +404,6 @@ def open_run(cfg: Config, run_dir: str | Path | None, resume: str | Path | None)
     the flags and --set applied): keys of config.RESUMABLE (budgets, workers, intervals, device,
     transport) are taken from it, and any other difference is refused with one ConfigError."""
     from .rundir import new_run_dir
-    from .scenario import load_scenario
-    signals = load_scenario(cfg.scenario).tls_ids
-    if len(signals) > 1:
-        raise ConfigError(f"the trainer trains one signal per simulation; the scenario controls {len(signals)} "
-                          f"({', '.join(signals[:4])}{' ...' if len(signals) > 4 else ''}). Set scenario.tls_id to "
-                          "one of them; launch/evaluate.py and the PettingZoo env (dist_tlc.env.pettingzoo_env) run "
-                          "them all")
     if resume:
         rd = RunDir(resume)
         cfg_run = merge_for_resume(rd.read_config(), cfg)

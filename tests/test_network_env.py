@@ -342,18 +342,6 @@ def test_evaluate_prints_a_per_signal_table_and_draws_the_map(tmp_path):
     assert (tmp_path / "m.png").stat().st_size > 10_000
 
 
-def test_the_trainer_refuses_a_scenario_with_several_signals(tmp_path):
-    import subprocess
-    import sys
-    cfg = mixed_grid(tmp_path)
-    root = Path(__file__).resolve().parent.parent
-    proc = subprocess.run([sys.executable, str(root / "launch" / "train.py"), "--config", str(cfg.source), "--debug",
-                           "--max-steps", "10", "--run-dir", str(tmp_path / "run")], capture_output=True, text=True,
-                          timeout=120)
-    assert proc.returncode == 2 and "Traceback" not in proc.stderr
-    assert "the trainer trains one signal per simulation; the scenario controls 4" in proc.stderr
-
-
 def test_a_sumocfg_brings_its_additional_files_and_names_what_it_ignores(tmp_path, caplog):
     import logging
     net = nf.grid(tmp_path)

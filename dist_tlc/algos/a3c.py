@@ -19,7 +19,7 @@ from torch import nn
 from torch.nn.utils import clip_grad_norm_ as clip_grad_norm
 
 from ..models import ActorCritic, as_batch, assign_grads, grads_to_arrays
-from .core import Algo, EpisodeStepper, make_adam, mean_stats
+from .core import Algo, EpisodeStepper, Signals, agent_rows, make_adam, masked, mean_stats
 
 if TYPE_CHECKING:
     from ..config import Config, ModelConfig
@@ -104,12 +104,19 @@ def a3c_loss(
 
 
 class A3CActorCore:
-    """Paper Algorithm 2 on one actor: up to M steps with the current policy, then one gradient."""
+    """Paper Algorithm 2 on one actor: up to M decisions of every signal of its simulation with the
+    current policy (one forward for all K signals per decision), then one gradient over the M x K
+    samples. Each signal's returns bootstrap from its own V(s_T); actions a signal does not have
+    are masked out of its policy."""
 
-    def __init__(self, cfg: "Config", model: nn.Module, seed: int):
+    def __init__(self, cfg: "Config", model: nn.Module, signals: "Signals", seed: int):
         self.cfg = cfg.a3c
         self.model = model
         self.gen = torch.Generator().manual_seed(seed)
+        self.n_agents = signals.n_agents
+        mask = torch.from_numpy(np.asarray(signals.action_mask, bool))
+        self.mask = None if bool(mask.all()) else mask  # one signal, or all with the same greens: nothing to mask
+        self.agent = agent_rows(model, self.n_agents)
         self.last_rollout: dict[str, Any] | None = None  # kept for tests and debugging
 
     def rejoin(self, runner: EpisodeStepper) -> None:
@@ -120,35 +127,46 @@ class A3CActorCore:
         obs_l, actions, rewards = [], [], []
         terminated = ended = False
         last_obs = None
+        K = self.n_agents
         for _ in range(self.cfg.rollout_steps):
-            obs = runner.ensure_started()
+            obs = runner.ensure_started()  # (K, ...): every signal's observation
             with torch.no_grad():
-                logits, _ = self.model(as_batch(obs))
-            a = int(torch.multinomial(torch.softmax(logits[0], 0), 1, generator=self.gen).item())
-            next_obs, r, terminated, truncated, _ = runner.step(a)
+                logits, _ = self.model(torch.from_numpy(obs), self.agent)
+            probs = torch.softmax(masked(logits, self.mask), 1)
+            a = torch.multinomial(probs, 1, generator=self.gen)[:, 0]
+            next_obs, r, terminated, truncated, _ = runner.step(a.numpy())
             obs_l.append(obs)
             actions.append(a)
-            rewards.append(r)
+            rewards.append(np.asarray(r, np.float64).reshape(K))
             last_obs = next_obs
             if terminated or truncated:
                 ended = True
                 break
-        batch = torch.from_numpy(np.stack(obs_l))
-        logits, values = self.model(batch)
+        T = len(actions)
+        batch = torch.from_numpy(np.stack(obs_l))  # (T, K, ...), time-major
+        flat = batch.reshape(T * K, *batch.shape[2:])
+        agent = None if self.agent is None else self.agent.repeat(T)
+        logits, values = self.model(flat, agent)
+        if self.mask is not None:
+            logits = masked(logits, self.mask.repeat(T, 1))
         with torch.no_grad():  # a time limit is not a terminal state: bootstrap from V(s_T)
-            bootstrap = torch.zeros(()) if terminated else self.model(as_batch(last_obs))[1][0]
-        dones = torch.zeros(len(rewards))
+            bootstrap = torch.zeros(K) if terminated else self.model(torch.from_numpy(last_obs), self.agent)[1]
+        dones = torch.zeros(T)
         dones[-1] = float(terminated)
-        returns = n_step_returns(torch.tensor(rewards, dtype=torch.float32), dones, bootstrap, self.cfg.gamma)
-        act_t = torch.tensor(actions)
-        loss, stats = a3c_loss(logits, values, act_t, returns, self.cfg.value_coef, self.cfg.entropy_coef)
+        r_t = torch.tensor(np.stack(rewards), dtype=torch.float32)  # (T, K)
+        returns = torch.stack([n_step_returns(r_t[:, k], dones, bootstrap[k], self.cfg.gamma) for k in range(K)], 1)
+        act_t = torch.stack(actions).reshape(T * K)
+        loss, stats = a3c_loss(logits, values, act_t, returns.reshape(T * K), self.cfg.value_coef,
+                               self.cfg.entropy_coef)
         self.model.zero_grad(set_to_none=True)
         loss.backward()
         stats["grad_norm"] = float(clip_grad_norm(self.model.parameters(), self.cfg.max_grad_norm))
         stats["loss"] = float(loss.detach())
-        self.last_rollout = {"obs": batch, "actions": act_t, "rewards": list(rewards), "bootstrap": float(bootstrap),
-                             "last_obs": last_obs, "terminated": terminated, "ended": ended}
-        return grads_to_arrays(self.model), stats, len(actions)
+        one = K == 1  # kept as one signal's rollout when there is one (the hand-computed loss test reads it)
+        self.last_rollout = {"obs": flat, "actions": act_t, "rewards": [float(x[0]) for x in rewards] if one else rewards,
+                             "bootstrap": float(bootstrap[0]) if one else bootstrap,
+                             "last_obs": last_obs[0] if one else last_obs, "terminated": terminated, "ended": ended}
+        return grads_to_arrays(self.model), stats, T
 
 
 class A3CLearnerCore:
@@ -214,7 +232,7 @@ def _network(torso: nn.Module, n_actions: int, model_cfg: "ModelConfig") -> nn.M
 
 ALGO = Algo(
     name="a3c", message_kind="gradients", on_policy=True, network=_network,
-    make_actor_core=lambda cfg, model, observation, actor_id, n_actors, seed: A3CActorCore(cfg, model, seed),
-    make_learner_core=lambda cfg, model, observation, device: A3CLearnerCore(cfg, model, device),
+    make_actor_core=lambda cfg, model, signals, actor_id, n_actors, seed: A3CActorCore(cfg, model, signals, seed),
+    make_learner_core=lambda cfg, model, signals, device: A3CLearnerCore(cfg, model, device),
     message_is_update=True, decisions_per_message=lambda cfg: cfg.a3c.rollout_steps,
 )

@@ -20,11 +20,11 @@ import torch
 from torch import nn
 
 from ..host import available_memory
-from ..models import QNetwork, action_scores
+from ..models import QNetwork
 from ..observations import FrameStack
 from ..replay import PrioritizedReplay
 from .a3c import clip_grad_norm
-from .core import Algo, EpisodeStepper, make_adam, mean_stats
+from .core import Algo, EpisodeStepper, Signals, agent_rows, make_adam, masked, mean_stats
 from .dqn import NStepAccumulator, apex_epsilons, dqn_loss, initial_priorities, td_targets
 
 if TYPE_CHECKING:
@@ -36,99 +36,133 @@ __all__ = ["ApexActorCore", "ApexLearnerCore", "ALGO"]
 
 
 class ApexActorCore:
-    """Ape-X actor: fixed epsilon from the ladder, n-step transitions, priorities from its own Q."""
+    """Ape-X actor over every signal of its simulation: each signal acts epsilon-greedy with its own
+    rung of the epsilon ladder (the ladder spans (actor, signal) pairs), builds its own n-step
+    transitions with initial priorities from the actor's Q (one forward for all signals per
+    decision), and sends each of its frames once (transitions reference frames by serial number;
+    each signal's frames are their own stream in replay)."""
 
-    def __init__(self, cfg: "Config", model: nn.Module, observation: "Observation", actor_id: int, n_actors: int,
+    def __init__(self, cfg: "Config", model: nn.Module, signals: Signals, actor_id: int, n_actors: int,
                  seed: int):
         a = cfg.apex
-        self.cfg, self.model, self.observation = a, model, observation
-        self.epsilon = apex_epsilons(n_actors, a.eps_base, a.eps_alpha)[min(actor_id, n_actors - 1)]
+        self.cfg, self.model, self.observation = a, model, signals.observation
+        self.n_agents = K = signals.n_agents
+        ladder = apex_epsilons(n_actors * K, a.eps_base, a.eps_alpha)
+        self.epsilons = [ladder[min(actor_id * K + k, n_actors * K - 1)] for k in range(K)]
+        self.epsilon = self.epsilons[0]
         self.rng = np.random.default_rng(seed)
-        self.stack = observation.stack
-        self.nstep = NStepAccumulator(a.n_step, a.gamma)
+        self.stack = self.observation.stack
+        self.n_greens = np.asarray(signals.action_mask, bool).sum(axis=1)
+        self.agent = agent_rows(model, K)
+        self.nstep = [NStepAccumulator(a.n_step, a.gamma) for _ in range(K)]
         # frame serials start at the wall clock in microseconds, so a restarted actor never reuses one
         self.next_serial = int(time.time() * 1e6)
-        self.refs: FrameStack[int] = FrameStack(self.stack)  # serials of the current observation's frames
-        self.new_frames: list[tuple[int, np.ndarray]] = []
-        self.q_of: OrderedDict[int, np.ndarray] = OrderedDict()  # newest frame serial -> Q(stack)
+        self.refs: list[FrameStack[int]] = [FrameStack(self.stack) for _ in range(K)]  # each signal's frames
+        self.new_frames: list[tuple[int, int, np.ndarray]] = []  # (signal, serial, frame)
+        self.q_of: OrderedDict[int, np.ndarray] = OrderedDict()  # a signal's newest frame serial -> Q(stack)
 
-    def _add_frame(self, obs: np.ndarray, fresh_episode: bool) -> None:
-        serial = self.next_serial
-        self.next_serial += 1
-        self.new_frames.append((serial, np.array(self.observation.newest_frame(obs))))
-        if fresh_episode:  # the observation's stack starts as copies of the first frame; so do the refs
-            self.refs.restart(serial)
-        else:
-            self.refs.append(serial)
-        self.q_of[serial] = action_scores(self.model, obs).numpy()
-        while len(self.q_of) > 4 * (self.cfg.n_step + self.stack + self.cfg.send_every):
+    def _scores(self, obs: np.ndarray) -> np.ndarray:
+        """Q of every signal's observation, one forward: (K, A)."""
+        with torch.no_grad():
+            return self.model(torch.from_numpy(obs), self.agent).numpy()
+
+    def _add_frames(self, obs: np.ndarray, fresh_episode: bool) -> None:
+        q = self._scores(obs)
+        for k in range(self.n_agents):
+            serial = self.next_serial
+            self.next_serial += 1
+            self.new_frames.append((k, serial, np.array(self.observation.newest_frame(obs[k]))))
+            if fresh_episode:  # the observation's stack starts as copies of the first frame; so do the refs
+                self.refs[k].restart(serial)
+            else:
+                self.refs[k].append(serial)
+            self.q_of[serial] = q[k]
+        while len(self.q_of) > 4 * (self.cfg.n_step + self.stack + self.cfg.send_every) * self.n_agents:
             self.q_of.popitem(last=False)
 
     def rejoin(self, runner: EpisodeStepper) -> None:
         """A new learner incarnation: it may never have seen our frames (a resume without the saved
-        replay, or frames sent after its checkpoint). Drop the n-step window, whose transitions
-        reference them, and send the current observation's frames again under new serials."""
-        self.nstep = NStepAccumulator(self.cfg.n_step, self.cfg.gamma)
+        replay, or frames sent after its checkpoint). Drop the n-step windows, whose transitions
+        reference them, and send the current observations' frames again under new serials."""
+        self.nstep = [NStepAccumulator(self.cfg.n_step, self.cfg.gamma) for _ in range(self.n_agents)]
         self.new_frames, self.q_of = [], OrderedDict()
-        self.refs.clear()
+        for refs in self.refs:
+            refs.clear()
         if runner.obs is None:
-            return  # between episodes: the next reset starts a fresh stack anyway
+            return  # between episodes: the next reset starts fresh stacks anyway
         obs = runner.obs
-        for frame in self.observation.frames_in(obs):
-            self.new_frames.append((self.next_serial, np.array(frame)))
-            self.refs.append(self.next_serial)
-            self.next_serial += 1
-        self.q_of[self.refs[-1]] = action_scores(self.model, obs).numpy()
+        for k in range(self.n_agents):
+            for frame in self.observation.frames_in(obs[k]):
+                self.new_frames.append((k, self.next_serial, np.array(frame)))
+                self.refs[k].append(self.next_serial)
+                self.next_serial += 1
+        q = self._scores(obs)
+        for k in range(self.n_agents):
+            self.q_of[self.refs[k][-1]] = q[k]
 
     def collect(self, runner: EpisodeStepper) -> tuple[dict[str, np.ndarray], dict[str, Any], int]:
-        out = []
+        out: list[tuple[int, Any]] = []
         steps = 0
+        K = self.n_agents
         for _ in range(self.cfg.send_every):
             if runner.at_boundary:
-                self._add_frame(runner.ensure_started(), fresh_episode=True)
-            refs = tuple(self.refs)
-            q = self.q_of[refs[-1]]
-            a = int(self.rng.integers(len(q))) if self.rng.random() < self.epsilon else int(np.argmax(q))
-            next_obs, r, term, trunc, _ = runner.step(a)
+                self._add_frames(runner.ensure_started(), fresh_episode=True)
+            refs = [tuple(r) for r in self.refs]
+            actions = np.empty(K, np.int64)
+            for k in range(K):
+                q, n = self.q_of[refs[k][-1]], int(self.n_greens[k])
+                actions[k] = (int(self.rng.integers(n)) if self.rng.random() < self.epsilons[k]
+                              else int(np.argmax(q[:n])))
+            next_obs, r, term, trunc, _ = runner.step(actions)
             steps += 1
-            self._add_frame(next_obs, fresh_episode=False)
-            out += self.nstep.push(refs, a, r, done=term, truncated=trunc, next_obs_ref=tuple(self.refs))
+            self._add_frames(next_obs, fresh_episode=False)
+            r = np.asarray(r, np.float64).reshape(K)
+            for k in range(K):
+                out += [(k, tr) for tr in self.nstep[k].push(refs[k], int(actions[k]), float(r[k]), done=term,
+                                                            truncated=trunc, next_obs_ref=tuple(self.refs[k]))]
             if term or trunc:
                 break  # batches end at episode ends, so an evaluator may borrow the env in between
         return self._pack(out), {"epsilon": self.epsilon}, steps
 
-    def _pack(self, trans: list) -> dict[str, np.ndarray]:
+    def _pack(self, trans: list[tuple[int, Any]]) -> dict[str, np.ndarray]:
         frames = self.new_frames
         self.new_frames = []
         t = len(trans)
-        obs_refs = np.array([tr.obs_ref for tr in trans], np.int64).reshape(t, self.stack)
-        next_refs = np.array([tr.next_obs_ref for tr in trans], np.int64).reshape(t, self.stack)
-        actions = np.array([tr.action for tr in trans], np.int64)
-        returns = np.array([tr.n_step_return for tr in trans], np.float32)
-        discounts = np.array([tr.discount for tr in trans], np.float32)
-        dones = np.array([tr.done for tr in trans], np.bool_)
+        agents = np.array([k for k, _ in trans], np.int64)
+        obs_refs = np.array([tr.obs_ref for _, tr in trans], np.int64).reshape(t, self.stack)
+        next_refs = np.array([tr.next_obs_ref for _, tr in trans], np.int64).reshape(t, self.stack)
+        actions = np.array([tr.action for _, tr in trans], np.int64)
+        returns = np.array([tr.n_step_return for _, tr in trans], np.float32)
+        discounts = np.array([tr.discount for _, tr in trans], np.float32)
+        dones = np.array([tr.done for _, tr in trans], np.bool_)
         n_act = len(next(iter(self.q_of.values())))
         q_s = np.array([self.q_of[r[-1]] for r in obs_refs]).reshape(t, n_act)
         q_n = np.array([self.q_of[r[-1]] for r in next_refs]).reshape(t, n_act)
+        if t and (self.n_greens < n_act).any():  # a signal's padded actions are no next action of its
+            q_n = np.where(np.arange(n_act)[None, :] < self.n_greens[agents][:, None], q_n, -np.inf)
         prios = initial_priorities(q_s, actions, returns, discounts, dones, q_n) if t else np.zeros(0, np.float32)
-        fshape = frames[0][1].shape if frames else ()
-        return {"frame_serials": np.array([s for s, _ in frames], np.int64),
-                "frames": np.stack([f for _, f in frames]) if frames else np.zeros((0, *fshape), np.uint8),
+        fshape = frames[0][2].shape if frames else ()
+        return {"frame_serials": np.array([s for _, s, _ in frames], np.int64),
+                "frame_agents": np.array([k for k, _, _ in frames], np.int64),
+                "frames": np.stack([f for _, _, f in frames]) if frames else np.zeros((0, *fshape), np.uint8),
                 "obs_refs": obs_refs, "next_obs_refs": next_refs, "actions": actions, "returns": returns,
-                "discounts": discounts, "dones": dones, "priorities": prios}
+                "discounts": discounts, "dones": dones, "priorities": prios, "agents": agents}
 
 
-def replay_for(cfg: "Config", observation: "Observation") -> PrioritizedReplay:
+def replay_for(cfg: "Config", signals: Signals) -> PrioritizedReplay:
     """The prioritized replay an observation's frames fit in (frames stored once, stacks rebuilt)."""
-    a = cfg.apex
-    return PrioritizedReplay(a.capacity, observation.frame_shape, observation.dtype, stack=observation.stack,
-                             alpha=a.priority_alpha, beta=a.priority_beta, seed=cfg.train.seed)
+    a, o = cfg.apex, signals.observation
+    return PrioritizedReplay(a.capacity, o.frame_shape, o.dtype, stack=o.stack, alpha=a.priority_alpha,
+                             beta=a.priority_beta, seed=cfg.train.seed)
 
 
-def replay_bytes(cfg: "Config", observation: "Observation") -> int:
+def replay_bytes(cfg: "Config", signals: Signals) -> int:
     """Memory a full replay of apex.capacity transitions needs for this observation."""
-    return PrioritizedReplay.estimate_bytes(cfg.apex.capacity, observation.frame_shape, observation.stack,
-                                            observation.dtype)
+    o = signals.observation
+    return PrioritizedReplay.estimate_bytes(cfg.apex.capacity, o.frame_shape, o.stack, o.dtype)
+
+
+MAX_SIGNALS = 1 << 12  # frame streams in replay: actor id x MAX_SIGNALS + signal
 
 
 class ApexLearnerCore:
@@ -136,32 +170,45 @@ class ApexLearnerCore:
 
     metric_names = ("loss/td_loss", "loss/q_mean", "train/replay_size", "train/beta")
 
-    def __init__(self, cfg: "Config", model: nn.Module, observation: "Observation", device: torch.device):
+    def __init__(self, cfg: "Config", model: nn.Module, signals: Signals, device: torch.device):
         from ..config import ConfigError
 
         a = cfg.apex
         self.cfg = a
         self.device = device
-        self.obs_shape = observation.shape
+        self.obs_shape = signals.observation.shape
         self.model = model.to(device)
         self.target = copy.deepcopy(self.model)
         self.optimizer = make_adam(self.model.parameters(), a.lr)
-        need, avail = replay_bytes(cfg, observation), available_memory()
+        mask = torch.from_numpy(np.asarray(signals.action_mask, bool)).to(device)
+        self.mask = None if bool(mask.all()) else mask  # (K, A): each signal's greens, for the next-state max
+        self.takes_agent = agent_rows(self.model, 1) is not None
+        if signals.n_agents > MAX_SIGNALS:
+            raise ConfigError(f"the scenario controls {signals.n_agents} signals; at most {MAX_SIGNALS} per simulation")
+        need, avail = replay_bytes(cfg, signals), available_memory()
         if avail and need > 0.8 * avail:
             raise ConfigError(f"apex.capacity = {a.capacity} needs about {need / 2**30:.1f} GiB of replay memory, "
                               f"but only {avail / 2**30:.1f} GiB is available; lower apex.capacity")
-        self.replay = replay_for(cfg, observation)
+        self.replay = replay_for(cfg, signals)
         self.updates = 0
         self.inserted = 0  # transitions accepted into replay, for the replay-ratio cap
         self.stats: dict[str, deque[float]] = {}
 
     def on_message(self, msg: "Message") -> str | None:
+        """Each signal's frames and transitions go to replay as their own stream."""
         a = msg.arrays
         try:
-            self.inserted += self.replay.add(msg.actor_id, a["frame_serials"], a["frames"], a["obs_refs"],
-                                             a["next_obs_refs"], a["actions"], a["returns"], a["discounts"],
-                                             a["dones"], a["priorities"])
-        except (KeyError, ValueError):
+            frame_agents = a.get("frame_agents", np.zeros(len(a["frame_serials"]), np.int64))
+            agents = a.get("agents", np.zeros(len(a["actions"]), np.int64))
+            for k in np.unique(np.concatenate([frame_agents, agents])).tolist():
+                if not 0 <= k < MAX_SIGNALS:
+                    return "shape"
+                f, t = frame_agents == k, agents == k
+                self.inserted += self.replay.add(msg.actor_id * MAX_SIGNALS + k, a["frame_serials"][f], a["frames"][f],
+                                                 a["obs_refs"][t], a["next_obs_refs"][t], a["actions"][t],
+                                                 a["returns"][t], a["discounts"][t], a["dones"][t],
+                                                 a["priorities"][t], agents=agents[t])
+        except (KeyError, ValueError, IndexError):
             return "shape"
         return None
 
@@ -180,12 +227,15 @@ class ApexLearnerCore:
         batch = len(b["actions"])  # replay gives (B, stack, *frame); the network takes (B, *obs_shape)
         obs = torch.from_numpy(b["obs"]).to(dev).reshape(batch, *self.obs_shape)
         next_obs = torch.from_numpy(b["next_obs"]).to(dev).reshape(batch, *self.obs_shape)
-        q = self.model(obs)
+        agents = torch.from_numpy(b["agents"]).to(dev)
+        agent = agents if self.takes_agent else None
+        q = self.model(obs, agent)
         with torch.no_grad():
-            next_online = self.model(next_obs) if self.cfg.double else None
+            mask = None if self.mask is None else self.mask[agents]  # a signal's next action is one of its greens
+            next_online = masked(self.model(next_obs, agent), mask) if self.cfg.double else None
             targets = td_targets(torch.from_numpy(b["returns"]).to(dev), torch.from_numpy(b["discounts"]).to(dev),
-                                 torch.from_numpy(b["dones"]).to(dev), self.target(next_obs), next_online,
-                                 double=self.cfg.double)
+                                 torch.from_numpy(b["dones"]).to(dev), masked(self.target(next_obs, agent), mask),
+                                 next_online, double=self.cfg.double)
         loss, td = dqn_loss(q, torch.from_numpy(b["actions"]).to(dev), targets,
                             torch.from_numpy(b["weights"]).to(dev), huber=self.cfg.huber)
         self.optimizer.zero_grad(set_to_none=True)
@@ -238,8 +288,8 @@ def _network(torso: nn.Module, n_actions: int, model_cfg: "ModelConfig") -> nn.M
 
 ALGO = Algo(
     name="apex", message_kind="transitions", on_policy=False, network=_network,
-    make_actor_core=lambda cfg, model, observation, actor_id, n_actors, seed: ApexActorCore(
-        cfg, model, observation, actor_id, n_actors, seed),
-    make_learner_core=lambda cfg, model, observation, device: ApexLearnerCore(cfg, model, observation, device),
+    make_actor_core=lambda cfg, model, signals, actor_id, n_actors, seed: ApexActorCore(
+        cfg, model, signals, actor_id, n_actors, seed),
+    make_learner_core=lambda cfg, model, signals, device: ApexLearnerCore(cfg, model, signals, device),
     message_is_update=False, decisions_per_message=lambda cfg: cfg.apex.send_every, learner_memory_bytes=replay_bytes,
 )

@@ -73,6 +73,23 @@ class LearnerCore(Protocol):
 
 
 @dataclass(frozen=True)
+class Signals:
+    """What an algorithm needs to know of the signals one simulation controls: the observation
+    each one gets (one shape for all) and which actions each may take (K x A, its own greens)."""
+
+    observation: "Observation"
+    action_mask: np.ndarray
+
+    @property
+    def n_agents(self) -> int:
+        return len(self.action_mask)
+
+    @property
+    def n_actions(self) -> int:
+        return self.action_mask.shape[1]
+
+
+@dataclass(frozen=True)
 class Algo:
     """One registry entry: what the shells and builders need to know of an algorithm."""
 
@@ -83,16 +100,16 @@ class Algo:
     # valid (Ape-X transitions are off-policy)
     on_policy: bool
     network: Callable[[nn.Module, int, "ModelConfig"], nn.Module]  # (torso, n_actions, model config) -> net
-    # (cfg, model, observation, actor_id, n_actors, seed) -> ActorCore
-    make_actor_core: Callable[["Config", nn.Module, "Observation", int, int, int], ActorCore]
-    # (cfg, model, observation, device) -> LearnerCore
-    make_learner_core: Callable[["Config", nn.Module, "Observation", torch.device], LearnerCore]
+    # (cfg, model, signals, actor_id, n_actors, seed) -> ActorCore
+    make_actor_core: Callable[["Config", nn.Module, Signals, int, int, int], ActorCore]
+    # (cfg, model, signals, device) -> LearnerCore
+    make_learner_core: Callable[["Config", nn.Module, Signals, torch.device], LearnerCore]
     # True: every applied actor message is exactly one parameter update, so sum(contributions) ==
     # updates is a check that no applied work was lost (the soak's); False: updates are learner steps
     message_is_update: bool
     decisions_per_message: Callable[["Config"], int]  # at most; what a killed actor loses
-    # memory the learner core allocates as it fills (a replay), beyond the network: (cfg, observation) -> bytes
-    learner_memory_bytes: Callable[["Config", "Observation"], int] = lambda cfg, observation: 0
+    # memory the learner core allocates as it fills (a replay), beyond the network: (cfg, signals) -> bytes
+    learner_memory_bytes: Callable[["Config", Signals], int] = lambda cfg, signals: 0
 
 
 def make_adam(params, lr: float) -> torch.optim.Adam:
@@ -102,6 +119,17 @@ def make_adam(params, lr: float) -> torch.optim.Adam:
         return torch.optim.Adam(params, lr=lr, fused=True)
     except (RuntimeError, TypeError, ValueError):
         return torch.optim.Adam(params, lr=lr)
+
+
+def masked(scores: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+    """Logits or Q values with the actions a signal does not have set to -inf (mask None: all allowed)."""
+    return scores if mask is None else scores.masked_fill(~mask, float("-inf"))
+
+
+def agent_rows(model: nn.Module, n_agents: int) -> torch.Tensor | None:
+    """Each row's signal index for a network that needs it (rows are the signals, in order), else None."""
+    from ..models import takes_agent
+    return torch.arange(n_agents) if takes_agent(model) else None
 
 
 def mean_stats(stats: dict[str, Any]) -> dict[str, float]:
