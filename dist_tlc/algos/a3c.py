@@ -19,7 +19,7 @@ from torch import nn
 from torch.nn.utils import clip_grad_norm_ as clip_grad_norm
 
 from ..models import ActorCritic, as_batch, assign_grads, grads_to_arrays
-from .core import Algo, EpisodeStepper, Signals, agent_rows, make_adam, masked, mean_stats
+from .core import LOGIT_MASK, Algo, EpisodeStepper, Signals, agent_rows, make_adam, masked, mean_stats
 
 if TYPE_CHECKING:
     from ..config import Config, ModelConfig
@@ -132,7 +132,7 @@ class A3CActorCore:
             obs = runner.ensure_started()  # (K, ...): every signal's observation
             with torch.no_grad():
                 logits, _ = self.model(torch.from_numpy(obs), self.agent)
-            probs = torch.softmax(masked(logits, self.mask), 1)
+            probs = torch.softmax(masked(logits, self.mask, LOGIT_MASK), 1)
             a = torch.multinomial(probs, 1, generator=self.gen)[:, 0]
             next_obs, r, terminated, truncated, _ = runner.step(a.numpy())
             obs_l.append(obs)
@@ -148,7 +148,7 @@ class A3CActorCore:
         agent = None if self.agent is None else self.agent.repeat(T)
         logits, values = self.model(flat, agent)
         if self.mask is not None:
-            logits = masked(logits, self.mask.repeat(T, 1))
+            logits = masked(logits, self.mask.repeat(T, 1), LOGIT_MASK)
         with torch.no_grad():  # a time limit is not a terminal state: bootstrap from V(s_T)
             bootstrap = torch.zeros(K) if terminated else self.model(torch.from_numpy(last_obs), self.agent)[1]
         dones = torch.zeros(T)

@@ -121,9 +121,14 @@ def make_adam(params, lr: float) -> torch.optim.Adam:
         return torch.optim.Adam(params, lr=lr)
 
 
-def masked(scores: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
-    """Logits or Q values with the actions a signal does not have set to -inf (mask None: all allowed)."""
-    return scores if mask is None else scores.masked_fill(~mask, float("-inf"))
+def masked(scores: torch.Tensor, mask: torch.Tensor | None, fill: float = float("-inf")) -> torch.Tensor:
+    """Logits or Q values with the actions a signal does not have set to `fill` (mask None: all
+    allowed). -inf for a max or argmax; policy logits take the most negative finite float, so that
+    a masked action's probability is exactly 0 and its p log p term 0, not 0 x -inf = NaN."""
+    return scores if mask is None else scores.masked_fill(~mask, fill)
+
+
+LOGIT_MASK = torch.finfo(torch.float32).min
 
 
 def agent_rows(model: nn.Module, n_agents: int) -> torch.Tensor | None:
