@@ -29,8 +29,8 @@ NOT_METRICS = ("controller", "seed", "sim_error")
 
 
 # ------------------------------------------------------------------------------ the episode loop
-def run_episodes(env: Any, controller: Controller, seeds: Sequence[int],
-                 progress: Progress | None = None) -> list[dict[str, Any]]:
+def run_episodes(env: Any, controller: Controller, seeds: Sequence[int], progress: Progress | None = None,
+                 on_step: Callable[[], None] | None = None) -> list[dict[str, Any]]:
     """One episode per seed in `env` (already built for the controller's program), one row each.
 
     The controller acts for every controlled signal at once (a NetworkEnv; a SignalEnv is run
@@ -43,6 +43,8 @@ def run_episodes(env: Any, controller: Controller, seeds: Sequence[int],
         controller.reset(net)
         while "episode" not in info:
             obs, _, terminated, truncated, info = net.step(controller.act(obs, info))
+            if on_step is not None:  # e.g. the in-training evaluator's heartbeat
+                on_step()
             if (terminated or truncated) and "episode" not in info:  # pragma: no cover - env contract
                 raise RuntimeError("episode ended without info['episode']")
         ep = info["episode"]

@@ -36,6 +36,18 @@ class Evaluator:
         self.stopped = False
         self.seq = 0
         self.incarnation = int(time.time() * 1000) % (1 << 40)
+        self._last_sent = 0.0
+
+    def _send(self, kind: str, param_version: int, meta: dict) -> None:
+        self.seq += 1
+        self.transport.send(Message(kind, self.run_id, EVALUATOR_ID, param_version,
+                                    meta={**meta, "seq": self.seq, "incarnation": self.incarnation}))
+        self._last_sent = time.monotonic()
+
+    def heartbeat(self) -> None:
+        """Tell the supervisor the evaluator is alive (while idle, and during long network episodes)."""
+        if time.monotonic() - self._last_sent >= self.cfg.transport.heartbeat_seconds:
+            self._send("heartbeat", -1, {})
 
     def step(self, timeout_ms: int = 0) -> bool:
         """Run an evaluation if one is due and the env is free; True if one ran."""
@@ -49,18 +61,16 @@ class Evaluator:
         msg, self.pending = self.pending, None
         load_arrays(self.model, msg.arrays)
         t0 = time.monotonic()
-        rows = run_episodes(self.env, self.policy, eval_seeds(self.cfg))
+        rows = run_episodes(self.env, self.policy, eval_seeds(self.cfg), on_step=self.heartbeat)
         epoch = int(msg.meta["eval_epoch"])
         for row in rows:
             row.update(epoch=epoch, param_version=msg.param_version, train_steps=msg.meta.get("steps", 0),
                        train_episodes=msg.meta.get("episodes", 0), params_elapsed_s=msg.meta.get("elapsed_s", 0.0))
         self.last_epoch = epoch
-        self.seq += 1
-        self.transport.send(Message("eval", self.run_id, EVALUATOR_ID, msg.param_version,
-                                    meta={"rows": rows, "epoch": epoch, "seconds": time.monotonic() - t0,
-                                          "seq": self.seq, "incarnation": self.incarnation}))
+        self._send("eval", msg.param_version, {"rows": rows, "epoch": epoch, "seconds": time.monotonic() - t0})
         return True
 
     def run(self, should_stop: Callable[[], bool] = lambda: False) -> None:
         while not self.stopped and not should_stop():
             self.step(timeout_ms=200)
+            self.heartbeat()
