@@ -13,32 +13,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import sys
 from pathlib import Path
 
 import _path  # noqa: F401  (launch/_path.py: lets `python launch/...` run from a checkout without installing)
 
-from dist_tlc.tools.report import gridlock_signs
-
-
-def compare(rows: list[dict], against: str, metric: str = "mean_waiting_time") -> list[dict]:
-    by: dict[str, dict[int, dict]] = {}
-    for r in rows:
-        by.setdefault(r["controller"], {})[int(r["seed"])] = r
-    if against not in by:
-        raise ValueError(f"--against {against!r}: no rows for it; controllers are {', '.join(by)}")
-    ref = by[against]
-    out = []
-    for name, eps in by.items():
-        values = [float(r[metric]) for r in eps.values()]
-        shared = [s for s in eps if s in ref]
-        out.append({"controller": name, "episodes": len(values), "median": statistics.median(values),
-                    "worst": max(values), "worse_than_ref": sum(float(eps[s][metric]) > float(ref[s][metric])
-                                                                 for s in shared),
-                    "shared_seeds": len(shared),
-                    "gridlock_signs": len(gridlock_signs(eps.values()))})
-    return out
+from dist_tlc.tools.report import episode_tail as compare  # the tail, shared with the report
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -318,3 +318,59 @@ def test_table_numbers_show_float_noise_as_zero():
     from dist_tlc.tools.report import _v
     assert _v(4.46e-15) == "0" and _v(0.0) == "0"  # a converged greedy policy: identical epochs
     assert _v(0.0566) == "0.0566" and _v(-0.0589) == "-0.0589" and _v(2.8) == "2.80"
+
+
+GRID2 = Path(__file__).resolve().parent.parent / "configs" / "grid2x2_baselines.toml"
+
+
+def network_run(path: Path, seeds: list[int]) -> Path:
+    """A run on the shipped 2x2 grid: 3 epochs x 2 evaluation episodes, each with per-signal queues."""
+    from dist_tlc.config import load_config
+    path.mkdir(parents=True)
+    cfg = load_config(GRID2, {"train.eval_episodes": 2, "train.eval_seed": seeds[0], "train.algo": "a3c",
+                              "env.observation": "camera", "env.max_red": 60})
+    (path / "config.toml").write_text(cfg.to_toml())
+    cols = ["time_s", "epoch", "seed", "mean_queue", "mean_waiting_time", "mean_reward", "mean_delay",
+            "mean_trip_duration", "throughput_per_hour", "vehicles_pending", "teleports", "signals"]
+    with open(path / "eval.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=cols)
+        w.writeheader()
+        for epoch, delay in ((1, 60.0), (2, 40.0), (3, 30.0)):
+            for j, seed in enumerate(seeds):
+                d = delay + 2.0 * j  # epoch means: 61, 41, 31
+                w.writerow({"time_s": 60.0 * epoch, "epoch": epoch, "seed": seed, "mean_queue": d / 10,
+                            "mean_waiting_time": d / 2, "mean_reward": -d / 100, "mean_delay": d,
+                            "mean_trip_duration": 100 + d, "throughput_per_hour": 600.0, "vehicles_pending": 0,
+                            "teleports": 0, "signals": json.dumps([{"tls_id": t, "mean_queue": d / 10 + i}
+                                                                   for i, t in enumerate(("A0", "A1", "B0", "B1"))])})
+    return path
+
+
+def test_a_network_run_gets_network_table1_tail_curves_and_map(tmp_path):
+    seeds = [2000, 2001]
+    run = network_run(tmp_path / "grid", seeds)
+    sig = lambda q: [{"tls_id": t, "mean_queue": q + i} for i, t in enumerate(("A0", "A1", "B0", "B1"))]  # noqa: E731
+    base = [{"controller": "actuated", "seed": s, "mean_queue": 3.0, "mean_waiting_time": 15.0, "mean_reward": -0.3,
+             "mean_delay": d, "mean_trip_duration": 130.0, "throughput_per_hour": 590.0, "vehicles_pending": p,
+             "teleports": 0, "signals": sig(3.0)} for s, d, p in ((2000, 35.0, 0), (2001, 29.0, 4))]
+    given = tmp_path / "base.json"
+    given.write_text(json.dumps(base))
+    out = tmp_path / "out"
+    result = make_report([run], out, last_k=2, baselines=["actuated"], baseline_json=given, evaluate_fn=no_sumo)
+    assert {"network.md", "network_delay.png", "network_delay_vs_time.png", "map.png"} <= set(result["files"])
+    text = (out / "network.md").read_text()
+    # agent, last 2 epochs: epoch means 41 and 31 -> 36 ± 7.07; actuated: 35 and 29 -> 32 ± 4.24
+    assert "| network delay (s) | 36.00 ± 7.07 | 32.00 ± 4.24 |" in text
+    assert "| episodes with gridlock signs | 0 / 4 | 1 / 2 |" in text
+    # tail: the agent's 4 episodes (epochs 2-3) against actuated on the same seeds: 40 > 35, 42 > 29, 30 < 35, 32 > 29
+    assert "| A3C camera | 4 | 36.00 | 42.0 | 3/4 | 0 |" in text
+    assert (out / "map.png").stat().st_size > 10_000
+    assert "## Network results" in (out / "report.md").read_text()
+
+
+def test_baselines_run_by_their_own_rules_not_the_agents_safety_limits():
+    from dist_tlc.config import load_config
+    from dist_tlc.tools.report import baseline_cfg
+    cfg = load_config(GRID2, {"env.max_red": 60, "env.max_green": 90, "env.observation": "camera"})
+    b = baseline_cfg(cfg)
+    assert (b.env.max_red, b.env.max_green, b.env.observation) == (0, 0, "vector")

@@ -78,6 +78,7 @@ class Run:
     total_s: float | None
     total_steps: float | None
     notes: list[str] = field(default_factory=list)
+    rows: list[dict] = field(default_factory=list)  # eval.csv, one row per evaluation episode
 
     @property
     def snn(self) -> bool:
@@ -131,7 +132,7 @@ def load_run(path: str | Path) -> Run:
         notes.append(f"gridlock signs in {len(bad)} of {len(rows)} evaluation episodes of the whole run (more than "
                      f"one vehicle never inserted, or a teleport), epochs {_ranges(where)}")
     total_s, total_steps = _totals(p, epochs)
-    return Run(p, cfg, run_label(cfg), epochs, source, total_s, total_steps, notes)
+    return Run(p, cfg, run_label(cfg), epochs, source, total_s, total_steps, notes, rows)
 
 
 def _num(value: Any) -> float | None:
@@ -140,6 +141,28 @@ def _num(value: Any) -> float | None:
     except (TypeError, ValueError):
         return None
     return x if math.isfinite(x) else None
+
+
+def episode_tail(rows: list[dict], against: str, metric: str = "mean_waiting_time") -> list[dict]:
+    """Per controller of `rows` (one per episode, with "controller" and "seed"): episodes, median and
+    worst of `metric`, on how many shared seeds it did worse than `against`, and its episodes with
+    gridlock signs. The tail a mean with a large std hides."""
+    import statistics
+    by: dict[str, dict[str, dict]] = {}
+    for r in rows:  # episodes are matched by seed (an agent's may be "epoch:seed")
+        by.setdefault(r["controller"], {})[str(r["seed"])] = r
+    if against not in by:
+        raise ValueError(f"--against {against!r}: no rows for it; controllers are {', '.join(by)}")
+    ref = by[against]
+    out = []
+    for name, eps in by.items():
+        values = [float(r[metric]) for r in eps.values()]
+        shared = [s for s in eps if s in ref]
+        out.append({"controller": name, "episodes": len(values), "median": statistics.median(values),
+                    "worst": max(values), "worse_than_ref": sum(float(eps[s][metric]) > float(ref[s][metric])
+                                                                 for s in shared),
+                    "shared_seeds": len(shared), "gridlock_signs": len(gridlock_signs(eps.values()))})
+    return out
 
 
 def gridlock_signs(rows: Iterable[dict]) -> list[dict]:
@@ -237,8 +260,9 @@ def controller_name(spec: str, cfg: Config) -> str:
 
 
 def baseline_cfg(cfg: Config) -> Config:
-    """The run's config observing vectors: baselines ignore observations, and frames are slow to draw."""
-    return dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, observation="vector"))
+    """The run's config observing vectors (baselines ignore observations, and frames are slow to
+    draw), without the agent's safety limits (max_green, max_red): a baseline runs by its own rules."""
+    return dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, observation="vector", max_green=0, max_red=0))
 
 
 def _default_evaluate(cfg: Config, spec: str, episodes: int, seed: int) -> list[dict]:
@@ -641,6 +665,151 @@ def _finish(ax: Any, xlabel: str, ylabel: str, title: str, metric: str) -> None:
     ax.figure.tight_layout()
 
 
+# ------------------------------------------------------------------------------ networks
+# Table 1 of a network run: the network-wide figures (docs/design.md, Episode metrics)
+NET_METRICS = {"network delay (s)": "mean_delay", "mean waiting time (s)": "mean_waiting_time",
+               "trip time (s)": "mean_trip_duration", "queue (vehicles)": "mean_queue",
+               "throughput (vehicles/h)": "throughput_per_hour"}
+
+
+def _signals(row: dict) -> list[dict]:
+    s = row.get("signals", [])
+    if isinstance(s, str):
+        try:
+            s = json.loads(s) if s else []
+        except json.JSONDecodeError:
+            s = []
+    return s if isinstance(s, list) else []
+
+
+def is_network(run: Run) -> bool:
+    return any(len(_signals(r)) > 1 for r in run.rows)
+
+
+def _rows_of_epochs(run: Run, epochs: Sequence[Epoch]) -> list[dict]:
+    wanted = {e.epoch for e in epochs}
+    return [r for r in run.rows if _num(r.get("epoch")) is not None and int(float(r["epoch"])) in wanted]
+
+
+def _epoch_series(run: Run, col: str) -> list[tuple[int, float | None, float]]:
+    """(epoch, its wall-clock seconds, mean of `col` over its evaluation episodes) for every epoch."""
+    out = []
+    for e in run.epochs:
+        values = [v for v in (_num(r.get(col)) for r in _rows_of_epochs(run, [e])) if v is not None]
+        if values:
+            out.append((e.epoch, e.time_s, sum(values) / len(values)))
+    return out
+
+
+def network_md(runs: list[Run], baselines: Baselines, specs: Sequence[str], k: int, out: Path) -> tuple[str, list[str]]:
+    """The network section: Table 1 over network-wide figures, the per-episode tail, learning curves
+    of network delay against every baseline, and the map of per-signal queues."""
+    nets = [r for r in runs if is_network(r)]
+    if not nets:
+        return "", []
+    cols: list[tuple[str, list[dict], bool]] = []  # (name, episode rows, is an agent over its last k epochs)
+    tail_rows: list[dict] = []
+    for run in nets:
+        used = last_k(run, k)
+        rows = _rows_of_epochs(run, used)
+        cols.append((run.name, rows, True))
+        tail_rows += [{**r, "controller": run.name, "seed": f"{int(float(r['epoch']))}:{r['seed']}"} for r in rows]
+    key = baseline_key(nets[0].cfg, nets[0].seeds)
+    for spec in specs:
+        rows = baselines.rows.get(key, {}).get(spec, [])
+        if rows:
+            cols.append((spec, rows, False))
+    body = []
+    for label, col in NET_METRICS.items():
+        cells = []
+        for name, rows, agent in cols:
+            if agent:  # one value per epoch (the mean over its episodes), then mean and std over epochs
+                by_epoch: dict[str, list[float]] = {}
+                for r in rows:
+                    v = _num(r.get(col))
+                    if v is not None:
+                        by_epoch.setdefault(str(r["epoch"]), []).append(v)
+                values = [sum(v) / len(v) for v in by_epoch.values()]
+            else:
+                values = [v for v in (_num(r.get(col)) for r in rows) if v is not None]
+            m, s = mean_std(values)
+            cells.append("-" if math.isnan(m) else f"{m:.2f} ± {s:.2f}")
+        body.append([label, *cells])
+    body.append(["episodes with gridlock signs", *(f"{len(gridlock_signs(rows))} / {len(rows)}" for _, rows, _ in cols)])
+    header = ["metric (mean ± std)", *(f"{n} (n = {len({r['epoch'] for r in rows}) if a else len(rows)} "
+                                       f"{'epochs' if a else 'episodes'})" for n, rows, a in cols)]
+    text = ["## Network results", "",
+            f"Every controlled signal of {nets[0].cfg.scenario.sumocfg or nets[0].cfg.scenario.net_file or 'the network'} "
+            f"({len(_signals(nets[0].rows[0]))} signals). Agents: over their last {k} evaluated epochs (one value per "
+            "epoch, the mean over its evaluation episodes); baselines: over their episodes on the same seeds, by "
+            "their own rules (no max_red / max_green). Network delay = time loss + depart delay per trip, "
+            "counting trips still running and vehicles never inserted (docs/design.md).", "",
+            _md_table(header, body), ""]
+    base_means = {n: mean_std(float(r["mean_delay"]) for r in rows if _num(r.get("mean_delay")) is not None)[0]
+                  for n, rows, a in cols if not a}
+    files: list[str] = []
+    if base_means:
+        ref = min(base_means, key=base_means.get)
+        ref_plain = next(rows for n, rows, a in cols if n == ref)
+        # an agent's episodes (epoch, seed) against the reference on the same seed; baselines seed by seed
+        ref_rows = [{**r, "controller": ref, "seed": f"{e.epoch}:{r['seed']}"} for e in last_k(nets[0], k)
+                    for r in ref_plain]
+        tail = [t for t in episode_tail(tail_rows + ref_rows, ref, "mean_delay") if t["controller"] != ref]
+        tail += episode_tail([{**r, "controller": n} for n, rows, a in cols if not a for r in rows], ref, "mean_delay")
+        text += [f"### The tail (network delay per episode, against {ref}, the best baseline)", "",
+                 _md_table(["controller", "episodes", "median (s)", "worst (s)", f"episodes worse than {ref}",
+                            "gridlock signs"],
+                           [[t["controller"], str(t["episodes"]), _f(t["median"]), _f(t["worst"], 1),
+                             f"{t['worse_than_ref']}/{t['shared_seeds']}", str(t["gridlock_signs"])] for t in tail]),
+                 "", "(an agent's episodes are its last epochs' evaluation episodes; each is compared with the "
+                 "reference on the same seed)", ""]
+        files += _network_plots(nets, base_means, out)
+        text += ["![network delay per epoch](network_delay.png)", "",
+                 "![network delay against wall-clock](network_delay_vs_time.png)", ""]
+    panels = {}
+    for name, rows, _ in cols:
+        per: dict[str, list[float]] = {}
+        for r in rows:
+            for s in _signals(r):
+                per.setdefault(s["tls_id"], []).append(float(s["mean_queue"]))
+        if per:
+            panels[name] = {tls: sum(v) / len(v) for tls, v in per.items()}
+    if panels:
+        try:
+            from .netmap import draw_network_map
+            from ..scenario import load_scenario
+            draw_network_map(load_scenario(nets[0].cfg.scenario).net_file, panels, out / "map.png",
+                             label="mean queue (vehicles)", title="mean queue per signal, same seeds")
+            files.append("map.png")
+            text += ["![mean queue per signal](map.png)", ""]
+        except (RuntimeError, ValueError, OSError) as e:  # a map is a bonus: say why there is none
+            text += [f"(no map: {e})", ""]
+    return "\n".join(text), files
+
+
+def _network_plots(nets: list[Run], base_means: dict[str, float], out: Path) -> list[str]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    files = []
+    for fname, x_of, xlabel in (("network_delay.png", lambda p: p[0], "epoch"),
+                                ("network_delay_vs_time.png", lambda p: None if p[1] is None else p[1] / 60,
+                                 "wall-clock minutes")):
+        fig, ax = plt.subplots(figsize=(7, 4.2), dpi=110)
+        for i, run in enumerate(nets):
+            pts = [(x_of(p), p[2]) for p in _epoch_series(run, "mean_delay") if x_of(p) is not None]
+            if pts:
+                ax.plot(*zip(*pts), color=f"C{i % 10}", lw=1.3, label=run.name)
+        for j, (name, level) in enumerate(base_means.items()):
+            color, ls = BASELINE_STYLES[j % len(BASELINE_STYLES)]
+            ax.axhline(level, color=color, ls=ls, lw=1.1, label=f"{name} ({level:.1f})")
+        _finish(ax, xlabel, "network delay per trip (s)", "Network delay during evaluation", "delay")
+        fig.savefig(out / fname)
+        plt.close(fig)
+        files.append(fname)
+    return files
+
+
 def make_report(run_dirs: Sequence[str | Path], out: str | Path, last_k: int = 10,
                 baselines: Sequence[str] = DEFAULT_BASELINES, baseline_json: str | Path | None = None,
                 command: str | None = None, evaluate_fn: Evaluate | None = None,
@@ -672,6 +841,9 @@ def make_report(run_dirs: Sequence[str | Path], out: str | Path, last_k: int = 1
     (out / "learning.md").write_text(learn)
     write_epochs_csv(runs, ms, out / "epochs.csv")
     images = plot_all(ms, out)
+    net_text, net_files = network_md(runs, bl, specs, last_k, out)
+    if net_text:
+        (out / "network.md").write_text(net_text)
     command = command or f"dist_tlc.report.make_report({[str(p) for p in run_dirs]!r}, {str(out)!r}, last_k={last_k}, " \
                          f"baselines={specs!r}, baseline_json={baseline_json!r}, until_minutes={until_minutes!r})"
     sources = sorted({f"  - {spec}: {src}" for (_, spec), src in bl.source.items()})
@@ -686,11 +858,12 @@ def make_report(run_dirs: Sequence[str | Path], out: str | Path, last_k: int = 1
                "and the metrics are the same as with camera observations):", *sources, "",
                "\"Delay\" / \"cumulative delay\" (the paper's word) = our mean waiting time per vehicle (s), "
                "including vehicles still near the junction at the end (docs/design.md).", "",
-               t1, learn, "## Figures", ""]
+               *( [net_text] if net_text else []), t1, learn, "## Figures", ""]
     captions = {"reward.png": "Average reward (paper Fig. 3)", "delay.png": "Average delay per vehicle (paper Fig. 4)",
                 "queue.png": "Average queue length (paper Fig. 5)", "delay_vs_time.png": "Delay against wall-clock time"}
     report += [f"![{captions[f]}]({f})\n" for f in images]
     report += ["Per-epoch numbers: [epochs.csv](epochs.csv); Table 1 as CSV: [table1.csv](table1.csv).", ""]
     (out / "report.md").write_text("\n".join(report))
     return {"methods": ms, "runs": runs, "baselines": bl,
-            "files": ["table1.md", "table1.csv", "learning.md", "epochs.csv", *images, "report.md"]}
+            "files": ["table1.md", "table1.csv", "learning.md", "epochs.csv", *images, "report.md",
+                      *(["network.md", *net_files] if net_text else [])]}
