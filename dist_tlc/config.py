@@ -69,6 +69,7 @@ class EnvConfig:
     max_green: int = doc("a green with waiting vehicles at another green is ended after this many seconds (0: no limit)", 0)
     max_red: int = doc("a green with a halting vehicle on its lanes is shown at the latest this many seconds after it was last shown, overriding the action (0: no limit)", 0)
     neighbour_reward_weight: float = doc("each signal's reward adds this weight x the sum of its neighbours' rewards (signals one edge away)", 0.0)
+    pending_weight: float = doc("each signal's reward loses this weight x the vehicles waiting to enter the network on its incoming roads (spill-back the reward cannot otherwise see), before reward_scale", 0.0)
 
     def validate(self) -> None:
         _positive("env.delta_t", self.delta_t)
@@ -90,6 +91,7 @@ class EnvConfig:
         if self.max_green and self.max_green < self.min_green:
             raise ConfigError(f"env.max_green ({self.max_green}) must be 0 or at least env.min_green ({self.min_green})")
         _range("env.neighbour_reward_weight", self.neighbour_reward_weight, 0.0, 10.0)
+        _range("env.pending_weight", self.pending_weight, 0.0, 1e6)
 
 
 @dataclass

@@ -365,3 +365,28 @@ def test_a_sumocfg_brings_its_additional_files_and_names_what_it_ignores(tmp_pat
         while "episode" not in info:
             *_, info = env.step(np.zeros(env.n_agents, np.int64))
     assert info["episode"]["vehicles_finished"] + info["episode"]["vehicles_unfinished"] > 0
+
+
+def test_the_pending_penalty_sees_vehicles_that_cannot_enter(tmp_path):
+    from dist_tlc.env import make_network_env
+    net = nf.grid(tmp_path, drop={"J11": "N"}, incoming=("J00", "J11"))
+    departs = list(range(0, 60, 2))
+    rows = [f'  <vehicle id="v{i:02d}" depart="{t}" departLane="best"><route edges="FW00_J00 J00_J10"/></vehicle>'
+            for i, t in enumerate(departs)]
+    (tmp_path / "q.rou.xml").write_text("<routes>\n" + "\n".join(rows) + "\n</routes>\n")
+    rewards = {}
+    for w in ("0.0", "2.0"):
+        cfg = load_config(nf.config(tmp_path, net, tmp_path / "q.rou.xml", **{
+            "scenario.episode_seconds": "100", "env.time_to_teleport": "-1", "env.reward": '"queue"',
+            "env.pending_weight": w, "env.reward_scale": "0.5"}))
+        with make_network_env(cfg) as env:
+            env.reset(seed=0)
+            out, pending = [], []
+            for _ in range(19):
+                _, r, *_ = env.step(np.array([1, 0, 0, 0]))  # the west approach of J00 never gets its green
+                out.append(r)
+                pending.append(env._pending_per_agent())
+            rewards[w] = np.array(out)
+    p = np.array(pending)
+    assert p[-1, 0] > 1 and (p[:, 1:] == 0).all(), "the vehicles wait to enter at J00's west road"
+    assert np.allclose(rewards["2.0"], rewards["0.0"] - 0.5 * 2.0 * p)

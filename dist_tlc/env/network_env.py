@@ -240,6 +240,7 @@ class NetworkEnv:
         one agent (a lane's halting is then summed by SUMO), else per lane. One subscription read of
         each kind per second, summed per agent with one matrix product."""
         owner = {l: int(self._lane_owner[i]) for l, i in self._lane_index.items() if self._lane_owner[i] >= 0}
+        self._edge_owner = {lane.rsplit("_", 1)[0]: k for lane, k in owner.items()}  # an incoming road's signal
         by_edge: dict[str, list[str]] = {}
         for lane in owner:
             by_edge.setdefault(lane.rsplit("_", 1)[0], []).append(lane)
@@ -418,7 +419,10 @@ class NetworkEnv:
         pressure = self._in_matrix @ self._counts - self._out_matrix @ self._counts
         r = np.array([reward(self.cfg.reward, StepMeasures(float(self._delay[k]), float(prev[k]), int(queue_now[k]),
                                                            float(wait_added[k]), float(pressure[k])))
-                      for k in range(K)]) * self.cfg.reward_scale
+                      for k in range(K)])
+        if self.cfg.pending_weight:  # spill-back past the network's edge: vehicles that cannot get in
+            r = r - self.cfg.pending_weight * self._pending_per_agent()
+        r = r * self.cfg.reward_scale
         if self.cfg.neighbour_reward_weight and K > 1:
             r = r + self.cfg.neighbour_reward_weight * np.array(
                 [sum(r[j] for j in s.neighbours) for s in self.signals])
@@ -532,6 +536,15 @@ class NetworkEnv:
         self._veh_wid = np.array([v.getWidth(i) for i in ids], np.float64)
         self._geometry_read = self._picture = True
         self._corners = None
+
+    def _pending_per_agent(self) -> np.ndarray:
+        """Vehicles due to depart that SUMO could not insert, by the signal their first road leads to."""
+        out = np.zeros(self.n_agents)
+        for vid in libsumo.simulation.getPendingVehicles():
+            k = self._edge_owner.get(libsumo.vehicle.getRoute(vid)[0])
+            if k is not None:
+                out[k] += 1
+        return out
 
     def _remember_demand(self) -> np.ndarray:
         self._last_demand = self._demand()
