@@ -53,7 +53,7 @@ class EpisodeRunner:
         self.ensure_started()
         obs, r, term, trunc, info = self.env.step(action)
         if term or trunc:
-            self.finished.append({**info["episode"], "episode_index": self.episode,
+            self.finished.append({**info["episode_metrics"], "episode_index": self.episode,
                                   "sim_error": info.get("sim_error", "")})
             self.episode += 1
             self.obs = None

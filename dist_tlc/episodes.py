@@ -2,7 +2,7 @@
 summaries and the comparison table. The library behind `launch/evaluate.py` and the report; the
 in-training evaluator process (`evaluator.py`) runs the same loop with its live network.
 
-A row is {"controller", "seed", every metric of the env's info["episode"] (docs/design.md,
+A row is {"controller", "seed", every metric of the env's info["episode_metrics"] (docs/design.md,
 Definitions), "green_share": the share of decision steps that ended on each green phase, in
 program order, and "sim_error": SUMO's message if the episode was cut short, else ""}, so rows
 from baselines and from learned policies compare column by column.
@@ -41,13 +41,13 @@ def run_episodes(env: Any, controller: Controller, seeds: Sequence[int], progres
     for k, seed in enumerate(seeds):
         obs, info = net.reset(seed=seed)
         controller.reset(net)
-        while "episode" not in info:
+        while "episode_metrics" not in info:
             obs, _, terminated, truncated, info = net.step(controller.act(obs, info))
             if on_step is not None:  # e.g. the in-training evaluator's heartbeat
                 on_step()
-            if (terminated or truncated) and "episode" not in info:  # pragma: no cover - env contract
+            if (terminated or truncated) and "episode_metrics" not in info:  # pragma: no cover - env contract
                 raise RuntimeError("episode ended without info['episode']")
-        ep = info["episode"]
+        ep = info["episode_metrics"]
         row = {"controller": controller.name, "seed": seed, **{key: v for key, v in ep.items() if key != "seed"}}
         if len(ep["signals"]) == 1:  # the share of decision steps that ended on each green
             row["green_share"] = ep["signals"][0]["green_share"]

@@ -160,14 +160,14 @@ with make_network_env(cfg) as env:
     t0 = time.perf_counter()
     _, info = env.reset(seed=seed)
     n = 0
-    while "episode" not in info:
+    while "episode_metrics" not in info:
         _, _, _, _, info = env.step(rng.integers(0, greens))
         n += 1
     wall = time.perf_counter() - t0
     agents = env.n_agents
 rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 print(json.dumps({"decisions": n, "agents": agents, "wall_s": wall, "peak_rss_bytes": rss,
-                  "vehicles_finished": info["episode"]["vehicles_finished"]}))
+                  "vehicles_finished": info["episode_metrics"]["vehicles_finished"]}))
 """
 _GRID_BARE = r"""
 import json, resource, sys, time

@@ -48,7 +48,8 @@ def main() -> int:
                             obs, r, _, truncated, info = env.step(action)
                             digest.update(np.ascontiguousarray(obs).tobytes())
                             rewards.append(r)
-                        out[f"{config}:{observation}:{program}:{seed}"] = {k: info["episode"][k] for k in KEPT}
+                        metrics = info.get("episode_metrics", info.get("episode"))  # the key before session 4: "episode"
+                        out[f"{config}:{observation}:{program}:{seed}"] = {k: metrics[k] for k in KEPT}
                 out[f"{config}:{observation}:{program}:observations"] = digest.hexdigest()[:16]
                 out[f"{config}:{observation}:{program}:reward_sum"] = repr(float(np.sum(rewards)))
     json.dump(out, sys.stdout, indent=0, sort_keys=True)

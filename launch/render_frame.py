@@ -30,7 +30,7 @@ def busiest_frame(cfg, seed: int) -> tuple[np.ndarray, float]:
     with make_env(cfg) as env:
         obs, info = env.reset(seed=seed)
         controller.reset(env)
-        while "episode" not in info:
+        while "episode_metrics" not in info:
             obs, _, _, _, info = env.step(controller.act(obs, info))
             count = int((obs[-1] == VEHICLE).sum())
             if count > best_count:

@@ -35,7 +35,7 @@ def random_waiting(env, seeds, rng_seed=0) -> float:
         while True:
             _, _, term, trunc, info = env.step(int(rng.integers(env.n_actions)))
             if term or trunc:
-                out.append(info["episode"]["mean_waiting_time"])
+                out.append(info["episode_metrics"]["mean_waiting_time"])
                 break
     return float(np.mean(out))
 

@@ -86,11 +86,11 @@ def test_same_seed_and_actions_give_identical_rewards_and_metrics():
         r2, i2 = run_episode(env, actions, seed=4)
         r3, i3 = run_episode(env, actions, seed=5)
     assert r1 == r2
-    assert i1[-1]["episode"] == i2[-1]["episode"]
+    assert i1[-1]["episode_metrics"] == i2[-1]["episode_metrics"]
     assert r1 != r3, "another seed is another demand"
     with make(cfg) as env:  # a fresh simulation too
         r4, i4 = run_episode(env, actions, seed=4)
-    assert r4 == r1 and i4[-1]["episode"] == i1[-1]["episode"]
+    assert r4 == r1 and i4[-1]["episode_metrics"] == i1[-1]["episode_metrics"]
 
 
 def test_episode_length_and_metrics_on_the_last_step():
@@ -99,8 +99,8 @@ def test_episode_length_and_metrics_on_the_last_step():
         rewards, infos = run_episode(env, [NS, EW] * 1000, seed=2)
     n = cfg.scenario.episode_seconds // cfg.env.delta_t
     assert len(rewards) == n
-    assert all("episode" not in i for i in infos[:-1]) and "episode" in infos[-1]
-    ep = infos[-1]["episode"]
+    assert all("episode_metrics" not in i for i in infos[:-1]) and "episode_metrics" in infos[-1]
+    ep = infos[-1]["episode_metrics"]
     for key in ("mean_queue", "mean_waiting_time", "mean_time_loss", "vehicles_finished", "vehicles_unfinished",
                 "vehicles_pending", "mean_reward", "teleports", "switches", "decisions", "seed"):
         assert key in ep, key
@@ -115,13 +115,14 @@ def test_frames_show_vehicles_once_traffic_is_present():
             obs, *_, info = env.step(NS)
         assert (obs[-1] == VEHICLE).sum() >= 2 * 2, "at least one car of >= 2x2 px"
         assert not np.array_equal(obs[-1], obs[0]), "the stack holds different instants"
-        assert np.array_equal(env.render(), obs[-1])
+        picture = env.render()  # RGB: the frame in all three channels
+        assert picture.shape == (*obs[-1].shape, 3) and all(np.array_equal(picture[..., c], obs[-1]) for c in range(3))
 
 
 def test_actuated_program_is_stepped_with_none_and_changes_green_itself():
     with make(cfg_with(env__observation="vector"), program="actuated") as env:
         rewards, infos = run_episode(env, [None] * 1000, seed=0)
-    assert len(rewards) == 300 // 5 and "episode" in infos[-1]
+    assert len(rewards) == 300 // 5 and "episode_metrics" in infos[-1]
     assert {i["green"] for i in infos} == {NS, EW}
 
 
@@ -132,8 +133,8 @@ def test_a_starved_approach_that_spills_back_shows_as_pending_vehicles():
     with make(cfg) as env:
         _, starved = run_episode(env, [NS] * 1000, seed=0)
         _, served = run_episode(env, ([NS] * 3 + [EW] * 3) * 100, seed=0)
-    assert starved[-1]["episode"]["vehicles_pending"] >= 10, starved[-1]["episode"]  # measured: 39
-    assert served[-1]["episode"]["vehicles_pending"] == 0, served[-1]["episode"]
+    assert starved[-1]["episode_metrics"]["vehicles_pending"] >= 10, starved[-1]["episode_metrics"]  # measured: 39
+    assert served[-1]["episode_metrics"]["vehicles_pending"] == 0, served[-1]["episode_metrics"]
 
 
 def test_network_program_runs_the_plan_in_the_net_file():
@@ -143,7 +144,7 @@ def test_network_program_runs_the_plan_in_the_net_file():
     greens = [i["green"] for i in infos]
     assert len(rewards) == 300 // 5 and set(greens) == {NS, EW}
     changes = [k for k in range(1, len(greens)) if greens[k] != greens[k - 1]]
-    assert infos[-1]["episode"]["switches"] == len(changes) == 6  # at t = 45, 90, ..., 270
+    assert infos[-1]["episode_metrics"]["switches"] == len(changes) == 6  # at t = 45, 90, ..., 270
     assert all(b - a == 9 for a, b in zip(changes, changes[1:])), "45 s apart: 9 decisions of 5 s"
 
 

@@ -91,7 +91,7 @@ def test_a_simulation_error_ends_the_episode_not_the_actor(tmp_path, monkeypatch
             infos.append(info)
             if trunc:
                 break
-        assert trunc and "injected" in infos[-1]["sim_error"] and "episode" in infos[-1]
+        assert trunc and "injected" in infos[-1]["sim_error"] and "episode_metrics" in infos[-1]
         monkeypatch.setattr(libsumo, "simulationStep", real_step)
         obs, info = env.reset(seed=4)  # the same env goes on with a new episode
         _, _, _, trunc, _ = env.step(1)

@@ -67,9 +67,9 @@ def test_episode_seeds_draw_different_arrivals_from_the_same_flows():
         assert env.n_actions == 4
         for seed in (0, 0, 1):
             _, info = env.reset(seed=seed)
-            while "episode" not in info:
+            while "episode_metrics" not in info:
                 _, _, _, _, info = env.step(int(info["green"]))
-            inserted.append((info["episode"]["vehicles_finished"], info["episode"]["mean_waiting_time"]))
+            inserted.append((info["episode_metrics"]["vehicles_finished"], info["episode_metrics"]["mean_waiting_time"]))
     assert inserted[0] == inserted[1], "one seed, one episode"
     assert inserted[0] != inserted[2], "another seed, other arrivals"
 
@@ -83,7 +83,7 @@ def test_camera_episode_on_the_four_phase_junction_shows_vehicles():
     rng = np.random.default_rng(0)
     with make_env(cfg) as env:
         obs, info = env.reset(seed=3)
-        while "episode" not in info:
+        while "episode_metrics" not in info:
             obs, _, _, _, info = env.step(int(rng.integers(env.n_actions)))
     assert obs.shape == (cfg.env.frame_stack, cfg.env.frame_size, cfg.env.frame_size)
     assert len(env.incoming) == 8, env.incoming

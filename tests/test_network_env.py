@@ -192,9 +192,9 @@ def test_vehicles_never_inserted_are_charged_from_their_departure(tmp_path):
     with make_network_env(cfg) as env:
         env.reset(seed=0)
         info = {}
-        while "episode" not in info:
+        while "episode_metrics" not in info:
             *_, info = env.step(np.array([1, 0, 0, 0]))
-        ep, end = info["episode"], info["sim_time"]
+        ep, end = info["episode_metrics"], info["sim_time"]
     k = ep["vehicles_pending"]
     assert k > 1 and ep["vehicles_finished"] == 0 and ep["vehicles_unfinished"] + k == len(departs)
     # a FIFO entry: the last k departures are the ones never inserted, each owed (end - depart)
@@ -220,11 +220,11 @@ def test_a_begin_time_from_the_sumocfg_is_honoured_and_an_empty_window_refused(t
         _, info = env.reset(seed=0)
         assert info["sim_time"] == 28801.0
         steps = 0
-        while "episode" not in info:
+        while "episode_metrics" not in info:
             *_, info = env.step(np.full(env.n_agents, (steps // 4) % 2))  # 20 s greens
             steps += 1
     assert steps == 300 // 5 and info["sim_time"] == 29101.0
-    assert info["episode"]["vehicles_finished"] > 0
+    assert info["episode_metrics"]["vehicles_finished"] > 0
     for override, named in (({"scenario.begin": 0.0, "scenario.end": 600.0}, "[0, 600)"),
                             ({"scenario.begin": 30000.0, "scenario.end": 30300.0}, "[30000, 30300)")):
         with pytest.raises(ScenarioError, match=r"no vehicle departs in the episode window " + named.replace("[", r"\[")
@@ -245,9 +245,9 @@ def test_a_joined_signal_is_one_agent_over_several_junctions(tmp_path):
         assert len(s.camera.geometry.more_junctions) == 3
         obs, info = env.reset(seed=0)
         rng = np.random.default_rng(1)
-        while "episode" not in info:
+        while "episode_metrics" not in info:
             obs, _, _, _, info = env.step(np.array([rng.integers(s.n_greens)]))
-        assert info["episode"]["vehicles_finished"] > 0 and len(info["episode"]["signals"]) == 1
+        assert info["episode_metrics"]["vehicles_finished"] > 0 and len(info["episode_metrics"]["signals"]) == 1
 
 
 def test_signals_not_controlled_keep_their_program(tmp_path, monkeypatch):
@@ -305,12 +305,12 @@ def test_one_signal_through_signal_env_is_the_network_env_with_one_agent(tmp_pat
         with env:
             obs, info = env.reset(seed=7)
             total, trace = 0.0, []
-            while "episode" not in info:
+            while "episode_metrics" not in info:
                 a = 1 if (len(trace) // 4) % 2 else 0
                 obs, r, _, _, info = env.step(a if make == "signal" else np.array([a]))
                 total += float(np.asarray(r).reshape(-1)[0])
                 trace.append(np.asarray(obs).reshape(-1).copy())
-            results.append((total, np.stack(trace), info["episode"]["mean_waiting_time"]))
+            results.append((total, np.stack(trace), info["episode_metrics"]["mean_waiting_time"]))
     assert results[0][0] == results[1][0] and results[0][2] == results[1][2]
     assert np.array_equal(results[0][1], results[1][1])
 
@@ -362,9 +362,9 @@ def test_a_sumocfg_brings_its_additional_files_and_names_what_it_ignores(tmp_pat
     from dist_tlc.env import make_network_env
     with make_network_env(load_config(tmp_path / "c.toml")) as env:  # SUMO knows the bus type
         _, info = env.reset(seed=0)
-        while "episode" not in info:
+        while "episode_metrics" not in info:
             *_, info = env.step(np.zeros(env.n_agents, np.int64))
-    assert info["episode"]["vehicles_finished"] + info["episode"]["vehicles_unfinished"] > 0
+    assert info["episode_metrics"]["vehicles_finished"] + info["episode_metrics"]["vehicles_unfinished"] > 0
 
 
 def test_the_pending_penalty_sees_vehicles_that_cannot_enter(tmp_path):

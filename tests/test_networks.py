@@ -169,9 +169,9 @@ def test_episode_seeds_draw_different_departures() -> None:
         assert env.n_agents == 4
         for seed in (0, 0, 1):
             _, info = env.reset(seed=seed)
-            while "episode" not in info:
+            while "episode_metrics" not in info:
                 _, _, _, _, info = env.step(None)
-            ep = info["episode"]
+            ep = info["episode_metrics"]
             seen.append((ep["vehicles_finished"], ep["vehicles_unfinished"], round(ep["mean_waiting_time"], 6),
                          round(ep["mean_time_loss"], 6)))
     assert seen[0][0] + seen[0][1] > 5, "vehicles are inserted within 100 s"

@@ -177,13 +177,13 @@ def test_user_left_turn_junction_runs_through_make_env(tmp_path):
         obs, info = env.reset(seed=0)
         assert obs.shape == (cfg.env.frame_stack, cfg.env.frame_size, cfg.env.frame_size)
         steps, shown = 0, set()
-        while "episode" not in info:
+        while "episode_metrics" not in info:
             obs, _, _, _, info = env.step(int(rng.integers(env.n_actions)))
             shown.add(info["green"])
             steps += 1
     assert steps == 150 // cfg.env.delta_t
     assert shown == set(range(len(greens))), "every green phase, left turns included, was reached"
-    assert info["episode"]["vehicles_finished"] > 0
+    assert info["episode_metrics"]["vehicles_finished"] > 0
 
 
 @pytest.mark.sumo

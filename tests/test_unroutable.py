@@ -158,6 +158,6 @@ def test_skip_unroutable_episode_runs_to_the_end(tmp_path):
         truncated = False
         while not truncated:
             obs, _, _, truncated, info = env.step(0)
-    episode = info["episode"]
+    episode = info["episode_metrics"]
     assert "sim_error" not in info and info["sim_time"] >= 150
     assert episode["vehicles_finished"] > 0

@@ -443,7 +443,7 @@ class NetworkEnv:
         if sim_error:
             info["sim_error"] = sim_error
         if truncated:
-            info["episode"] = self._episode_metrics()
+            info["episode_metrics"] = self._episode_metrics()
         return obs, r, False, truncated, info
 
     def _new_batch(self) -> np.ndarray:

@@ -78,7 +78,7 @@ class NetworkParallelEnv(ParallelEnv):
                     d[key] = v[k, : self._act_spaces[a].n].astype(np.int8)
                 elif isinstance(v, np.ndarray) and v.shape[:1] == (len(self.possible_agents),):
                     d[key] = v[k]
-                elif key == "episode":
+                elif key == "episode_metrics":
                     d["network_metrics"] = {m: x for m, x in v.items() if m != "signals"}
                     d["signal_metrics"] = v["signals"][k]
                 else:

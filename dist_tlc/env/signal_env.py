@@ -1,15 +1,20 @@
-"""SignalEnv: one signal of a network as a Gymnasium-style single-agent env.
+"""SignalEnv: one signal of a network as a Gymnasium single-agent env (`gymnasium.Env`).
 
-It is a `NetworkEnv` with one agent, seen without the agent axis: `reset(seed) -> (obs, info)`,
-`step(action) -> (obs, reward, terminated, truncated, info)` with scalar reward and action. There
-is no second simulation code path: every measurement, metric and rule is NetworkEnv's. The
-trainer's actors use it; evaluation and the PettingZoo env use the NetworkEnv itself (`network`).
+It is a `NetworkEnv` with one agent, seen without the agent axis: `reset(seed=, options=) ->
+(obs, info)`, `step(action) -> (obs, reward, terminated, truncated, info)` with a scalar reward
+and action. There is no second simulation code path: every measurement, metric and rule is
+NetworkEnv's; the trainer and evaluation drive the NetworkEnv itself (`network`). The episode's
+metrics are in `info["episode_metrics"]` at its last step (not `info["episode"]`, which
+Gymnasium's RecordEpisodeStatistics and SB3's Monitor write). An unseeded first reset draws its
+scenario seed from the OS's entropy, so parallel copies of the env see different traffic.
+Registered ids: `dist_tlc/Paper-v0`, `dist_tlc/Junction-v0` (env/gym.py).
 """
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Any
 
+import gymnasium
 import numpy as np
 
 from ..config import Config, EnvConfig
@@ -20,14 +25,22 @@ from .network_env import PROGRAMS, NetworkEnv
 __all__ = ["SignalEnv", "make_env", "SimulationError", "PROGRAMS"]
 
 
-def make_env(cfg: Config, program: str = "agent", workdir: Path | None = None) -> "SignalEnv":
-    return SignalEnv(load_scenario(cfg.scenario), cfg.env, program, workdir)
+def make_env(cfg: Config, program: str = "agent", workdir: Path | None = None,
+             render_mode: str | None = None) -> "SignalEnv":
+    return SignalEnv(load_scenario(cfg.scenario), cfg.env, program, workdir, render_mode=render_mode)
 
 
-class SignalEnv:
-    metadata = {"render_modes": ["rgb_array"]}
+SEED_RANGE = 1_000_000  # an unseeded first reset draws its scenario seed below this (the default train.eval_seed)
 
-    def __init__(self, scenario: Scenario, env_cfg: EnvConfig, program: str = "agent", workdir: Path | None = None):
+
+class SignalEnv(gymnasium.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    def __init__(self, scenario: Scenario, env_cfg: EnvConfig, program: str = "agent", workdir: Path | None = None,
+                 render_mode: str | None = None):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode {render_mode!r}; SignalEnv renders 'rgb_array' (the camera picture)")
+        self.render_mode = render_mode
         if len(scenario.tls_ids) != 1:
             raise ValueError(f"SignalEnv runs one signal; the scenario controls {len(scenario.tls_ids)} "
                              f"({', '.join(scenario.tls_ids[:5])}{' ...' if len(scenario.tls_ids) > 5 else ''}): "
@@ -57,6 +70,12 @@ class SignalEnv:
         return self.network.workdir
 
     def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        """seed: the scenario seed of this episode (SUMO's seed and the drawn demand); None: the next
+        one after the last, or for the first reset one drawn from the OS's entropy."""
+        super().reset(seed=seed)
+        if seed is None and not getattr(self, "_seeded", False):
+            seed = int(np.random.SeedSequence().entropy % SEED_RANGE)
+        self._seeded = True
         obs, info = self.network.reset(seed, options)
         return obs[0], _one(info)
 
@@ -65,7 +84,8 @@ class SignalEnv:
         return obs[0], float(r[0]), term, trunc, _one(info)
 
     def render(self) -> np.ndarray:
-        return self.network.render(0)
+        """The camera picture of the junction now, as an (S, S, 3) uint8 RGB image (gray levels)."""
+        return np.repeat(self.network.render(0)[:, :, None], 3, axis=2)
 
     def close(self) -> None:
         self.network.close()
@@ -81,7 +101,7 @@ def _one(info: dict[str, Any]) -> dict[str, Any]:
     """The batched info of a one-agent NetworkEnv without the agent axis."""
     out = {}
     for k, v in info.items():
-        if k in ("sim_time", "seed", "episode", "sim_error"):
+        if k in ("sim_time", "seed", "episode_metrics", "sim_error"):
             out[k] = v
         elif k == "action_mask":
             continue
