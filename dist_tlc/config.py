@@ -309,14 +309,37 @@ def from_dict(data: dict[str, Any], source: str = "") -> Config:
         raise ConfigError(f"{e}{where}") from None
 
 
+def shipped_configs_dir() -> Path:
+    """The configs that ship with dist_tlc: configs/ in a checkout, dist_tlc/shipped_configs in a wheel."""
+    checkout = Path(__file__).resolve().parent.parent / "configs"
+    if checkout.is_dir():
+        return checkout
+    from importlib.resources import files
+    return Path(str(files("dist_tlc.shipped_configs")))
+
+
+def shipped_configs() -> list[str]:
+    return sorted(p.stem for p in shipped_configs_dir().glob("*.toml"))
+
+
+def config_path(name_or_path: str | Path) -> Path:
+    """A config file by path, or a shipped one by name ('a3c_tuned', 'grid4x4_baselines.toml')."""
+    p = Path(name_or_path)
+    if p.is_file():
+        return p
+    if p.parent == Path(".") and (shipped_configs_dir() / p.with_suffix(".toml").name).is_file():
+        return shipped_configs_dir() / p.with_suffix(".toml").name
+    raise ConfigError(f"config file not found: {p} (nor a shipped config of that name; they are: "
+                      f"{', '.join(shipped_configs())})")
+
+
 def load_config(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Config:
-    """Read a TOML config (or the defaults when path is None) and apply 'section.key' overrides."""
+    """Read a TOML config (a path, or the name of a shipped one; the defaults when None) and apply
+    'section.key' overrides."""
     data: dict[str, Any] = {}
     source = ""
     if path is not None:
-        p = Path(path)
-        if not p.is_file():
-            raise ConfigError(f"config file not found: {p}")
+        p = path = config_path(path)
         try:
             data = tomllib.loads(p.read_text())
         except tomllib.TOMLDecodeError as e:

@@ -1,46 +1,10 @@
 #!/usr/bin/env python
-"""Per-episode comparison of controllers from `launch/evaluate.py --json` rows: the tail, not the mean.
-
-    python launch/compare_episodes.py docs/results_four_phase_heavy_left/heldout.json --against actuated
-
-For each controller: median and worst mean waiting time over its episodes, on how many seeds it
-waited longer than the reference controller on the same seed, and how many episodes ended with
-more than one vehicle SUMO could not insert (`vehicles_pending`) or a teleport (gridlock signs,
-as `dist_tlc.tools.report.gridlock_signs` counts them). A mean with a
-large std can hide one gridlocked episode among many good ones; this shows it.
-"""
-from __future__ import annotations
-
-import argparse
-import json
+"""`python launch/compare_episodes.py ...` is `dist-tlc compare ...` (dist_tlc/commands/compare.py)."""
 import sys
-from pathlib import Path
 
 import _path  # noqa: F401  (launch/_path.py: lets `python launch/...` run from a checkout without installing)
 
-from dist_tlc.tools.report import episode_tail as compare  # the tail, shared with the report
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("json", type=Path, help="rows written by launch/evaluate.py --json")
-    ap.add_argument("--against", required=True, help="the reference controller's name, as in the rows")
-    ap.add_argument("--metric", default="mean_waiting_time")
-    args = ap.parse_args(argv)
-    try:
-        rows = json.loads(args.json.read_text())
-        table = compare(rows, args.against, args.metric)
-    except (OSError, ValueError, KeyError, TypeError) as e:
-        print(f"error: {args.json}: {e}", file=sys.stderr)
-        return 2
-    print(f"| controller | episodes | median {args.metric} | worst | seeds worse than {args.against} | "
-          "episodes with >1 pending or a teleport |")
-    print("|---|---:|---:|---:|---:|---:|")
-    for t in table:
-        print(f"| {t['controller']} | {t['episodes']} | {t['median']:.2f} | {t['worst']:.1f} | "
-              f"{t['worse_than_ref']}/{t['shared_seeds']} | {t['gridlock_signs']} |")
-    return 0
-
+from dist_tlc.commands.compare import compare, main  # noqa: F401  (compare: the tail, for scripts and tests)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -1,32 +1,10 @@
-"""Generate ZeroMQ CURVE keys for a learner bound to a non-loopback address.
-
-  python launch/keys.py keys/            # server + one client keypair, authorized_clients/
-Then set transport.keys_dir = "keys/" (or --set transport.keys_dir='"keys/"') on the learner and
-copy keys/ (without server.key_secret) to the actor hosts.
-"""
-from __future__ import annotations
-
-import argparse
+#!/usr/bin/env python
+"""`python launch/keys.py ...` is `dist-tlc keys ...` (dist_tlc/commands/keys.py), for a checkout without installing."""
 import sys
 
-import _path  # noqa: F401
+import _path  # noqa: F401  (launch/_path.py: lets `python launch/...` run from a checkout without installing)
 
-from dist_tlc.transport import generate_keys
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("directory")
-    ap.add_argument("--overwrite", action="store_true", help="replace existing keys")
-    args = ap.parse_args(argv)
-    try:
-        paths = generate_keys(args.directory, overwrite=args.overwrite)
-    except FileExistsError as e:
-        print(f"error: {e} (pass --overwrite to replace)", file=sys.stderr)
-        return 2
-    print(f"wrote CURVE keys to {args.directory}: {paths}")
-    return 0
-
+from dist_tlc.commands.keys import main
 
 if __name__ == "__main__":
     sys.exit(main())

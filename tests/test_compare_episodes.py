@@ -1,4 +1,4 @@
-"""launch/compare_episodes.py on hand-made evaluate rows: the tail a mean hides."""
+"""dist-tlc compare (dist_tlc/commands/compare.py) on hand-made evaluate rows: the tail a mean hides."""
 from __future__ import annotations
 
 import json
@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from helpers import load_launch_script
+from dist_tlc.commands.compare import compare
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -22,7 +22,7 @@ ROWS = [row("agent", 1, 3.0), row("agent", 2, 4.0), row("agent", 3, 170.0, pendi
 
 
 def test_median_worst_and_seeds_worse_than_the_reference():
-    by = {t["controller"]: t for t in load_launch_script("compare_episodes").compare(ROWS, "ref")}
+    by = {t["controller"]: t for t in compare(ROWS, "ref")}
     agent = by["agent"]
     assert (agent["median"], agent["worst"], agent["worse_than_ref"], agent["shared_seeds"]) == (4.0, 170.0, 1, 3)
     assert agent["gridlock_signs"] == 1
@@ -38,4 +38,4 @@ def test_cli_table_and_a_clear_error_for_an_unknown_reference(tmp_path):
     bad = subprocess.run([*cli, "--against", "actuated"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "no rows for it; controllers are agent, ref" in bad.stderr
     with pytest.raises(ValueError, match="no rows"):
-        load_launch_script("compare_episodes").compare(ROWS, "actuated")
+        compare(ROWS, "actuated")

@@ -1,0 +1,81 @@
+"""Train a traffic-signal agent: one learner and N actor processes over ZeroMQ.
+
+  python launch/train.py --config configs/a3c_paper.toml --workers 2 --max-minutes 30
+  python launch/train.py --config configs/smoke.toml --debug            # one process, in-process transport
+  python launch/train.py --resume runs/a3c-camera-20261213-101500        # continue from the last checkpoint
+  python launch/train.py --config C --connect tcp://HOST:PORT --workers 4 # actors for a learner elsewhere
+
+Exit status: 0 the run reached its budget (or was stopped) with a final checkpoint; 1 the run
+started but could not make progress (an actor dies before its first decision at every start, or
+no decision within transport.startup_timeout_seconds), with the reason and the actor's last error
+on the final line; 2 bad input (config, scenario files, SUMO refusing them, ports), one line;
+130 interrupted.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+from dist_tlc.config import ConfigError, describe, load_config, parse_overrides
+from dist_tlc.env import SimulationError
+from dist_tlc.scenario import ScenarioError
+from dist_tlc.transport import TransportError
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--config", help="TOML config (see configs/); defaults if omitted")
+    ap.add_argument("--workers", type=int, help="actor processes (overrides train.workers)")
+    ap.add_argument("--algo", choices=["a3c", "apex"], help="overrides train.algo")
+    ap.add_argument("--debug", action="store_true", help="learner + one actor in this process, deterministic")
+    ap.add_argument("--max-steps", type=int, help="stop after this many decisions over all actors")
+    ap.add_argument("--max-minutes", type=float, help="stop after this many wall-clock minutes")
+    ap.add_argument("--seed", type=int, help="overrides train.seed")
+    ap.add_argument("--run-dir", help="run directory (default: runs/<algo>-<obs>-<time>)")
+    ap.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint")
+    ap.add_argument("--connect", metavar="tcp://HOST:PORT", help="start only actors, for the learner at HOST:PORT")
+    ap.add_argument("--actor-id-offset", type=int, default=0, help="with --connect: id of the first actor here")
+    ap.add_argument("--insecure", action="store_true", help="allow a non-loopback bind without CURVE keys")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help="override a config key")
+    ap.add_argument("--help-config", action="store_true", help="list every config key with its default and meaning")
+    args = ap.parse_args(argv)
+    if args.help_config:
+        print(describe())
+        return 0
+    try:
+        overrides = parse_overrides(args.set)
+        for flag, key in (("workers", "train.workers"), ("algo", "train.algo"), ("max_steps", "train.max_steps"),
+                          ("max_minutes", "train.max_minutes"), ("seed", "train.seed")):
+            if getattr(args, flag) is not None:
+                overrides[key] = getattr(args, flag)
+        if args.insecure:
+            overrides["transport.insecure"] = True
+        config_path = args.config
+        if args.resume and not config_path:
+            config_path = f"{args.resume}/config.toml"
+        cfg = load_config(config_path, overrides)
+        from dist_tlc import wiring
+        if args.connect:
+            wiring.run_remote_actors(cfg, args.connect, cfg.train.workers, args.actor_id_offset)
+            return 0
+        cfg, rundir, resume = wiring.open_run(cfg, args.run_dir, args.resume)
+        if args.debug:
+            learner = wiring.run_debug(cfg, rundir, resume)
+        else:
+            learner = wiring.run_distributed(cfg, cfg.train.workers, rundir, resume)
+        print(f"run directory: {rundir.path}")
+        if learner.failure:  # the run started but could not make progress: never report it as done
+            print(f"error: {learner.failure}", file=sys.stderr)
+            return 1
+        return 0
+    except (ConfigError, ScenarioError, SimulationError, TransportError, FileNotFoundError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
