@@ -179,6 +179,8 @@ class TrainConfig:
     log_every_seconds: float = doc("seconds between progress lines on the terminal", 5.0)
     device: str = doc("learner device: 'auto' (CUDA when available), 'cpu' or 'cuda'", "auto")
     runs_dir: str = doc("parent folder of run directories", "runs")
+    tensorboard: bool = doc("also write the run's curves as TensorBoard scalars to RUN_DIR/tensorboard "
+                            "(needs pip install tensorboard; `dist-tlc tensorboard RUN_DIR` does it afterwards)", False)
 
     def validate(self) -> None:
         from .algos import ALGOS
@@ -192,6 +194,11 @@ class TrainConfig:
         _positive("train.checkpoint_every", self.checkpoint_every)
         _positive("train.log_every_seconds", self.log_every_seconds)
         _choice("train.device", self.device, ("auto", "cpu", "cuda"))
+        if self.tensorboard:
+            import importlib.util
+            if importlib.util.find_spec("tensorboard") is None:
+                raise ConfigError("train.tensorboard = true needs the tensorboard package (pip install tensorboard); "
+                                  "the run's CSVs are written either way")
 
 
 @dataclass
@@ -227,7 +234,7 @@ class TransportConfig:
 # what actors, evaluator and learner of one run must agree on
 IDENTITY = ("scenario", "env", "model", "a3c", "apex", "train.algo")
 # what may differ between a run and its --resume: budgets, actor count, intervals, device, transport
-RESUMABLE = ("train.max_steps", "train.max_minutes", "train.workers", "train.log_every_seconds",
+RESUMABLE = ("train.max_steps", "train.max_minutes", "train.workers", "train.log_every_seconds", "train.tensorboard",
              "train.checkpoint_every", "train.publish_every", "train.device", "transport.*")
 
 

@@ -72,6 +72,9 @@ class Learner:
         self.incarnation = uuid.uuid4().hex[:12]
         if resume is not None:
             self._restore(resume)
+        if cfg.train.tensorboard:
+            from .tools.tensorboard import TensorBoardSink
+            rundir.sinks.append(TensorBoardSink(rundir.path))
         self.t0 = time.monotonic()
         self.last_seen: dict[int, float] = {}
         self.last_work: dict[int, float] = {}  # actor id -> when its last gradients/transitions arrived
@@ -335,3 +338,4 @@ class Learner:
         self.rundir.log(f"done: {self.steps} steps, {self.episodes} episodes, {self.core.updates} updates in "
                         f"{self.elapsed:.1f} s; dropped {dict(self.dropped) or 'none'}; "
                         f"messages missing in sequence {self.seq_gaps}", echo=self.echo)
+        self.rundir.close_sinks()

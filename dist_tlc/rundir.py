@@ -39,6 +39,7 @@ class RunDir:
         if create:
             (self.path / "checkpoints").mkdir(parents=True, exist_ok=True)
         self._columns: dict[str, list[str]] = {}
+        self.sinks: list[Any] = []  # also receive every appended row (tools/tensorboard.py)
 
     # ------------------------------------------------------------- config and log
     def write_config(self, cfg: Config) -> None:
@@ -74,6 +75,17 @@ class RunDir:
             self._columns[table] = cols
         with open(path, "a", newline="") as f:
             csv.writer(f).writerow([_fmt(row.get(c, "")) for c in cols])
+        for sink in list(self.sinks):
+            try:
+                sink.write(table, row)
+            except Exception as e:  # noqa: BLE001 - a broken sink must not stop training; the CSVs are the record
+                self.sinks.remove(sink)
+                self.log(f"stopped writing to {type(sink).__name__}: {type(e).__name__}: {e} (the CSVs go on)")
+
+    def close_sinks(self) -> None:
+        for sink in self.sinks:
+            sink.close()
+        self.sinks.clear()
 
     def read_rows(self, table: str) -> list[dict[str, str]]:
         return read_csv(self.path / f"{table}.csv")

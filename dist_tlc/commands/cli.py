@@ -5,6 +5,7 @@
     dist-tlc report runs/a3c-camera-... --out report/
     dist-tlc compare rows.json --against actuated
     dist-tlc bench env | grid | a3c | apex
+    dist-tlc tensorboard runs/a3c-camera-...
     dist-tlc keys keys/
 
 --config takes a path or the name of a shipped config (`dist-tlc train --help-config` lists every
@@ -21,6 +22,7 @@ SUBCOMMANDS = {
     "report": "Table 1, learning speed, figures (and the network section) of training runs",
     "compare": "the per-episode tail of evaluate --json rows (median, worst, gridlock signs)",
     "bench": "environment and trainer benchmarks",
+    "tensorboard": "a run's curves as TensorBoard scalars, from its CSVs (train.tensorboard = true writes them live)",
     "keys": "CURVE keys for a learner bound to a non-loopback address",
     "configs": "list the shipped configs (usable by name with --config)",
 }
