@@ -173,6 +173,8 @@ class TrainConfig:
     max_minutes: float = doc("stop after this many wall-clock minutes (0: no time budget)", 0.0)
     eval_every_episodes: int = doc("evaluate the greedy policy after every this many training episodes (0: never)", 10)
     eval_episodes: int = doc("evaluation episodes per evaluation", 5)
+    best_metric: str = doc("evaluation figure that picks checkpoints/best.pt: mean_delay (network-wide, counts trips "
+                           "still waiting to enter), mean_waiting_time, mean_queue (lower is better) or mean_reward", "mean_delay")
     eval_seed: int = doc("first scenario seed of evaluation; training never uses seeds at or above it", 1_000_000)
     publish_every: int = doc("the learner publishes parameters every this many updates", 1)
     checkpoint_every: int = doc("the learner checkpoints every this many updates (and at the end)", 500)
@@ -190,6 +192,7 @@ class TrainConfig:
         _range("train.max_minutes", self.max_minutes, 0.0, 10**7)
         _range("train.eval_every_episodes", self.eval_every_episodes, 0, 10**6)
         _positive("train.eval_episodes", self.eval_episodes)
+        _choice("train.best_metric", self.best_metric, ("mean_delay", "mean_waiting_time", "mean_queue", "mean_reward"))
         _positive("train.publish_every", self.publish_every)
         _positive("train.checkpoint_every", self.checkpoint_every)
         _positive("train.log_every_seconds", self.log_every_seconds)
@@ -235,6 +238,7 @@ class TransportConfig:
 IDENTITY = ("scenario", "env", "model", "a3c", "apex", "train.algo")
 # what may differ between a run and its --resume: budgets, actor count, intervals, device, transport
 RESUMABLE = ("train.max_steps", "train.max_minutes", "train.workers", "train.log_every_seconds", "train.tensorboard",
+             "train.best_metric",
              "train.checkpoint_every", "train.publish_every", "train.device", "transport.*")
 
 

@@ -30,19 +30,25 @@ NOT_METRICS = ("controller", "seed", "sim_error")
 
 # ------------------------------------------------------------------------------ the episode loop
 def run_episodes(env: Any, controller: Controller, seeds: Sequence[int], progress: Progress | None = None,
-                 on_step: Callable[[], None] | None = None) -> list[dict[str, Any]]:
+                 on_step: Callable[[], None] | None = None,
+                 watch: Callable[[Any, dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
     """One episode per seed in `env` (already built for the controller's program), one row each.
 
     The controller acts for every controlled signal at once (a NetworkEnv; a SignalEnv is run
-    through its `network`). A row holds the network-wide metrics, "signals" (one dict per signal:
+    through its `network`). `watch(net, info)` sees every decision, after reset and after each
+    step (tools/video.py records from it). A row holds the network-wide metrics, "signals" (one dict per signal:
     queue, green shares, switches) and, for a one-signal network, that signal's "green_share"."""
     net = getattr(env, "network", env)
     rows: list[dict[str, Any]] = []
     for k, seed in enumerate(seeds):
         obs, info = net.reset(seed=seed)
         controller.reset(net)
+        if watch is not None:
+            watch(net, info)
         while "episode_metrics" not in info:
             obs, _, terminated, truncated, info = net.step(controller.act(obs, info))
+            if watch is not None:
+                watch(net, info)
             if on_step is not None:  # e.g. the in-training evaluator's heartbeat
                 on_step()
             if (terminated or truncated) and "episode_metrics" not in info:  # pragma: no cover - env contract
@@ -59,7 +65,8 @@ def run_episodes(env: Any, controller: Controller, seeds: Sequence[int], progres
 
 
 def evaluate(cfg: Config, controller_spec: str | Controller, episodes: int, seed: int,
-             progress: Progress | None = None) -> list[dict[str, Any]]:
+             progress: Progress | None = None,
+             watch: Callable[[Any, dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
     """Run `episodes` episodes with scenario seeds seed .. seed+episodes-1 in one env."""
     from .env import make_network_env  # imports libsumo
 
@@ -70,7 +77,7 @@ def evaluate(cfg: Config, controller_spec: str | Controller, episodes: int, seed
     if env_config is not None:
         cfg = dataclasses.replace(cfg, env=env_config)
     with make_network_env(cfg, program=controller.program) as env:
-        return run_episodes(env, controller, [seed + k for k in range(episodes)], progress)
+        return run_episodes(env, controller, [seed + k for k in range(episodes)], progress, watch=watch)
 
 
 # ------------------------------------------------------------------------------ controller specs
@@ -183,7 +190,7 @@ def format_table(rows_by_controller: dict[str, list[dict]]) -> str:
     short by a SUMO error are not in it: a line under the table names each one and its error."""
     summaries = {name: summarize(rows) for name, rows in rows_by_controller.items()}
     metrics = metric_names(r for rows in rows_by_controller.values() for r in completed(rows))
-    header = ["metric", *(f"{name} (n={len(completed(rows))}" + (f", {len(cut_short(rows))} cut short)"
+    header = ["metric (mean ± std over episodes)", *(f"{name} (n={len(completed(rows))}" + (f", {len(cut_short(rows))} cut short)"
                                                                   if cut_short(rows) else ")")
                           for name, rows in rows_by_controller.items())]
     body = [[m, *(_cell(summaries[c].get(m)) for c in rows_by_controller)] for m in metrics]

@@ -32,6 +32,11 @@ EVAL_METRICS = ("eval/epoch", "eval/mean_waiting_time", "eval/mean_queue", "eval
 # an episode's figures the learner averages (logs, metrics.csv, eval history); mean_delay is the
 # network-wide one (docs/design.md); episodes reported by older actors may lack it
 SUMMARY = ("mean_waiting_time", "mean_queue", "mean_reward", "mean_delay")
+HIGHER_IS_BETTER = ("mean_reward",)
+
+
+def _minutes(seconds: float) -> str:
+    return f"{seconds / 60.0:.0f} min" if seconds >= 90 else f"{seconds:.0f} s"
 
 
 def _mean_of(rows: list[dict], key: str) -> float | str:
@@ -51,6 +56,7 @@ class Learner:
     """Shell: receive, apply, publish, evaluate-on-schedule, log, checkpoint, stop at the budget."""
 
     PUBLISH_EVERY_SECONDS = 1.0  # also re-publish on a timer so late or restarted actors get parameters
+    KEEP_EVAL_PARAMS = 4  # epochs whose parameters stay in memory until their evaluation answers
     EVAL_REPEAT_SECONDS = 3.0  # re-send an unanswered evaluation request (PUB/SUB may drop; a restarted evaluator)
 
     def __init__(self, cfg: Config, algo: Algo, core: LearnerCore, transport: LearnerTransport, rundir: RunDir,
@@ -76,6 +82,9 @@ class Learner:
             from .tools.tensorboard import TensorBoardSink
             rundir.sinks.append(TensorBoardSink(rundir.path))
         self.t0 = time.monotonic()
+        t = cfg.train
+        self._budget_start = max((self.elapsed_before / (60.0 * t.max_minutes)) if t.max_minutes else 0.0,
+                                 (self.steps / t.max_steps) if t.max_steps else 0.0)
         self.last_seen: dict[int, float] = {}
         self.last_work: dict[int, float] = {}  # actor id -> when its last gradients/transitions arrived
         self.failure: str | None = None  # set by fail(): the run ended because it could not make progress
@@ -87,6 +96,8 @@ class Learner:
         self._published_at = 0.0
         # the evaluation request of the newest epoch: parameters as they were when it ended
         self._eval_request: Message | None = None
+        self._eval_params: dict[int, Message] = {}  # epoch -> the parameters sent for it (best.pt)
+        self.best = self.rundir.read_best()  # {"epoch", "metric", "value", ...} of checkpoints/best.pt
         self._eval_requested_at = 0.0
         self.eval_answered = max((int(h.get("epoch") or 0) for h in self.eval_history), default=0)
         self._last_log = time.monotonic()
@@ -120,6 +131,9 @@ class Learner:
         now = time.monotonic()
         if new_epoch:
             self._eval_request = self._params_message(stop=False)
+            self._eval_params[self.eval_epoch] = self._eval_request
+            for old in sorted(self._eval_params)[:-self.KEEP_EVAL_PARAMS]:
+                del self._eval_params[old]
         elif (self._eval_request is None or self.eval_answered >= self.eval_epoch
               or now - self._eval_requested_at < self.EVAL_REPEAT_SECONDS):
             return
@@ -195,10 +209,36 @@ class Learner:
                        **{k: _mean_of(rows, k) for k in SUMMARY}}
             self.eval_history.append(summary)
             self.rundir.event("eval", **summary, episodes=len(rows), time_s=time_s)
+            new_best = self._keep_if_best(summary, len(rows))
             delay = f", delay {summary['mean_delay']:.2f} s" if summary["mean_delay"] != "" else ""
             self.rundir.log(f"eval epoch {summary['epoch']} (params v{msg.param_version}): waiting "
                             f"{summary['mean_waiting_time']:.2f} s, queue {summary['mean_queue']:.2f}{delay}, "
-                            f"reward {summary['mean_reward']:.3f}", echo=self.echo)
+                            f"reward {summary['mean_reward']:.3f}{' (best so far: checkpoints/best.pt)' if new_best else ''}",
+                            echo=self.echo)
+
+    def _keep_if_best(self, summary: dict[str, Any], n_episodes: int) -> bool:
+        """Save the evaluated parameters as checkpoints/best.pt when their train.best_metric beats
+        every earlier epoch's. These are the parameters the evaluator ran, not the learner's newer
+        ones, so best.pt is the policy that scored. It was chosen on the evaluation seeds: judge it
+        on others (evaluate's default seeds start past them)."""
+        metric = self.cfg.train.best_metric
+        value = summary.get(metric, "")
+        sent = self._eval_params.get(int(summary.get("epoch") or 0))
+        if value == "" or sent is None:
+            return False
+        if self.best.get("metric") == metric:
+            best = self.best["value"]
+            if not ((value > best) if metric in HIGHER_IS_BETTER else (value < best)):
+                return False
+        model = {k: torch.from_numpy(np.array(v, copy=True)) for k, v in sent.arrays.items()}
+        self.best = {"epoch": int(summary["epoch"]), "metric": metric, "value": float(value),
+                     "episodes": n_episodes, "param_version": sent.param_version,
+                     "steps": int(sent.meta.get("steps", 0)), "time_s": float(sent.meta.get("elapsed_s", 0.0))}
+        self.rundir.save_best({"model": model, "config": self.cfg.to_toml(), "run_id": self.run_id, "best": self.best,
+                               "counters": {"steps": self.best["steps"], "episodes": int(sent.meta.get("episodes", 0)),
+                                            "updates": sent.param_version, "eval_epoch": self.best["epoch"]}})
+        self.rundir.event("best", **self.best)
+        return True
 
     # ------------------------------------------------------------- loop
     @property
@@ -233,6 +273,34 @@ class Learner:
         self._maybe_log()
         return not (self.stop_requested or self.budget_reached())
 
+    def _budget_text(self) -> str:
+        """' | 43% of 30 min, ~17 min left': the share of the budget that will run out first."""
+        t, shares = self.cfg.train, []
+        if t.max_minutes:
+            shares.append((self.elapsed / (60.0 * t.max_minutes), f"{t.max_minutes:g} min"))
+        if t.max_steps:
+            shares.append((self.steps / t.max_steps, f"{t.max_steps} steps"))
+        if not shares:
+            return ""
+        share, of = max(shares)
+        spent = self.elapsed - self.elapsed_before
+        started = min(self._budget_start, share)  # a resumed run: what was left when this segment began
+        eta = spent * (1.0 - share) / (share - started) if share > started + 1e-6 else None
+        left = "" if eta is None or share >= 1 else f", ~{_minutes(eta)} left"
+        return f" | {100.0 * min(share, 1.0):.0f}% of {of}{left}"
+
+    def _eval_text(self) -> str:
+        if not self.eval_history:
+            return "no evaluation yet"
+        last, metric = self.eval_history[-1], self.cfg.train.best_metric
+        name = metric.removeprefix("mean_").replace("_", " ")
+        if last.get(metric, "") == "":
+            return f"last eval waiting {last['mean_waiting_time']:.2f} s (epoch {last['epoch']})"
+        unit = {"mean_delay": " s", "mean_waiting_time": " s"}.get(metric, "")
+        best = (f"; best {self.best['value']:.2f}{unit} at epoch {self.best['epoch']}"
+                if self.best.get("metric") == metric else "")
+        return f"eval {name} {last[metric]:.2f}{unit} (epoch {last['epoch']}{best})"
+
     def _maybe_log(self, force: bool = False) -> None:
         now = time.monotonic()
         if not force and now - self._last_log < self.cfg.train.log_every_seconds:
@@ -254,11 +322,9 @@ class Learner:
             for k in SUMMARY:
                 row[f"eval/{k}"] = last.get(k, "")
         self.rundir.append_row("metrics", row)
-        last_eval = (f"{self.eval_history[-1]['mean_waiting_time']:.2f} s (epoch {self.eval_history[-1]['epoch']})"
-                     if self.eval_history else "-")
         self.rundir.log(f"steps {self.steps} ({row['perf/steps_per_s']:.1f}/s) | episodes {self.episodes} | "
-                        f"updates {self.core.updates} ({row['perf/updates_per_s']:.1f}/s) | "
-                        f"last eval waiting {last_eval}", echo=self.echo)
+                        f"updates {self.core.updates} ({row['perf/updates_per_s']:.1f}/s){self._budget_text()} | "
+                        f"{self._eval_text()}", echo=self.echo)
         self._last_log = now
         self._log_mark = (self.steps, self.core.updates, now)
 

@@ -97,7 +97,8 @@ class GreedyPolicy:
 
 
 class CheckpointController(GreedyPolicy):
-    """The greedy policy of a checkpoint (a .pt file, or a run directory: its newest checkpoint).
+    """The greedy policy of a checkpoint (a .pt file, or a run directory: its newest checkpoint;
+    RUN_DIR/checkpoints/best.pt is the evaluated parameters that scored best, `train.best_metric`).
 
     The env is built with the checkpoint's observation settings (`env_config`), so a camera agent
     and the baselines can share one evaluation command; the decision timing must already agree.
@@ -126,6 +127,11 @@ class CheckpointController(GreedyPolicy):
         model = build_policy(replace(cfg, env=self.env_config, train=trained.train, model=trained.model))
         model.load_state_dict(state["model"])
         model.eval()
-        super().__init__(model, f"{trained.train.algo}-{trained.env.observation}@{state['counters']['updates']}",
+        at = (f"best{state['best']['epoch']}" if "best" in state  # checkpoints/best.pt: the epoch that scored best
+              else state["counters"]["updates"])
+        super().__init__(model, f"{trained.train.algo}-{trained.env.observation}@{at}",
                          source=str(p))
         self.path = p
+        # best.pt: chosen by its score on these seeds (the run's evaluator's), evaluate warns on reuse
+        self.selected_on = (range(trained.train.eval_seed, trained.train.eval_seed + trained.train.eval_episodes)
+                            if "best" in state else None)

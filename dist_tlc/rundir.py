@@ -21,6 +21,7 @@ from .host import code_version, read_csv
 
 LOG = logging.getLogger("dist_tlc")
 KEEP_CHECKPOINTS = 3
+BEST = "best.pt"  # the evaluated parameters that scored best (Learner._keep_if_best)
 
 
 def new_run_dir(cfg: Config, name: str = "") -> Path:
@@ -104,6 +105,26 @@ class RunDir:
             old.unlink(missing_ok=True)
         (self.path / "checkpoints" / "latest.json").write_text(json.dumps({"path": final.name, "updates": updates}))
         return final
+
+    def save_best(self, state: dict[str, Any]) -> Path:
+        """checkpoints/best.pt (atomic, like every checkpoint) and best.json, its record for people
+        and for a resumed learner; never among checkpoints(), so --resume never starts from it."""
+        final = self.path / "checkpoints" / BEST
+        final.parent.mkdir(parents=True, exist_ok=True)
+        tmp = final.with_suffix(".pt.tmp")
+        with open(tmp, "wb") as f:
+            torch.save(state, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, final)
+        (self.path / "checkpoints" / "best.json").write_text(json.dumps(state["best"], indent=1) + "\n")
+        return final
+
+    def read_best(self) -> dict[str, Any]:
+        try:
+            return json.loads((self.path / "checkpoints" / "best.json").read_text())
+        except (OSError, ValueError):
+            return {}
 
     def checkpoints(self) -> list[Path]:
         folder = self.path / "checkpoints"

@@ -31,7 +31,7 @@ def test_format_table_aligns_mean_and_std_per_controller():
     table = format_table({"fixed-time": rows("fixed-time", [9.0, 11.0]), "actuated": rows("actuated", [3.25])})
     lines = table.splitlines()
     assert len({len(line) for line in lines}) == 1, "every line has the same width"
-    assert lines[0].split("|")[1:3] == [" metric            ", " fixed-time (n=2) "]
+    assert [c.strip() for c in lines[0].split("|")[1:3]] == ["metric (mean ± std over episodes)", "fixed-time (n=2)"]
     assert set(lines[1]) <= set("|-:")
     wait = next(line for line in lines if line.startswith("| mean_waiting_time"))
     assert "10.00 ± 1.41" in wait and "3.25 ± 0.00" in wait
@@ -40,8 +40,8 @@ def test_format_table_aligns_mean_and_std_per_controller():
 
 def test_format_table_marks_a_metric_a_controller_lacks():
     table = format_table({"a": [{"controller": "a", "x": 1.0}], "b": [{"controller": "b", "y": 2.0}]})
-    assert table.splitlines()[2:] == ["| x      | 1.00 ± 0.00 |           - |",
-                                      "| y      |           - | 2.00 ± 0.00 |"]
+    assert [[c.strip() for c in line.split("|")[1:-1]] for line in table.splitlines()[2:]] == [
+        ["x", "1.00 ± 0.00", "-"], ["y", "-", "2.00 ± 0.00"]]
 
 
 def test_format_table_shows_the_mean_share_of_each_green():

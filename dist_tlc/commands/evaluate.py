@@ -1,9 +1,17 @@
 #!/usr/bin/env python
 """Evaluate controllers on K scenario seeds and print one comparison table.
 
-    python launch/evaluate.py --config configs/paper_baselines.toml \
-        --controller fixed-time --controller actuated,max-pressure --episodes 10 --seed 1000000
+  dist-tlc evaluate --config paper_baselines --controller fixed-time,actuated,max-pressure --episodes 10
+  dist-tlc evaluate --controller checkpoint:runs/grid,actuated --episodes 5     # on the run's own config
+  dist-tlc evaluate --controller checkpoint:runs/grid/checkpoints/best.pt --seed 1001000 --episodes 50
+  dist-tlc evaluate --config grid4x4_baselines --controller max-pressure --map queues.png --json rows.json
 
+Controllers: fixed-time, network-program (the network file's own programs), actuated (SUMO's),
+max-pressure[:GREENS], random[:SEED], checkpoint:PATH (a .pt file or a run directory, its newest
+checkpoint; RUN/checkpoints/best.pt is the evaluated policy that scored best during training).
+Without --config, a checkpoint is evaluated on the config it was trained with.
+
+Every controller runs the same seeds (default: from train.eval_seed, which training never uses).
 Progress goes to stderr, the table to stdout, rows (one per episode) to --json. A bad config
 or scenario (SUMO refusing it included) is one line on stderr and exit code 2. An episode cut
 short by a SUMO error is left out of the table, named under it, and makes the exit code 1.
@@ -17,7 +25,7 @@ import time
 from pathlib import Path
 
 
-from dist_tlc.config import ConfigError, load_config, parse_overrides
+from dist_tlc.config import ConfigError, describe, load_config, parse_overrides
 from dist_tlc.env import SimulationError
 from dist_tlc.episodes import (cut_short, evaluate, format_signal_table, format_table, make_controller,
                                registered_controllers, signal_means)
@@ -29,10 +37,45 @@ def fail(error: Exception) -> int:
     return 2
 
 
+def trained_config(specs: list[str]) -> Path | None:
+    """The config file of the first checkpoint:RUN_DIR among the specs (its run's config.toml),
+    written out for a .pt file; None (the defaults) when no spec is a checkpoint."""
+    for spec in specs:
+        if not spec.startswith("checkpoint:"):
+            continue
+        p = Path(spec.split(":", 1)[1])
+        run = p if p.is_dir() else p.parent.parent if p.parent.name == "checkpoints" else None
+        if run is not None and (run / "config.toml").is_file():
+            print(f"evaluating on {run / 'config.toml'} (the config {spec} was trained with; --config to "
+                  f"choose another)", file=sys.stderr)
+            return run / "config.toml"
+        if p.is_file():
+            import tempfile
+            from dist_tlc.rundir import load_checkpoint
+            out = Path(tempfile.mkdtemp(prefix="dist_tlc_eval_")) / "config.toml"
+            out.write_text(load_checkpoint(p)["config"])
+            print(f"evaluating on the config {spec} was trained with (--config to choose another)", file=sys.stderr)
+            return out
+    return None
+
+
+def warn_if_selected_on(controller, seeds: range) -> None:
+    """best.pt was picked by its score on the run's evaluation seeds: scoring it on them again is optimistic."""
+    best = getattr(controller, "selected_on", None)
+    if best is None:
+        return
+    overlap = set(seeds) & set(best)
+    if overlap:
+        print(f"warning: {controller.name} was chosen as the best of its run on seeds {best.start}..{best.stop - 1}; "
+              f"{len(overlap)} of these episodes use them, so its score is optimistic (--seed {best.stop} "
+              f"or later for seeds it has not seen)", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--config", help="TOML config (default: built-in defaults)")
-    ap.add_argument("--controller", action="append", required=True,
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--config", help="TOML config, a path or a shipped config's name (default: the first "
+                                     "checkpoint's own config, else the built-in defaults)")
+    ap.add_argument("--controller", action="append",
                     help=f"controller spec, repeatable or comma-separated: {', '.join(registered_controllers())}")
     ap.add_argument("--episodes", type=int, default=5, help="episodes per controller (default 5)")
     ap.add_argument("--seed", type=int, default=None,
@@ -43,17 +86,42 @@ def main(argv: list[str] | None = None) -> int:
                          "per controller")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                     help="override a config value, e.g. --set scenario.episode_seconds=600")
+    ap.add_argument("--video", type=Path, metavar="OUT.mp4",
+                    help="record each controller's first episode: every signal's camera picture per decision, with "
+                         "its green and queue (OUT_<controller>.mp4 for several controllers)")
+    ap.add_argument("--video-fps", type=float, default=4.0, help="decisions per second of video (default 4)")
+    ap.add_argument("--gui", action="store_true",
+                    help="run the episodes in SUMO's own window (sumo-gui over TraCI; needs a display)")
+    ap.add_argument("--help-config", action="store_true", help="list every config key with its default and meaning")
     args = ap.parse_args(argv)
+    if args.help_config:
+        print(describe())
+        return 0
+    if not args.controller:
+        ap.error("--controller is required (e.g. --controller actuated,max-pressure)")
     specs = [s.strip() for item in args.controller for s in item.split(",") if s.strip()]
     if args.episodes < 1:
         ap.error("--episodes must be >= 1")
     try:
-        cfg = load_config(args.config, parse_overrides(args.set))
+        if args.gui:
+            from dist_tlc.env.network_env import use_traci
+            use_traci("sumo-gui")
+        cfg = load_config(args.config or trained_config(specs), parse_overrides(args.set))
         load_scenario(cfg.scenario)  # a user's broken files fail here, before any episode
         controllers = [make_controller(spec, cfg) for spec in specs]
-    except (ConfigError, ScenarioError, ValueError, NotImplementedError, FileNotFoundError) as e:
+    except (ConfigError, ScenarioError, SimulationError, ValueError, NotImplementedError, FileNotFoundError) as e:
         return fail(e)
     seed = cfg.train.eval_seed if args.seed is None else args.seed
+    videos = {}
+    if args.video:
+        from dist_tlc.tools.video import VideoRecorder, video_paths
+        try:
+            videos = {c.name: VideoRecorder(path, c.name, args.video_fps)
+                      for c, path in zip(controllers, video_paths(args.video, [c.name for c in controllers]))}
+        except ValueError as e:
+            return fail(e)
+    for c in controllers:
+        warn_if_selected_on(c, range(seed, seed + args.episodes))
     rows_by_controller: dict[str, list[dict]] = {}
     for controller in controllers:
         started = time.perf_counter()
@@ -68,7 +136,8 @@ def main(argv: list[str] | None = None) -> int:
         while key in rows_by_controller:  # the same controller named twice keeps both columns
             key += "'"
         try:
-            rows_by_controller[key] = evaluate(cfg, controller, args.episodes, seed, progress)
+            rows_by_controller[key] = evaluate(cfg, controller, args.episodes, seed, progress,
+                                               watch=videos.get(controller.name))
         except (ScenarioError, SimulationError, ValueError) as e:  # the user's files, SUMO refusing them, or a
             # controller that does not fit the junction (max-pressure:0+5 on a 4-phase signal)
             return fail(e)
@@ -82,6 +151,9 @@ def main(argv: list[str] | None = None) -> int:
                          {name: signal_means(rows) for name, rows in rows_by_controller.items()}, args.map,
                          label="mean queue (vehicles)")
         print(f"map: {args.map}", file=sys.stderr)
+    for name, video in videos.items():
+        video.close()
+        print(f"video: {video.path} ({video.frames} frames of {name}'s first episode)", file=sys.stderr)
     if args.json:
         args.json.write_text(json.dumps([r for rows in rows_by_controller.values() for r in rows], indent=1))
     cut = [r for rows in rows_by_controller.values() for r in cut_short(rows)]

@@ -59,6 +59,35 @@ _ACTUATED_ID = "dist_tlc_actuated"
 _MAX_VEHICLE_M = 30.0  # vehicles whose front is this far outside a frame cannot reach into it
 _owner: "NetworkEnv | None" = None  # libsumo holds one simulation per process
 _started = False
+_binary = "sumo"  # what libsumo.start runs: libsumo ignores it; traci (use_traci) starts this program
+
+
+def _controlled_junctions(tls: str, link_in: list[str]) -> list[str]:
+    """The junctions a signal controls: libsumo lists them; TraCI has no such call, so there they
+    are the junctions its controlled lanes lead into (the same set; callers do not rely on order)."""
+    if hasattr(libsumo.trafficlight, "getControlledJunctions"):
+        return list(libsumo.trafficlight.getControlledJunctions(tls))
+    return sorted({libsumo.edge.getToJunction(libsumo.lane.getEdgeID(lane)) for lane in link_in if lane})
+
+
+def use_traci(binary: str = "sumo-gui") -> None:
+    """Drive SUMO through TraCI instead of libsumo from now on, in this process: a SUMO program
+    (`sumo-gui` to watch an agent in SUMO's own window) over a socket. The API is the same, the
+    episodes too (a test checks), only slower. Call before the first env is made."""
+    global libsumo, _binary
+    if _started:
+        raise RuntimeError("use_traci() must come before the first simulation of the process")
+    import traci
+    from ..tools.bench_util import sumo_binary
+    libsumo = traci  # noqa: F811 - the env's one handle on SUMO, rebound deliberately
+    path = sumo_binary(binary)
+    if binary.startswith("sumo-gui"):
+        if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            raise SimulationError("sumo-gui needs a display and DISPLAY is not set (over ssh: ssh -X; headless: "
+                                  "evaluate --video OUT.mp4 records what the agents see)")
+        _binary = f"{path}\0--start\0--quit-on-end\0--delay\0100"
+    else:
+        _binary = path
 
 
 @contextlib.contextmanager
@@ -162,7 +191,7 @@ class NetworkEnv:
                 if _started:
                     libsumo.load(args)
                 else:
-                    libsumo.start(["sumo"] + args)
+                    libsumo.start(_binary.split("\0") + args)
                     _started = True
         except (libsumo.TraCIException, libsumo.FatalTraCIError) as e:
             raise SimulationError(f"SUMO could not load {self._files()}: {e or type(e).__name__}") from e
@@ -183,7 +212,7 @@ class NetworkEnv:
             links = libsumo.trafficlight.getControlledLinks(tls)
             link_in = [ls[0][0] if ls else "" for ls in links]
             link_out = [ls[0][1] if ls else "" for ls in links]
-            junctions = list(libsumo.trafficlight.getControlledJunctions(tls))
+            junctions = _controlled_junctions(tls, link_in)
             pos = np.array([libsumo.junction.getPosition(j) for j in junctions], np.float64)
             sig = Signal(tls, greens, junctions, tuple(pos.mean(axis=0)), link_in, link_out,
                          sorted({l for l in link_in if l}), sorted({l for l in link_out if l}),

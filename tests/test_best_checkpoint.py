@@ -1,0 +1,38 @@
+"""checkpoints/best.pt: the parameters the evaluator scored best, not the learner's newer ones."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from dist_tlc.config import load_config
+from dist_tlc.episodes import evaluate, make_controller
+from dist_tlc.host import read_csv
+from dist_tlc.rundir import RunDir
+from dist_tlc.wiring import run_debug
+
+pytestmark = pytest.mark.sumo
+
+
+def test_best_pt_holds_the_evaluated_parameters_that_scored_best(tmp_path):
+    cfg = load_config("smoke", {"train.algo": "a3c", "train.runs_dir": str(tmp_path), "train.eval_every_episodes": 1,
+                                "train.eval_episodes": 1, "train.max_steps": 320, "train.log_every_seconds": 60.0,
+                                "a3c.rollout_steps": 8, "a3c.lr": 3e-3, "train.best_metric": "mean_waiting_time"})
+    rundir = RunDir(tmp_path / "run")
+    rundir.write_config(cfg)
+    run_debug(cfg, rundir, echo=False)
+    evals = read_csv(rundir.path / "eval.csv")
+    scores = {int(r["epoch"]): float(r["mean_waiting_time"]) for r in evals}
+    assert len(set(scores.values())) > 1, f"the policy never changed, the test shows nothing: {scores}"
+    best = json.loads((rundir.path / "checkpoints" / "best.json").read_text())
+    first_best = min(scores, key=lambda e: (scores[e], e))  # the earliest epoch reaching the minimum
+    assert (best["epoch"], best["metric"]) == (first_best, "mean_waiting_time")
+    assert best["value"] == pytest.approx(scores[first_best], rel=1e-5)
+    assert best["param_version"] == int(next(r for r in evals if int(r["epoch"]) == first_best)["param_version"])
+    # the greedy policy of best.pt, run again on the evaluation seed, scores exactly what the evaluator saw
+    again = evaluate(cfg, make_controller(f"checkpoint:{rundir.path / 'checkpoints' / 'best.pt'}", cfg), 1,
+                     cfg.train.eval_seed)
+    assert again[0]["mean_waiting_time"] == pytest.approx(best["value"], rel=1e-9)
+    assert again[0]["controller"] == f"a3c-camera@best{first_best}"
+    # --resume never starts from best.pt
+    assert all(p.name.startswith("ckpt_") for p in rundir.checkpoints())
