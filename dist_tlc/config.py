@@ -181,8 +181,9 @@ class TrainConfig:
     log_every_seconds: float = doc("seconds between progress lines on the terminal", 5.0)
     device: str = doc("learner device: 'auto' (CUDA when available), 'cpu' or 'cuda'", "auto")
     runs_dir: str = doc("parent folder of run directories", "runs")
-    tensorboard: bool = doc("also write the run's curves as TensorBoard scalars to RUN_DIR/tensorboard "
-                            "(needs pip install tensorboard; `dist-tlc tensorboard RUN_DIR` does it afterwards)", False)
+    tensorboard: str = doc("also write the run's curves as TensorBoard scalars to RUN_DIR/tensorboard: 'auto' (when "
+                           "the tensorboard package is installed), true, or false (`dist-tlc tensorboard RUN_DIR` "
+                           "writes them afterwards from the CSVs)", "auto")
 
     def validate(self) -> None:
         from .algos import ALGOS
@@ -197,11 +198,20 @@ class TrainConfig:
         _positive("train.checkpoint_every", self.checkpoint_every)
         _positive("train.log_every_seconds", self.log_every_seconds)
         _choice("train.device", self.device, ("auto", "cpu", "cuda"))
-        if self.tensorboard:
+        _choice("train.tensorboard", self.tensorboard, ("auto", "true", "false"))
+        if self.tensorboard == "true":
             import importlib.util
             if importlib.util.find_spec("tensorboard") is None:
                 raise ConfigError("train.tensorboard = true needs the tensorboard package (pip install tensorboard); "
                                   "the run's CSVs are written either way")
+
+
+    @property
+    def writes_tensorboard(self) -> bool:
+        if self.tensorboard == "auto":
+            import importlib.util
+            return importlib.util.find_spec("tensorboard") is not None
+        return self.tensorboard == "true"
 
 
 @dataclass
@@ -435,6 +445,8 @@ def _coerce(name: str, value: Any, expected: type) -> Any:
     elif expected is str:
         if isinstance(value, str):
             return value
+        if isinstance(value, bool):  # a switch with a third value ('auto'): TOML true/false read as text
+            return "true" if value else "false"
     raise ConfigError(f"{name} must be {expected.__name__}, got {type(value).__name__} {value!r}")
 
 

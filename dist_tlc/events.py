@@ -9,7 +9,8 @@ Every event has "event" (its kind), "wall" (Unix time) and, where the learner kn
     restart     process, actor_id, why, exit_code, restarts_in_window   (a dead or silent process)
     gave_up     process, actor_id, why, exit_code, restarts_in_window   (left down)
     failed      why, [process, last_error]                               (the run cannot make progress)
-    eval        epoch, param_version, episodes, mean_waiting_time, mean_queue, mean_reward
+    eval        epoch, param_version, episodes, mean_waiting_time, mean_queue, mean_reward, mean_delay
+    best        epoch, metric, value, episodes, param_version, steps, time_s  (checkpoints/best.pt replaced)
     checkpoint  updates, steps, file
     done        steps, episodes, updates, seconds, dropped {reason: n}, seq_gaps
 

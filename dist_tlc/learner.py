@@ -78,7 +78,7 @@ class Learner:
         self.incarnation = uuid.uuid4().hex[:12]
         if resume is not None:
             self._restore(resume)
-        if cfg.train.tensorboard:
+        if cfg.train.writes_tensorboard:
             from .tools.tensorboard import TensorBoardSink
             rundir.sinks.append(TensorBoardSink(rundir.path))
         self.t0 = time.monotonic()
@@ -96,6 +96,7 @@ class Learner:
         self._published_at = 0.0
         # the evaluation request of the newest epoch: parameters as they were when it ended
         self._eval_request: Message | None = None
+        self._last_eval_echo = -float("inf")
         self._eval_params: dict[int, Message] = {}  # epoch -> the parameters sent for it (best.pt)
         self.best = self.rundir.read_best()  # {"epoch", "metric", "value", ...} of checkpoints/best.pt
         self._eval_requested_at = 0.0
@@ -214,7 +215,16 @@ class Learner:
             self.rundir.log(f"eval epoch {summary['epoch']} (params v{msg.param_version}): waiting "
                             f"{summary['mean_waiting_time']:.2f} s, queue {summary['mean_queue']:.2f}{delay}, "
                             f"reward {summary['mean_reward']:.3f}{' (best so far: checkpoints/best.pt)' if new_best else ''}",
-                            echo=self.echo)
+                            echo=self.echo and self._eval_echo_due())
+
+    def _eval_echo_due(self) -> bool:
+        """At most one evaluation line per log interval on the terminal (log.txt has every one; the
+        progress line carries the last and the best)."""
+        now = time.monotonic()
+        if now - self._last_eval_echo < self.cfg.train.log_every_seconds:
+            return False
+        self._last_eval_echo = now
+        return True
 
     def _keep_if_best(self, summary: dict[str, Any], n_episodes: int) -> bool:
         """Save the evaluated parameters as checkpoints/best.pt when their train.best_metric beats

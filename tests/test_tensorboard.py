@@ -67,8 +67,13 @@ def test_export_from_csv_is_repeatable_and_does_not_double(tmp_path):
         export_run(tmp_path)
 
 
-def test_asking_for_tensorboard_without_the_package_is_a_config_error(monkeypatch):
+def test_auto_writes_when_installed_and_asking_without_the_package_is_a_config_error(monkeypatch):
+    assert load_config("smoke").train.tensorboard == "auto" and load_config("smoke").train.writes_tensorboard
+    assert not load_config("smoke", {"train.tensorboard": False}).train.writes_tensorboard
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "tensorboard" else real(name, *a))
+    assert not load_config("smoke").train.writes_tensorboard  # auto: quietly off without the package
     with pytest.raises(ConfigError, match="pip install tensorboard"):
         load_config("smoke", {"train.tensorboard": True})
+    with pytest.raises(ConfigError, match="train.tensorboard"):
+        load_config("smoke", {"train.tensorboard": "yes"})

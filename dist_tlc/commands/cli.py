@@ -22,7 +22,7 @@ SUBCOMMANDS = {
     "report": "Table 1, learning speed, figures (and the network section) of training runs",
     "compare": "the per-episode tail of evaluate --json rows (median, worst, gridlock signs)",
     "bench": "environment and trainer benchmarks",
-    "tensorboard": "a run's curves as TensorBoard scalars, from its CSVs (train.tensorboard = true writes them live)",
+    "tensorboard": "a run's curves as TensorBoard scalars, from its CSVs (runs write them live when tensorboard is installed)",
     "keys": "CURVE keys for a learner bound to a non-loopback address",
     "configs": "list the shipped configs (usable by name with --config)",
 }

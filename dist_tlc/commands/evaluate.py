@@ -129,7 +129,8 @@ def main(argv: list[str] | None = None) -> int:
         def progress(row: dict, k: int, n: int) -> None:
             result = (f"CUT SHORT by a SUMO error after {row.get('decisions', '?')} decisions: {row['sim_error']}"
                       if row.get("sim_error") else
-                      f"waiting {row['mean_waiting_time']:.2f} s/veh, queue {row['mean_queue']:.2f} veh")
+                      f"waiting {row['mean_waiting_time']:.2f} s/veh, queue {row['mean_queue']:.2f} veh"
+                      + (f", network delay {row['mean_delay']:.2f} s/trip" if row.get("mean_delay", "") != "" else ""))
             print(f"{row['controller']}: episode {k}/{n} seed {row['seed']}: {result} "
                   f"({time.perf_counter() - started:.1f} s)", file=sys.stderr, flush=True)
         key = controller.name

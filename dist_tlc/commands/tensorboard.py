@@ -1,5 +1,5 @@
 """Write a run's curves as TensorBoard scalars from its CSVs, for runs trained without
-train.tensorboard = true (which writes them live):
+train.tensorboard (runs write them live when the tensorboard package is installed):
 
   dist-tlc tensorboard runs/a3c-camera-... runs/apex-camera-...
   tensorboard --logdir runs/

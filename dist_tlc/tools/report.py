@@ -739,7 +739,7 @@ def network_md(runs: list[Run], baselines: Baselines, specs: Sequence[str], k: i
     header = ["metric (mean ± std)", *(f"{n} (n = {len({r['epoch'] for r in rows}) if a else len(rows)} "
                                        f"{'epochs' if a else 'episodes'})" for n, rows, a in cols)]
     text = ["## Network results", "",
-            f"Every controlled signal of {nets[0].cfg.scenario.sumocfg or nets[0].cfg.scenario.net_file or 'the network'} "
+            f"Every controlled signal of {_shown_path(nets[0].cfg.scenario.sumocfg or nets[0].cfg.scenario.net_file) or 'the network'} "
             f"({len(_signals(nets[0].rows[0]))} signals). Agents: over their last {k} evaluated epochs (one value per "
             "epoch, the mean over its evaluation episodes); baselines: over their episodes on the same seeds, by "
             "their own rules (no max_red / max_green). Network delay = time loss + depart delay per trip, "
@@ -867,3 +867,15 @@ def make_report(run_dirs: Sequence[str | Path], out: str | Path, last_k: int = 1
     return {"methods": ms, "runs": runs, "baselines": bl,
             "files": ["table1.md", "table1.csv", "learning.md", "epochs.csv", *images, "report.md",
                       *(["network.md", *net_files] if net_text else [])]}
+
+
+def _shown_path(path: str) -> str:
+    """A scenario file as a report shows it: relative to the working directory when inside it
+    (a report committed to a repository should not carry one machine's absolute paths)."""
+    if not path:
+        return ""
+    p = Path(path)
+    try:
+        return str(p.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(p)

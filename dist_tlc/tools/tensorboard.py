@@ -1,7 +1,7 @@
 """TensorBoard scalars of a run: the same numbers as its CSVs, as curves.
 
 The CSVs (metrics.csv, eval.csv, episodes.csv) stay the record; this writes RUN_DIR/tensorboard/
-beside them, live during training (`train.tensorboard = true`) or afterwards from the CSVs
+beside them, live during training (`train.tensorboard`, on by default when the package is installed) or afterwards from the CSVs
 (`dist-tlc tensorboard RUN_DIR`), so a run trained without it can still be looked at:
 
     tensorboard --logdir RUN_DIR/tensorboard        (or the parent of several runs)
@@ -92,7 +92,7 @@ class TensorBoardSink:
 def export_run(run_dir: str | Path, tables: Iterable[str] = ("metrics", "episodes", "eval")) -> tuple[Path, int]:
     """Write RUN_DIR/tensorboard/ from the run's CSVs; (folder, number of scalars written).
 
-    An earlier export is replaced; a folder the run wrote live (train.tensorboard = true) is left
+    An earlier export is replaced; a folder the run wrote live (train.tensorboard) is left
     alone (exporting too would draw every curve twice), and that is an error naming it."""
     from ..host import read_csv
     run_dir = Path(run_dir)
@@ -102,7 +102,7 @@ def export_run(run_dir: str | Path, tables: Iterable[str] = ("metrics", "episode
     marker = logdir / EXPORTED
     if logdir.is_dir() and any(logdir.iterdir()):
         if not marker.is_file():
-            raise FileExistsError(f"{logdir} was written live by the run (train.tensorboard = true); "
+            raise FileExistsError(f"{logdir} was written live by the run (train.tensorboard); "
                                   f"it is already complete: tensorboard --logdir {logdir}")
         shutil.rmtree(logdir)
     sink = TensorBoardSink(run_dir)
