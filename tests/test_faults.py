@@ -124,14 +124,21 @@ def test_a_port_in_use_is_one_clear_error(tmp_path):
     assert "error:" in proc.stderr and str(port) in proc.stderr and "Traceback" not in proc.stderr
 
 
-def test_learner_drops_bad_messages_and_keeps_training(tmp_path):
+# the in-process fault tests run on the one-signal smoke junction and on every signal of the 2x2 grid
+SCENARIOS = {"junction": (SMOKE, {}),
+             "grid2x2": ("grid2x2_baselines", {"env.observation": "camera", "scenario.episode_seconds": 100})}
+
+
+@pytest.mark.parametrize("scenario", list(SCENARIOS))
+def test_learner_drops_bad_messages_and_keeps_training(tmp_path, scenario):
     import numpy as np
 
     from dist_tlc.config import load_config
     from dist_tlc.transport import InProcHub, Message, encode
     from dist_tlc.wiring import make_actor, make_learner
-    cfg = load_config(SMOKE, {"train.algo": "a3c", "a3c.rollout_steps": 8, "train.eval_every_episodes": 0,
-                              "train.log_every_seconds": 600.0})
+    path, extra = SCENARIOS[scenario]
+    cfg = load_config(path, {"train.algo": "a3c", "a3c.rollout_steps": 8, "train.eval_every_episodes": 0,
+                             "train.log_every_seconds": 600.0, "train.tensorboard": False, **extra})
     hub = InProcHub("run-x")
     learner = make_learner(cfg, hub.learner_side(), RunDir(tmp_path / "r"), "run-x", echo=False)
     actor = make_actor(cfg, 0, hub.actor_side(0), "run-x", n_actors=1)
@@ -234,16 +241,19 @@ def test_ctrl_c_writes_a_final_checkpoint(tmp_path):
     assert load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]["updates"] > 0
 
 
+@pytest.mark.parametrize("scenario", list(SCENARIOS))
 @pytest.mark.parametrize("algo", ["a3c", "apex"])
-def test_an_actor_rejoins_a_restarted_learner(tmp_path, algo):
+def test_an_actor_rejoins_a_restarted_learner(tmp_path, algo, scenario):
     """The learner dies and comes back from its checkpoint (--resume) on the same address: the
     actor keeps running, its in-flight work against the dead learner is not applied, and it goes
     on contributing to the new one (Ape-X: re-sending the frames the new learner never saw)."""
     from dist_tlc.config import load_config
     from dist_tlc.transport import InProcHub
     from dist_tlc.wiring import make_actor, make_learner
-    cfg = load_config(SMOKE, {"train.algo": algo, "a3c.rollout_steps": 8, "train.eval_every_episodes": 0,
-                              "train.log_every_seconds": 600.0, "apex.send_every": 8, "apex.min_replay": 50000})
+    path, extra = SCENARIOS[scenario]
+    cfg = load_config(path, {"train.algo": algo, "a3c.rollout_steps": 8, "train.eval_every_episodes": 0,
+                             "train.log_every_seconds": 600.0, "apex.send_every": 8, "apex.min_replay": 50000,
+                             "train.tensorboard": False, **extra})
     hub = InProcHub("run-x")
     rd = RunDir(tmp_path / "r")
     first = make_learner(cfg, hub.learner_side(), rd, "run-x", echo=False)
@@ -276,7 +286,8 @@ def test_an_actor_rejoins_a_restarted_learner(tmp_path, algo):
         if algo == "apex":
             # the new learner's replay is empty (no saved replay) and the frames of the current stack went
             # to the dead learner; re-sent, every transition after the rejoin resolves its frames
-            assert second.core.replay.skipped == 0 and len(second.core.replay) == 16
+            n_agents = actor.runner.env.n_agents if hasattr(actor.runner.env, "n_agents") else 1
+            assert second.core.replay.skipped == 0 and len(second.core.replay) == 16 * n_agents
     finally:
         actor.runner.env.close()
 
