@@ -65,6 +65,8 @@ def build_policy(cfg: Config, obs_shape: tuple[int, ...] | None = None, n_action
 # ----------------------------------------------------------------- learned policies as controllers
 OBS_FIELDS = ("observation", "frame_size", "frame_stack", "fov_m")  # how the policy sees
 TIMING_FIELDS = ("delta_t", "yellow_time", "min_green")  # what its actions mean
+# the guard it was trained under travels with it: a checkpoint is a controller, safety limits included
+SAFETY_FIELDS = ("max_green", "max_red")
 
 
 class GreedyPolicy:
@@ -100,8 +102,9 @@ class CheckpointController(GreedyPolicy):
     """The greedy policy of a checkpoint (a .pt file, or a run directory: its newest checkpoint;
     RUN_DIR/checkpoints/best.pt is the evaluated parameters that scored best, `train.best_metric`).
 
-    The env is built with the checkpoint's observation settings (`env_config`), so a camera agent
-    and the baselines can share one evaluation command; the decision timing must already agree.
+    The env is built with the checkpoint's observation settings and safety limits (`env_config`),
+    so a camera agent and the baselines can share one evaluation command, each under its own
+    rules; the decision timing must already agree.
     """
 
     def __init__(self, path: str, cfg: Config):
@@ -122,7 +125,7 @@ class CheckpointController(GreedyPolicy):
             if getattr(trained.env, f) != getattr(cfg.env, f):
                 raise ConfigError(f"checkpoint:{path} was trained with env.{f} = {getattr(trained.env, f)}, "
                                   f"the evaluation config has {getattr(cfg.env, f)}; make them equal")
-        self.env_config = replace(cfg.env, **{f: getattr(trained.env, f) for f in OBS_FIELDS})
+        self.env_config = replace(cfg.env, **{f: getattr(trained.env, f) for f in OBS_FIELDS + SAFETY_FIELDS})
         self.trained_cfg = trained
         model = build_policy(replace(cfg, env=self.env_config, train=trained.train, model=trained.model))
         model.load_state_dict(state["model"])

@@ -36,3 +36,32 @@ def test_best_pt_holds_the_evaluated_parameters_that_scored_best(tmp_path):
     assert again[0]["controller"] == f"a3c-camera@best{first_best}"
     # --resume never starts from best.pt
     assert all(p.name.startswith("ckpt_") for p in rundir.checkpoints())
+
+
+def test_a_checkpoint_evaluates_on_its_own_config_and_keeps_its_safety_limits(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from dist_tlc.policy import CheckpointController
+    root = Path(__file__).resolve().parent.parent
+    cfg = load_config("smoke", {"train.algo": "a3c", "train.runs_dir": str(tmp_path), "train.eval_every_episodes": 0,
+                                "train.max_steps": 16, "a3c.rollout_steps": 8, "env.max_red": 40,
+                                "scenario.episode_seconds": 100, "train.tensorboard": False})
+    rundir = RunDir(tmp_path / "run")
+    rundir.write_config(cfg)
+    run_debug(cfg, rundir, echo=False)
+    # under the defaults (no max_red), the trained guard still applies to the trained controller
+    controller = CheckpointController(str(rundir.path), load_config(None))
+    assert controller.env_config.max_red == 40
+    own = subprocess.run([sys.executable, "-m", "dist_tlc", "evaluate", "--controller", f"checkpoint:{rundir.path}",
+                          "--episodes", "1"], cwd=root, capture_output=True, text=True, timeout=300)
+    assert own.returncode == 0, own.stderr[-2000:]
+    assert f"evaluating on {rundir.path / 'config.toml'}" in own.stderr
+    assert "| decisions " in own.stdout and "20.00 ± 0.00" in own.stdout  # the run's 100 s episodes, 5 s steps
+    other = subprocess.run([sys.executable, "-m", "dist_tlc", "evaluate", "--config", "smoke", "--controller",
+                            f"checkpoint:{rundir.path}", "--episodes", "1"], cwd=root, capture_output=True, text=True,
+                           timeout=300)
+    assert other.returncode == 0, other.stderr[-2000:]
+    assert "scenario.episode_seconds = 100 -> 200" in other.stderr, other.stderr
+    assert "env.max_red" not in other.stderr

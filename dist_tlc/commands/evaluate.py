@@ -71,6 +71,29 @@ def warn_if_selected_on(controller, seeds: range) -> None:
               f"or later for seeds it has not seen)", file=sys.stderr)
 
 
+def note_config_differences(controller, cfg) -> None:
+    """A checkpoint evaluated under another config than its run's: say what differs (it observes and
+    is guarded as it was trained; the scenario, reward and the rest are the evaluation config's)."""
+    trained = getattr(controller, "trained_cfg", None)
+    if trained is None:
+        return
+    from dataclasses import replace
+    from dist_tlc.config import changed_keys
+    ours = replace(cfg, env=controller.env_config, train=trained.train, model=trained.model,
+                   a3c=trained.a3c, apex=trained.apex, transport=trained.transport)
+    changed = [k for k in changed_keys(trained, ours) if k.split(".")[0] in ("scenario", "env")]
+    if changed:
+        shown = ", ".join(f"{k} = {_value(trained, k)!r} -> {_value(ours, k)!r}" for k in changed[:6])
+        more = f" and {len(changed) - 6} more" if len(changed) > 6 else ""
+        print(f"note: {controller.name} is evaluated under another config than it was trained with: {shown}{more} "
+              f"(its observation and safety limits are its own)", file=sys.stderr)
+
+
+def _value(cfg, key: str):
+    section, name = key.split(".")
+    return getattr(getattr(cfg, section), name)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--config", help="TOML config, a path or a shipped config's name (default: the first "
@@ -122,6 +145,7 @@ def main(argv: list[str] | None = None) -> int:
             return fail(e)
     for c in controllers:
         warn_if_selected_on(c, range(seed, seed + args.episodes))
+        note_config_differences(c, cfg)
     rows_by_controller: dict[str, list[dict]] = {}
     for controller in controllers:
         started = time.perf_counter()
