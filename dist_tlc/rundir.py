@@ -94,13 +94,7 @@ class RunDir:
     # ------------------------------------------------------------- checkpoints
     def save_checkpoint(self, state: dict[str, Any], updates: int) -> Path:
         (self.path / "checkpoints").mkdir(parents=True, exist_ok=True)
-        final = self.path / "checkpoints" / f"ckpt_{updates:09d}.pt"
-        tmp = final.with_suffix(".pt.tmp")
-        with open(tmp, "wb") as f:
-            torch.save(state, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, final)  # atomic: a reader sees the old or the new file, never half of one
+        final = _atomic_save(state, self.path / "checkpoints" / f"ckpt_{updates:09d}.pt")
         for old in self.checkpoints()[:-KEEP_CHECKPOINTS]:
             old.unlink(missing_ok=True)
         (self.path / "checkpoints" / "latest.json").write_text(json.dumps({"path": final.name, "updates": updates}))
@@ -109,14 +103,8 @@ class RunDir:
     def save_best(self, state: dict[str, Any]) -> Path:
         """checkpoints/best.pt (atomic, like every checkpoint) and best.json, its record for people
         and for a resumed learner; never among checkpoints(), so --resume never starts from it."""
-        final = self.path / "checkpoints" / BEST
-        final.parent.mkdir(parents=True, exist_ok=True)
-        tmp = final.with_suffix(".pt.tmp")
-        with open(tmp, "wb") as f:
-            torch.save(state, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, final)
+        (self.path / "checkpoints").mkdir(parents=True, exist_ok=True)
+        final = _atomic_save(state, self.path / "checkpoints" / BEST)
         (self.path / "checkpoints" / "best.json").write_text(json.dumps(state["best"], indent=1) + "\n")
         return final
 
@@ -146,6 +134,16 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     if not isinstance(state, dict) or "model" not in state or "counters" not in state:
         raise ValueError(f"{path} is not a dist_tlc checkpoint (no model/counters)")
     return state
+
+
+def _atomic_save(state: dict[str, Any], final: Path) -> Path:
+    tmp = final.with_suffix(".pt.tmp")
+    with open(tmp, "wb") as f:
+        torch.save(state, f)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, final)  # atomic: a reader sees the old or the new file, never half of one
+    return final
 
 
 def _fmt(v: Any) -> Any:
