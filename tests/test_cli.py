@@ -36,10 +36,12 @@ def test_an_unknown_subcommand_is_an_error_listing_the_real_ones(capsys):
 
 
 @pytest.mark.parametrize("name", [n for n in cli.SUBCOMMANDS if n != "configs"])
-def test_every_subcommand_has_help_under_its_dist_tlc_name(name):
+def test_every_subcommand_has_help_under_its_dist_tlc_name_with_an_example(name):
     proc = run_module(name, "--help")
     assert proc.returncode == 0, proc.stderr
-    assert f"dist-tlc {name}" in proc.stdout
+    assert proc.stdout.startswith(f"usage: dist-tlc {name}")
+    examples = [line for line in proc.stdout.splitlines() if line.strip().startswith(f"dist-tlc {name} ")]
+    assert examples, f"dist-tlc {name} --help shows no example:\n{proc.stdout}"
 
 
 def test_shipped_configs_load_by_name_and_the_listing_names_them(capsys):

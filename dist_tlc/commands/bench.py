@@ -1,9 +1,9 @@
 #!/usr/bin/env python
 """Benchmarks, one subcommand each.
 
-    python launch/bench.py env --seconds 3600 --repeats 3 [--sumo-rl-python PATH]
-    python launch/bench.py a3c --seconds 45 --repeats 2 [--rollouts 60]
-    python launch/bench.py apex --seconds 45 --repeats 2 [--learner-rounds 5 --learner-seconds 8]
+    dist-tlc bench env --seconds 3600 --repeats 3 [--sumo-rl-python PATH]
+    dist-tlc bench a3c --seconds 45 --repeats 2 [--rollouts 60]
+    dist-tlc bench apex --seconds 45 --repeats 2 [--learner-rounds 5 --learner-seconds 8]
 
 `env`: decisions per second of SignalEnv on the paper scenario with random actions in one
 process, with camera and with vector observations; and, when sumo-rl is importable by the
@@ -756,7 +756,7 @@ def positive_int(text: str) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="command", required=True)
     env = sub.add_parser("env", help="decisions/s of SignalEnv (camera, vector) and of sumo-rl, one process each")
     env.add_argument("--seconds", type=int, default=3600, help="simulated seconds per episode (default 3600)")

@@ -1,7 +1,7 @@
 #!/usr/bin/env python
-"""Per-episode comparison of controllers from `launch/evaluate.py --json` rows: the tail, not the mean.
+"""Per-episode comparison of controllers from `dist-tlc evaluate --json` rows: the tail, not the mean.
 
-    python launch/compare_episodes.py docs/results_four_phase_heavy_left/heldout.json --against actuated
+    dist-tlc compare docs/results_four_phase_heavy_left/heldout.json --against actuated
 
 For each controller: median and worst mean waiting time over its episodes, on how many seeds it
 waited longer than the reference controller on the same seed, and how many episodes ended with
@@ -21,7 +21,7 @@ from dist_tlc.tools.report import episode_tail as compare  # the tail, shared wi
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("json", type=Path, help="rows written by launch/evaluate.py --json")
     ap.add_argument("--against", required=True, help="the reference controller's name, as in the rows")
     ap.add_argument("--metric", default="mean_waiting_time")

@@ -1,6 +1,6 @@
 """Generate ZeroMQ CURVE keys for a learner bound to a non-loopback address.
 
-  python launch/keys.py keys/            # server + one client keypair, authorized_clients/
+  dist-tlc keys keys/            # server + one client keypair, authorized_clients/
 Then set transport.keys_dir = "keys/" (or --set transport.keys_dir='"keys/"') on the learner and
 copy keys/ (without server.key_secret) to the actor hosts.
 """

@@ -1,13 +1,13 @@
 #!/usr/bin/env python
 """Report on training runs: the paper's Table 1, learning speed, and Figures 3-5 as PNG plots.
 
-    python launch/report.py runs/a3c-camera-X runs/apex-camera-Y --out report/ --last-k 10 \
+    dist-tlc report runs/a3c-camera-X runs/apex-camera-Y --out report/ --last-k 10 \
         --baselines fixed-time,actuated,max-pressure,random
 
 Writes table1.md/.csv, learning.md, epochs.csv, reward.png, delay.png, queue.png,
 delay_vs_time.png and report.md into --out. Baselines run on each run's evaluation seeds with its
 scenario and env settings and are cached in OUT/baselines.json (a rerun does not recompute them);
---baseline-json reuses given rows (a baselines.json, or `launch/evaluate.py --json` rows). A run
+--baseline-json reuses given rows (a baselines.json, or `dist-tlc evaluate --json` rows). A run
 directory without config.toml or eval.csv is one error line on stderr and exit code 2.
 """
 from __future__ import annotations
@@ -23,7 +23,7 @@ from dist_tlc.tools.report import DEFAULT_BASELINES, ReportError, make_report
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="run directories (config.toml + eval.csv)")
     ap.add_argument("--out", required=True, type=Path, help="folder to write the report into")
     ap.add_argument("--last-k", type=int, default=10, help="Table 1 uses each run's last K evaluated epochs (default 10)")

@@ -1,9 +1,9 @@
 """Train a traffic-signal agent: one learner and N actor processes over ZeroMQ.
 
-  python launch/train.py --config configs/a3c_paper.toml --workers 2 --max-minutes 30
-  python launch/train.py --config configs/smoke.toml --debug            # one process, in-process transport
-  python launch/train.py --resume runs/a3c-camera-20261213-101500        # continue from the last checkpoint
-  python launch/train.py --config C --connect tcp://HOST:PORT --workers 4 # actors for a learner elsewhere
+  dist-tlc train --config a3c_paper --workers 2 --max-minutes 30
+  dist-tlc train --config smoke --debug            # one process, in-process transport
+  dist-tlc train --resume runs/a3c-camera-20261213-101500        # continue from the last checkpoint
+  dist-tlc train --config C --connect tcp://HOST:PORT --workers 4 # actors for a learner elsewhere
 
 Exit status: 0 the run reached its budget (or was stopped) with a final checkpoint; 1 the run
 started but could not make progress (an actor dies before its first decision at every start, or
