@@ -67,6 +67,8 @@ class EnvConfig:
     fov_m: float = doc("camera half-width in metres around the junction centre", 100.0)
     time_to_teleport: int = doc("SUMO --time-to-teleport: seconds a blocked vehicle waits before it is teleported (-1 never)", 300)
     max_green: int = doc("a green with waiting vehicles at another green is ended after this many seconds (0: no limit)", 0)
+    all_red: int = doc("seconds of red on every link after each yellow, before the next green (clearance: vehicles "
+                       "still inside the junction leave it); SUMO's actuated baseline gets the same (0: none)", 0)
     max_red: int = doc("a green with a halting vehicle on its lanes is shown at the latest this many seconds after it was last shown, overriding the action (0: no limit)", 0)
     neighbour_reward_weight: float = doc("each signal's reward adds this weight x the sum of its neighbours' rewards (signals one edge away)", 0.0)
     pending_weight: float = doc("each signal's reward loses this weight x the vehicles waiting to enter the network on its incoming roads (spill-back the reward cannot otherwise see), before reward_scale", 0.0)
@@ -88,6 +90,7 @@ class EnvConfig:
         _positive("env.fov_m", self.fov_m)
         _range("env.max_green", self.max_green, 0, 3600)
         _range("env.max_red", self.max_red, 0, 3600)
+        _range("env.all_red", self.all_red, 0, 60)
         if self.max_green and self.max_green < self.min_green:
             raise ConfigError(f"env.max_green ({self.max_green}) must be 0 or at least env.min_green ({self.min_green})")
         _range("env.neighbour_reward_weight", self.neighbour_reward_weight, 0.0, 10.0)

@@ -66,7 +66,7 @@ def build_policy(cfg: Config, obs_shape: tuple[int, ...] | None = None, n_action
 OBS_FIELDS = ("observation", "frame_size", "frame_stack", "fov_m")  # how the policy sees
 TIMING_FIELDS = ("delta_t", "yellow_time", "min_green")  # what its actions mean
 # the guard it was trained under travels with it: a checkpoint is a controller, safety limits included
-SAFETY_FIELDS = ("max_green", "max_red")
+SAFETY_FIELDS = ("max_green", "max_red", "all_red")
 
 
 class GreedyPolicy:
@@ -125,7 +125,12 @@ class CheckpointController(GreedyPolicy):
             if getattr(trained.env, f) != getattr(cfg.env, f):
                 raise ConfigError(f"checkpoint:{path} was trained with env.{f} = {getattr(trained.env, f)}, "
                                   f"the evaluation config has {getattr(cfg.env, f)}; make them equal")
-        self.env_config = replace(cfg.env, **{f: getattr(trained.env, f) for f in OBS_FIELDS + SAFETY_FIELDS})
+        # a safety limit the evaluation config sets explicitly (not its default) wins: a guard can be
+        # tried on a policy trained without it; the others are the checkpoint's own
+        default_env = type(cfg.env)()
+        safety = {f: getattr(trained.env, f) if getattr(cfg.env, f) == getattr(default_env, f) else getattr(cfg.env, f)
+                  for f in SAFETY_FIELDS}
+        self.env_config = replace(cfg.env, **{f: getattr(trained.env, f) for f in OBS_FIELDS}, **safety)
         self.trained_cfg = trained
         model = build_policy(replace(cfg, env=self.env_config, train=trained.train, model=trained.model))
         model.load_state_dict(state["model"])

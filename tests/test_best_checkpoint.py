@@ -54,6 +54,9 @@ def test_a_checkpoint_evaluates_on_its_own_config_and_keeps_its_safety_limits(tm
     # under the defaults (no max_red), the trained guard still applies to the trained controller
     controller = CheckpointController(str(rundir.path), load_config(None))
     assert controller.env_config.max_red == 40
+    # a limit the evaluation config sets explicitly is tried on it instead (and the rest stay its own)
+    tried = CheckpointController(str(rundir.path), load_config(None, {"env.all_red": 2, "env.max_red": 30}))
+    assert (tried.env_config.all_red, tried.env_config.max_red) == (2, 30)
     own = subprocess.run([sys.executable, "-m", "dist_tlc", "evaluate", "--controller", f"checkpoint:{rundir.path}",
                           "--episodes", "1"], cwd=root, capture_output=True, text=True, timeout=300)
     assert own.returncode == 0, own.stderr[-2000:]

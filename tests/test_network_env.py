@@ -113,6 +113,30 @@ def test_each_signal_shows_a_yellow_on_every_switch_and_keeps_min_green(tmp_path
             assert switches >= 2, f"{s.tls_id}: random actions should switch it"
 
 
+def test_all_red_clears_the_junction_between_yellow_and_green_for_the_agent_and_actuated(tmp_path, monkeypatch):
+    from dist_tlc.env import make_network_env
+    cfg = mixed_grid(tmp_path, **{"env.min_green": "5", "env.yellow_time": "3", "env.all_red": "2"})
+    rng = np.random.default_rng(1)
+    with make_network_env(cfg) as env:
+        env.reset(seed=2)
+        seen = record_states(monkeypatch, env)
+        for _ in range(30):
+            env.step(np.array([rng.integers(n) for n in env.action_mask.sum(axis=1)]))
+        cleared = 0
+        for k, s in enumerate(env.signals):
+            r = runs([row[k] for row in seen], s.greens)
+            for (a, na), (b, nb), (c, nc) in zip(r, r[1:], r[2:]):
+                if "y" in a and a not in s.greens:  # yellow, then 2 s of red on every link, then a green
+                    assert set(b) == {"r"} and nb == 2 and c in s.greens, (s.tls_id, a, b, nb, c)
+                    cleared += 1
+        assert cleared >= 3
+    with make_network_env(cfg, program="actuated") as env:
+        xml = (env.workdir / "actuated.add.xml").read_text()
+        for s in env.signals:
+            if len(s.greens) > 1:
+                assert f'duration="2" state="{"r" * len(s.greens[0])}"' in xml, s.tls_id
+
+
 def test_max_red_serves_a_waiting_green_and_max_green_ends_a_long_one(tmp_path, monkeypatch):
     from dist_tlc.env import make_network_env
     cfg = mixed_grid(tmp_path, 0.3, **{"env.max_red": "20", "env.max_green": "15", "env.min_green": "5"})

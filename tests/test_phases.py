@@ -84,3 +84,16 @@ def test_reset_starts_on_the_given_green():
     pm.request(1)
     pm.reset(0)
     assert pm.state() == NS and pm.switches == 0 and not pm.in_yellow and pm.n_actions == 2
+
+
+def test_all_red_follows_the_yellow_and_holds_back_requests():
+    pm = PhaseMachine([NS, EW], yellow_time=3, min_green=5, all_red=2)
+    pm.advance(5)
+    assert pm.request(1) is True
+    assert seconds(pm, 7) == ["yyyrrryyyrrr"] * 3 + ["rrrrrrrrrrrr"] * 2 + [EW] * 2
+    pm.request(0)  # 2 s of the new green: not yet min_green
+    assert seconds(pm, 3) == [EW] * 3 and pm.green_elapsed == 5
+    # with no yellow, the clearance alone still separates the greens
+    pm = PhaseMachine([NS, EW], yellow_time=0, min_green=1, all_red=1)
+    pm.advance(1)
+    assert pm.request(1) is True and seconds(pm, 2) == ["r" * 12, EW]

@@ -217,7 +217,7 @@ class NetworkEnv:
             sig = Signal(tls, greens, junctions, tuple(pos.mean(axis=0)), link_in, link_out,
                          sorted({l for l in link_in if l}), sorted({l for l in link_out if l}),
                          PhaseMachine(greens, self.cfg.yellow_time, self.cfg.min_green, self.cfg.max_green,
-                                      self.cfg.max_red))
+                                      self.cfg.max_red, self.cfg.all_red))
             sig.green_in = np.array([[any(link_in[i] == lane and g[i] in "Gg" for i in range(len(g)))
                                       for lane in sig.incoming] for g in greens], bool).reshape(len(greens), -1)
             if observation_class(self.cfg.observation).uses_camera:  # else built on a first render()
@@ -340,6 +340,8 @@ class NetworkEnv:
                     y = yellow_between(g, greens[(i + 1) % len(greens)])
                     if y != g and self.cfg.yellow_time > 0:
                         rows.append(f'    <phase duration="{self.cfg.yellow_time}" state="{y}"/>')
+                    if y != g and self.cfg.all_red > 0:
+                        rows.append(f'    <phase duration="{self.cfg.all_red}" state="{"r" * len(g)}"/>')
                 logics.append(f'  <tlLogic id="{tls}" programID="{_ACTUATED_ID}" type="actuated" offset="0">\n'
                               + "\n".join(rows) + "\n  </tlLogic>")
             path.write_text("<additional>\n" + "\n".join(logics) + "\n</additional>\n")

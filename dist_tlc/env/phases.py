@@ -14,7 +14,8 @@ class PhaseMachine:
 
     `request(action)` at a decision point asks for green phase `action`. If it differs from the
     current green and the current green has lasted `min_green` seconds, the machine shows the
-    yellow for `yellow_time` seconds and then the new green; otherwise the request keeps the
+    yellow for `yellow_time` seconds, then red on every link for `all_red` seconds (clearance: what
+    is still inside the junction leaves it), then the new green; otherwise the request keeps the
     current green. `advance(seconds)` moves the clock.
 
     Safety limits (0: off), applied when `request` is given the greens' demand (a halting vehicle
@@ -29,9 +30,11 @@ class PhaseMachine:
     `forced` says whether the last request was overridden.
     """
 
-    def __init__(self, greens: list[str], yellow_time: int, min_green: int, max_green: int = 0, max_red: int = 0):
+    def __init__(self, greens: list[str], yellow_time: int, min_green: int, max_green: int = 0, max_red: int = 0,
+                 all_red: int = 0):
         self.greens = greens
         self.yellow_time = yellow_time
+        self.all_red = all_red  # seconds of red on every link after a yellow (clearance), part of the change
         self.min_green = min_green
         self.max_green, self.max_red = max_green, max_red
         self.reset()
@@ -69,10 +72,10 @@ class PhaseMachine:
             return False
         self._yellow_state = yellow_between(self.greens[self.green], self.greens[action])
         self.green = action
-        self.yellow_left = self.yellow_time
+        self.yellow_left = self.yellow_time + self.all_red
         self.green_elapsed = 0
         self.switches += 1
-        return self.yellow_time > 0
+        return self.yellow_left > 0
 
     def _limited(self, action: int, demand) -> int:
         waiting = [g for g in range(len(self.greens)) if g != self.green and demand[g]]
@@ -87,7 +90,9 @@ class PhaseMachine:
 
     def state(self) -> str:
         """The link state string to show during the coming second."""
-        return self._yellow_state if self.in_yellow else self.greens[self.green]
+        if not self.in_yellow:
+            return self.greens[self.green]
+        return self._yellow_state if self.yellow_left > self.all_red else "r" * len(self._yellow_state)
 
     def advance(self, seconds: int = 1) -> None:
         for _ in range(seconds):
