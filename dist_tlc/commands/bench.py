@@ -4,6 +4,7 @@
     dist-tlc bench env --seconds 3600 --repeats 3 [--sumo-rl-python PATH]
     dist-tlc bench a3c --seconds 45 --repeats 2 [--rollouts 60]
     dist-tlc bench apex --seconds 45 --repeats 2 [--learner-rounds 5 --learner-seconds 8]
+    dist-tlc bench scale --actors 1,2,4,8,16,32,64 --seconds 12 [--algo a3c|apex|both --rate R --json OUT --plot OUT.png]
 
 `env`: decisions per second of SignalEnv on the paper scenario with random actions in one
 process, with camera and with vector observations; and, when sumo-rl is importable by the
@@ -18,6 +19,13 @@ actor spends per gradient message on serialization + zmq vs its rollout (collect
 `apex`: replay bytes per stored 128x128 transition (allocated, and as RSS growth), the capacity
 that fits in 24 GiB; learner updates/s of the real path (replay, ingest, publish) vs a bare PyTorch
 loop on random tensors, alternating; whole-system decisions/s with 1 and 2 actor processes.
+
+`scale`: the real learner (wiring.make_learner, a LearnerEndpoint on tcp loopback, its own step
+loop) against 1, 2, 4, ... synthetic actors: threads in a few spawned processes, each with a real
+ActorEndpoint (PUSH + parameter SUB), sending canned but valid messages made once by the real actor
+core at a set rate. Per actor count: messages/s offered, sent, ingested and applied, updates/s,
+staleness, drops by reason, learner and actor CPU, parameter broadcast bytes/s, and the knee (the
+first count ingesting under 90% of what was offered). The logic is in dist_tlc/tools/bench_scale.py.
 """
 from __future__ import annotations
 
@@ -739,6 +747,41 @@ def apex_capacity(args: argparse.Namespace, cfg: Config, baseline: float) -> dic
     return out
 
 
+# ----------------------------------------------------------------- scale: synthetic actors, real learner
+def cmd_scale(args: argparse.Namespace) -> int:
+    from dist_tlc.tools import bench_scale, bench_util
+    algos = ["a3c", "apex"] if args.algo == "both" else [args.algo]
+    results: dict[str, Any] = {"command": " ".join(sys.argv), "machine": bench_util.machine(), "actors": args.actors,
+                               "seconds": args.seconds, "warmup_s": args.warmup, "processes": args.processes,
+                               "broadcast_bytes_formula": "param_message_bytes (encoded frames of one broadcast) x "
+                                                          "broadcasts/s on the actors channel x subscribers (actors)"}
+    results["algos"] = bench_scale.run_scale(algos, args.config, args.actors, args.rate, args.seconds, args.warmup,
+                                             args.processes, args.seed)
+    results["load_average_end"] = bench_util.load_average()
+    write_json(args, results)
+    if args.plot:
+        why = bench_scale.plot(results["algos"], args.plot)
+        print(f"plot: {args.plot}" if not why else f"no plot: {why}")
+    return 0
+
+
+def positive_int_list(text: str) -> list[int]:
+    try:
+        values = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers such as 1,2,4, got {text!r}") from None
+    if not values or min(values) < 1:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers >= 1, got {text!r}")
+    return values
+
+
+def positive_float(text: str) -> float:
+    x = float(text)
+    if not x > 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text}")
+    return x
+
+
 def parts_of(*known: str):
     def parse(text: str) -> set[str]:
         parts = {x.strip() for x in text.split(",") if x.strip()}
@@ -808,6 +851,27 @@ def main(argv: list[str] | None = None) -> int:
     apex.add_argument("--parts", type=parts_of("memory", "learner", "scaling"), default="memory,learner,scaling",
                       help="comma-separated subset of: memory, learner (with the capacity figure), scaling")
     apex.set_defaults(run=cmd_apex)
+    scale = sub.add_parser("scale", help="synthetic actors against the real learner over tcp: messages/s, updates/s, "
+                                         "staleness, drops, CPU, broadcast bytes/s per actor count, and the knee")
+    scale.add_argument("--algo", choices=("a3c", "apex", "both"), default="both",
+                       help="which learner to load (default both, A3C first)")
+    scale.add_argument("--config", default=None, metavar="NAME_OR_PATH",
+                       help="config name or TOML path (default a3c_tuned for A3C, apex_tuned for Ape-X)")
+    scale.add_argument("--actors", type=positive_int_list, default=[1, 2, 4, 8, 16, 32, 64],
+                       help="actor counts, comma-separated (default 1,2,4,8,16,32,64)")
+    scale.add_argument("--rate", type=positive_float, default=None,
+                       help="messages/s per synthetic actor (default: what a real actor sent in the 30-minute "
+                            "learning runs, per the config's decisions per message: about 11 for a3c_tuned, 7 for "
+                            "apex_tuned)")
+    scale.add_argument("--seconds", type=positive_float, default=12.0, help="measured seconds per actor count (default 12)")
+    scale.add_argument("--warmup", type=float, default=2.0,
+                       help="seconds after every actor was first heard that are left out (default 2)")
+    scale.add_argument("--processes", type=positive_int, default=4,
+                       help="processes the synthetic actors are spread over, as threads (default 4)")
+    scale.add_argument("--seed", type=int, default=0, help="train.seed, and the canned messages' seed")
+    scale.add_argument("--json", type=Path, help="also write every figure to this file")
+    scale.add_argument("--plot", type=Path, help="messages/s and updates/s against actor count (needs matplotlib)")
+    scale.set_defaults(run=cmd_scale)
     args = ap.parse_args(argv)
     return args.run(args)
 

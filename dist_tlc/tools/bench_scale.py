@@ -1,0 +1,662 @@
+"""`dist-tlc bench scale`: synthetic actors against the real learner, over tcp on loopback.
+
+The question: how many actors can one learner process serve before it stops keeping up, and
+what gives out first (its loop, the parameter broadcast, the queues)?
+
+- **The learner is the real one**: `wiring.make_learner` over a real `LearnerEndpoint` bound on
+  127.0.0.1 and a real `RunDir` in a temporary directory, driven by the loop `run_distributed`
+  runs: `learner.publish(force=True)`, then `Learner.step(timeout_ms=20)` inside
+  `Learner.finishing()`. Only its `Supervisor` is left out (it starts SUMO actors); in its place
+  the loop watches the synthetic actors' processes. The process is set up as the learner process
+  is (one torch thread, glibc keeping freed memory).
+- **The actors are synthetic**: no SUMO and no torch. A few spawned processes each host several
+  threads; each thread is one actor and owns a real `ActorEndpoint` (PUSH to the learner, SUB
+  on the "actors" parameter channel). It sends, at a set rate, a message built once at start by
+  the algorithm's real actor core from random observations (A3C: one rollout's gradient, named
+  and shaped like the model's parameters; Ape-X: one episode's transition batches, each frame
+  sent once, n-step, with the actor's own initial priorities), with what the learner checks:
+  seq and incarnation (duplicates, gaps), the learner incarnation of the newest parameters (A3C
+  drops any other as `other_learner`) and the param_version of the newest parameters the thread
+  has received, so staleness is real. They send no heartbeats or episode reports: only the
+  supervisor reads liveness, and episodes would start evaluation requests.
+- Why threads in a few processes: 64 actor processes on 2 cores would each import numpy and zmq
+  and measure the scheduler more than the learner. A thread per actor still has one socket pair
+  and one zmq context (one I/O thread) per actor, as a real actor has.
+
+Each actor count gets a fresh learner and fresh actor processes. The rates are taken over a
+window that starts `warmup` seconds after every actor's first message reached the learner.
+"""
+from __future__ import annotations
+
+import gc
+import math
+import multiprocessing as mp
+import os
+import queue
+import threading
+import time
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..host import available_memory, load_average, proc_status_bytes
+from ..transport.messages import Message, encode
+from ..transport.zmq_transport import DATA_HWM, PARAM_HWM, ActorEndpoint, LearnerEndpoint, TransportTimeout
+
+# What one actor sends per second, from the 30-minute learning runs on the 2-core machine
+# (docs/benchmarks.md, "Learning speed": 2 actors sharing 2 cores with the learner): A3C 637k
+# decisions in 30 min (177 per actor and second), Ape-X 752k (209). An actor's message rate is
+# this over its decisions per message (a rollout or a batch ends early at an episode's end).
+DECISIONS_PER_ACTOR_S = {"a3c": 177.0, "apex": 209.0}
+DEFAULT_CONFIG = {"a3c": "a3c_tuned", "apex": "apex_tuned"}
+SERIAL_KEYS = ("frame_serials", "obs_refs", "next_obs_refs")  # Ape-X arrays that hold frame serials
+SEND_TIMEOUT_MS = 1000  # a real actor waits 10 s and then dies; here a blocked send is counted and retried
+JOIN_TIMEOUT_S = 30.0  # plus 0.25 s per actor: until every actor's first message has reached the learner
+KNEE_SHARE = 0.9  # the knee: the first actor count whose ingested messages/s fall below this share of offered
+MEMORY_SHARE = 0.5  # queues may fill at saturation: keep their worst case under this share of MemAvailable
+PREFILL_ACTOR = 100_000  # the Ape-X replay's prefill stream (actor ids of synthetic actors are 0..n-1)
+
+
+# ----------------------------------------------------------------- canned messages (built by the parent)
+@dataclass
+class Canned:
+    """What every synthetic actor sends: one cycle of messages (A3C: one gradient; Ape-X: the
+    batches of one episode), repeated. On each repetition the frame serials move on by
+    `serial_span`, so they keep increasing and every reference stays valid, as a real actor's do."""
+
+    kind: str
+    messages: list[tuple[dict[str, np.ndarray], dict[str, Any]]]  # (arrays, meta) of one cycle
+    serial_span: int = 0
+    decisions_per_episode: int = 0
+
+    def arrays_for(self, k: int) -> dict[str, np.ndarray]:
+        arrays, _ = self.messages[k % len(self.messages)]
+        shift = (k // len(self.messages)) * self.serial_span
+        if not shift:
+            return arrays
+        return {**arrays, **{key: arrays[key] + shift for key in SERIAL_KEYS if key in arrays}}
+
+    def meta_for(self, k: int) -> dict[str, Any]:
+        return self.messages[k % len(self.messages)][1]
+
+    @property
+    def message_bytes(self) -> float:
+        """Mean payload bytes of a message (the arrays; the JSON header is a few hundred bytes)."""
+        return float(np.mean([sum(a.nbytes for a in arrays.values()) for arrays, _ in self.messages]))
+
+
+class CannedEpisodes:
+    """An `EpisodeStepper` without a simulation, for the real actor core to build its messages
+    from: random observations of the configured shape and dtype, small negative rewards, and a
+    time limit after `decisions` steps (how the paper scenario's episodes end)."""
+
+    def __init__(self, observation: Any, n_agents: int, decisions: int, seed: int):
+        self.rng = np.random.default_rng(seed)
+        self.shape, self.dtype = (n_agents, *observation.shape), np.dtype(observation.dtype)
+        self.n_agents, self.decisions = n_agents, decisions
+        self.obs: np.ndarray | None = None
+        self.t = 0
+        self.episode = 0
+        self.finished: list[dict] = []
+
+    @property
+    def at_boundary(self) -> bool:
+        return self.obs is None
+
+    def _draw(self) -> np.ndarray:
+        if np.issubdtype(self.dtype, np.integer):
+            return self.rng.integers(0, 256, self.shape, dtype=self.dtype)
+        return self.rng.random(self.shape, dtype=np.float32).astype(self.dtype)
+
+    def ensure_started(self) -> np.ndarray:
+        if self.obs is None:
+            self.obs, self.t = self._draw(), 0
+        return self.obs
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, bool, dict]:
+        self.ensure_started()
+        self.t += 1
+        obs = self._draw()
+        reward = -0.1 * self.rng.random(self.n_agents)
+        truncated = self.t >= self.decisions
+        if truncated:
+            self.obs, self.episode = None, self.episode + 1
+        else:
+            self.obs = obs
+        return obs, reward, False, truncated, {}
+
+
+def build_canned(cfg: Any, seed: int = 0) -> tuple[Canned, int]:
+    """(the canned messages of cfg's algorithm, the bytes of one parameter broadcast's arrays).
+
+    The messages come from the algorithm's real actor core (`Algo.make_actor_core`, the network
+    `build_policy` makes for the configured scenario, as `wiring.make_actor` builds them) acting
+    on `CannedEpisodes`, so names, shapes, dtypes and meta are what a real actor sends."""
+    import torch
+
+    from ..algos import get_algo
+    from ..algos.core import Signals
+    from ..models import state_to_arrays
+    from ..policy import build_policy, network_spec
+
+    torch.manual_seed(seed)
+    algo = get_algo(cfg.train.algo)
+    observation, mask = network_spec(cfg)  # from the network file, as the learner does: no SUMO
+    signals = Signals(observation, mask)
+    model = build_policy(cfg, observation.shape, signals.n_actions, signals.n_agents)
+    core = algo.make_actor_core(cfg, model, signals, 0, 1, seed)
+    decisions = max(1, cfg.scenario.episode_seconds // cfg.env.delta_t)
+    runner = CannedEpisodes(observation, signals.n_agents, decisions, seed)
+    messages: list[tuple[dict[str, np.ndarray], dict[str, Any]]] = []
+    first_serial = getattr(core, "next_serial", 0)
+    while True:  # one message (A3C), or every batch of one episode (Ape-X: its serials then repeat shifted)
+        arrays, meta, steps = core.collect(runner)
+        messages.append((arrays, {**meta, "steps": steps}))  # what Actor.step sends
+        if algo.message_kind != "transitions" or runner.at_boundary or len(messages) > decisions:
+            break
+    for arrays, _ in messages:
+        for name, a in arrays.items():
+            if a.dtype.kind == "f" and not np.isfinite(a).all():
+                raise RuntimeError(f"the canned {algo.message_kind} array {name!r} is not finite; the learner would "
+                                   "drop every message as non_finite")
+    span = getattr(core, "next_serial", 0) - first_serial if algo.message_kind == "transitions" else 0
+    param_bytes = sum(a.nbytes for a in state_to_arrays(model).values())
+    return Canned(algo.message_kind, messages, span, decisions), param_bytes
+
+
+def default_rate(cfg: Any) -> float:
+    """Messages per second one actor sends: DECISIONS_PER_ACTOR_S over its decisions per message,
+    counting that a rollout (A3C) or a batch (Ape-X) ends early at an episode's end."""
+    per_message = cfg.a3c.rollout_steps if cfg.train.algo == "a3c" else cfg.apex.send_every
+    episode = max(1, cfg.scenario.episode_seconds // cfg.env.delta_t)
+    return DECISIONS_PER_ACTOR_S[cfg.train.algo] * math.ceil(episode / per_message) / episode
+
+
+# ----------------------------------------------------------------- the synthetic actors (child processes)
+class SyntheticActor(threading.Thread):
+    """One actor: a real ActorEndpoint, the canned messages, a set rate, and the newest parameters'
+    version and learner incarnation in every message (as `actor.Actor` stamps them)."""
+
+    def __init__(self, actor_id: int, spec: dict[str, Any], canned: Canned, counts: Any, slot: int,
+                 stop: threading.Event):
+        super().__init__(name=f"synthetic-actor-{actor_id}", daemon=True)
+        # counts: this process's shared array, [sent of each of its actors..., send timeouts of each...]
+        self.actor_id, self.spec, self.canned = actor_id, spec, canned
+        self.counts, self.slot, self.stop = counts, slot, stop
+        self.rng = np.random.default_rng([spec["seed"], actor_id])
+        self.param_version = -1
+        self.learner_token: str | None = None
+        self.incarnation = (int(time.time() * 1000) + actor_id) % (1 << 40)
+        self.seq = 0
+        self.sent = self.send_timeouts = self.params_received = 0
+        self.stopped_by_learner = False
+        self.first_params_s: float | None = None
+        self.dropped: dict[str, int] = {}
+        self.error = ""
+
+    def run(self) -> None:
+        try:
+            self._run()
+        except Exception as e:  # reported to the parent, which fails the measurement with it
+            self.error = f"{type(e).__name__}: {e}"
+
+    def _take(self, msg: Message | None) -> None:
+        if msg is None:
+            return
+        self.params_received += 1
+        self.learner_token = msg.meta.get("learner")
+        if msg.meta.get("stop"):
+            self.stopped_by_learner = True
+        if msg.arrays:
+            self.param_version = msg.param_version
+
+    def _message(self, k: int) -> Message:
+        self.seq += 1
+        meta = {**self.canned.meta_for(k), "seq": self.seq, "incarnation": self.incarnation,
+                "learner": self.learner_token}
+        return Message(self.canned.kind, self.spec["run_id"], self.actor_id, self.param_version, meta,
+                       self.canned.arrays_for(k))
+
+    def _run(self) -> None:
+        t0 = time.monotonic()
+        ep = ActorEndpoint(self.spec["run_id"], self.spec["data_address"], self.spec["param_address"],
+                           send_timeout_ms=SEND_TIMEOUT_MS, sndhwm=self.spec["sndhwm"])
+        try:
+            while self.param_version < 0 and not self.stop.is_set():  # never send before the first parameters
+                self._take(ep.poll_params(100))
+            self.first_params_s = time.monotonic() - t0
+            period = 1.0 / self.spec["rate"]
+            next_t = time.monotonic() + self.rng.uniform(0.0, period)  # spread the actors' sends over a period
+            k = 0
+            while not self.stop.is_set() and not self.stopped_by_learner:
+                wait = next_t - time.monotonic()
+                self._take(ep.poll_params(max(0, int(wait * 1000))))  # waiting is reading parameters, as an actor does
+                now = time.monotonic()
+                if now < next_t:
+                    continue
+                try:
+                    ep.send(self._message(k))
+                    k += 1
+                    self.sent += 1
+                    self.counts[self.slot] = self.sent
+                except TransportTimeout:
+                    self.seq -= 1  # not sent: the next message takes its number, so the learner sees no gap
+                    self.send_timeouts += 1
+                    self.counts[len(self.counts) // 2 + self.slot] = self.send_timeouts
+                next_t = max(next_t + period, now)  # fell behind: send at once, but never in a burst
+        finally:
+            self.dropped = dict(ep.dropped)
+            ep.close()
+
+    def report(self) -> dict[str, Any]:
+        return {"actor_id": self.actor_id, "sent": self.sent, "send_timeouts": self.send_timeouts,
+                "params_received": self.params_received, "first_params_s": self.first_params_s,
+                "stopped_by_learner": self.stopped_by_learner, "dropped": self.dropped, "error": self.error}
+
+
+def actor_process_main(spec: dict[str, Any], canned: Canned, actor_ids: list[int], counts: Any, stop: Any,
+                       results: Any) -> None:
+    """Entry point of one process of synthetic actors: a thread per actor id, until `stop` is set,
+    the learner broadcasts a stop, or the parent is gone; then one report per actor to `results`."""
+    try:
+        with open("/proc/self/comm", "w") as f:  # tell them apart from real actors in ps/top
+            f.write("dtlc-synth")
+    except OSError:
+        pass
+    halt = threading.Event()
+    threads = [SyntheticActor(a, spec, canned, counts, i, halt) for i, a in enumerate(actor_ids)]
+    for t in threads:
+        t.start()
+    while not stop.wait(0.5):
+        if os.getppid() != spec["parent_pid"] or all(not t.is_alive() for t in threads):
+            break
+    halt.set()
+    for t in threads:
+        t.join(10)
+    results.put([t.report() for t in threads])
+
+
+# ----------------------------------------------------------------- measuring (the learner's process)
+def _proc_cpu_seconds(pid: int) -> float:
+    """utime + stime of a process (all its threads) from /proc/PID/stat; 0 when it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rpartition(")")[2].split()  # the name may hold spaces: split after it
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _machine_cpu() -> tuple[float, float]:
+    """(busy, total) CPU seconds of the whole machine so far, from /proc/stat (idle and iowait are not busy)."""
+    try:
+        with open("/proc/stat") as f:
+            ticks = [int(x) for x in f.readline().split()[1:]]
+    except OSError:
+        return 0.0, 0.0
+    hz = os.sysconf("SC_CLK_TCK")
+    total = sum(ticks[:8])  # user nice system idle iowait irq softirq steal (guest is inside user)
+    return (total - ticks[3] - ticks[4]) / hz, total / hz
+
+
+def _loopback_bytes() -> int:
+    """Bytes sent over the loopback interface so far (every process on the machine), /proc/net/dev."""
+    try:
+        with open("/proc/net/dev") as f:
+            for line in f:
+                name, _, rest = line.partition(":")
+                if name.strip() == "lo":
+                    return int(rest.split()[8])  # transmit bytes
+    except (OSError, IndexError, ValueError):
+        pass
+    return 0
+
+
+class Probe:
+    """Counts what the learner did, by wrapping `handle` of this one Learner and `publish` of this one
+    endpoint (the classes are untouched): work messages handled per actor, the version lag of each
+    (the learner's updates minus the message's param_version, at the moment it is handled: what
+    the A3C core calls staleness), and parameter broadcasts per channel with their size."""
+
+    def __init__(self, learner: Any, endpoint: LearnerEndpoint, kind: str):
+        self.handled = 0
+        self.by_actor: Counter[int] = Counter()
+        self.lags: list[int] = []
+        self.broadcasts: Counter[str] = Counter()
+        self.param_message_bytes = 0
+        handle, publish = learner.handle, endpoint.publish
+
+        def counted_handle(msg: Message) -> None:
+            if msg.kind == kind:
+                self.handled += 1
+                self.by_actor[msg.actor_id] += 1
+                self.lags.append(learner.core.updates - msg.param_version)
+            handle(msg)
+
+        def counted_publish(msg: Message, channel: str = "actors") -> None:
+            if not self.param_message_bytes:  # one encode more, once: the size of every broadcast (same model)
+                self.param_message_bytes = sum(memoryview(f).nbytes for f in encode(msg))
+            self.broadcasts[channel] += 1
+            publish(msg, channel)
+
+        learner.handle = counted_handle
+        endpoint.publish = counted_publish
+
+
+def _snapshot(learner: Any, endpoint: LearnerEndpoint, probe: Probe, procs: list[Any], counts: list[Any]) -> dict:
+    core = learner.core
+    busy, total = _machine_cpu()
+    return {"t": time.monotonic(), "handled": probe.handled, "by_actor": Counter(probe.by_actor),
+            "lags": len(probe.lags), "applied": sum(learner.contributions.values()), "updates": core.updates,
+            "dropped": Counter(learner.dropped), "decode_dropped": Counter(endpoint.dropped),
+            "seq_gaps": learner.seq_gaps, "skipped": getattr(getattr(core, "replay", None), "skipped", 0),
+            "broadcasts": probe.broadcasts["actors"], "cpu": time.process_time(), "loop_cpu": time.thread_time(),
+            "actors_cpu": sum(_proc_cpu_seconds(p.pid) for p in procs), "machine_busy": busy, "machine_total": total,
+            "loopback": _loopback_bytes(), "sent": sum(sum(c[:len(c) // 2]) for c in counts),
+            "send_timeouts": sum(sum(c[len(c) // 2:]) for c in counts)}
+
+
+def _fit_sndhwm(n: int, message_bytes: float, param_bytes: int, avail: int) -> tuple[int, float]:
+    """The synthetic actors' send queue depth (DATA_HWM, as a real actor's, or less) such that every
+    queue full at once fits in MEMORY_SHARE of MemAvailable: per actor the learner's receive pipe
+    (DATA_HWM messages), its own send queue and its parameter subscription (PARAM_HWM broadcasts).
+    Returns (depth, the worst case in bytes); depth 0 when not even a depth of 1 fits."""
+    def worst(depth: int) -> float:
+        return n * ((DATA_HWM + depth) * message_bytes + PARAM_HWM * param_bytes)
+    budget = MEMORY_SHARE * avail if avail else float("inf")
+    for depth in range(DATA_HWM, 0, -1):
+        if worst(depth) <= budget:
+            return depth, worst(depth)
+    return 0, worst(1)
+
+
+def measure(cfg: Any, canned: Canned, param_bytes: int, n: int, rate: float, seconds: float, warmup: float,
+            processes: int, seed: int, workdir: Path) -> dict[str, Any]:
+    """One actor count: a fresh real learner, `n` synthetic actors in min(n, processes) processes,
+    `seconds` of measurement after every actor has been heard and `warmup` has passed."""
+    from .. import wiring
+    from ..rundir import RunDir
+
+    depth, worst = _fit_sndhwm(n, canned.message_bytes, param_bytes, available_memory())
+    if depth == 0:
+        return {"actors": n, "skipped": f"the queues of {n} actors could hold {worst / 2**30:.1f} GiB at saturation, "
+                                         f"more than {MEMORY_SHARE:.0%} of MemAvailable"}
+    rd = RunDir(workdir / f"{cfg.train.algo}_{n}")
+    rd.write_config(cfg)
+    run_id = f"scale-{cfg.train.algo}-{n}"
+    endpoint = LearnerEndpoint(run_id, "127.0.0.1", 0, 0)
+    ctx = mp.get_context("spawn")
+    procs: list[Any] = []
+    counts: list[Any] = []  # per process: its actors' messages sent, then their send timeouts
+    stop = ctx.Event()
+    results = ctx.Queue()
+    try:
+        learner = wiring.make_learner(cfg, endpoint, rd, run_id, echo=False)
+        if canned.kind == "transitions":  # updates start at min_replay: fill it first, through the core's own ingest
+            k = 0
+            while len(learner.core.replay) < cfg.apex.min_replay:
+                learner.core.on_message(Message("transitions", run_id, PREFILL_ACTOR, 0, {}, canned.arrays_for(k)))
+                k += 1
+        probe = Probe(learner, endpoint, canned.kind)
+        spec = {"run_id": run_id, "data_address": endpoint.data_address, "param_address": endpoint.param_address,
+                "rate": rate, "sndhwm": depth, "seed": seed, "parent_pid": os.getpid()}
+        groups = [list(range(n))[i::min(n, processes)] for i in range(min(n, processes))]
+        for ids in groups:
+            slots = ctx.Array("q", 2 * len(ids), lock=False)  # each thread writes its own slots: no lock needed
+            proc = ctx.Process(target=actor_process_main, args=(spec, canned, ids, slots, stop, results),
+                               name=f"dist_tlc-synthetic-{ids[0]}", daemon=True)
+            proc.start()
+            procs.append(proc)
+            counts.append(slots)
+        t_start = time.monotonic()
+        join_deadline = t_start + JOIN_TIMEOUT_S + 0.25 * n
+        state, until, joined_s, a, b = "join", 0.0, 0.0, None, None
+        core_metrics: dict[str, float] = {}
+        learner_rss = actors_rss = 0
+        endpoint_peers: int | None = None
+        last_check = t_start
+        learner.publish(force=True)
+        with learner.finishing():  # as run_distributed: a final checkpoint and the stop broadcast at the end
+            while learner.step(timeout_ms=20):
+                now = time.monotonic()
+                if now - last_check >= 1.0:  # the supervisor's place: a synthetic actor process must not die
+                    last_check = now
+                    dead = [p for p in procs if not p.is_alive()]
+                    if dead:  # its actors all failed (their errors are in its report) or it was killed
+                        raise RuntimeError(f"synthetic actor process {dead[0].name} exited with code "
+                                           f"{dead[0].exitcode}{_first_error(results)}")
+                if state == "join":
+                    if len(probe.by_actor) >= n:
+                        state, until, joined_s = "warmup", now + warmup, now - t_start
+                    elif now > join_deadline:
+                        missing = sorted(set(range(n)) - set(probe.by_actor))
+                        raise RuntimeError(f"{len(missing)} of {n} synthetic actors sent nothing the learner took within "
+                                           f"{join_deadline - t_start:.0f} s (first missing: {missing[:8]}); "
+                                           f"learner drops so far: {dict(learner.dropped)}, decode drops "
+                                           f"{dict(endpoint.dropped)}")
+                elif state == "warmup" and now >= until:
+                    a = _snapshot(learner, endpoint, probe, procs, counts)
+                    state, until = "window", now + seconds
+                elif state == "window" and now >= until:
+                    b = _snapshot(learner, endpoint, probe, procs, counts)
+                    core_metrics = learner.core.metrics()
+                    # the learner's own count of parameter subscribers, where the endpoint keeps one
+                    endpoint_peers = endpoint.param_peers() if hasattr(endpoint, "param_peers") else None
+                    learner_rss = proc_status_bytes("VmRSS") or 0
+                    actors_rss = sum(proc_status_bytes("VmRSS", p.pid) or 0 for p in procs)
+                    break
+        if b is None:
+            raise RuntimeError("the learner's loop ended before the measurement window did (a budget in the config?)")
+        stop.set()
+        reports: list[dict[str, Any]] = []
+        for _ in procs:
+            try:
+                reports += results.get(timeout=20)
+            except queue.Empty:  # a process that did not report: its actors' own figures are missing
+                break
+        for p in procs:
+            p.join(5)
+        errors = [r for r in reports if r["error"]]
+        if errors:
+            raise RuntimeError(f"synthetic actor {errors[0]['actor_id']} failed: {errors[0]['error']}")
+        if len(reports) < n:
+            raise RuntimeError(f"only {len(reports)} of {n} synthetic actors reported back after the stop")
+    finally:
+        stop.set()
+        for p in procs:
+            if p.is_alive():
+                p.kill()
+                p.join(2)
+        endpoint.close()
+    return _row(n, rate, len(procs), depth, worst, canned, probe, a, b, joined_s, reports, core_metrics,
+                learner_rss, actors_rss, endpoint_peers)
+
+
+def _first_error(results: Any) -> str:
+    """'; actor N: error' from the reports already sent by synthetic actor processes, or ''."""
+    try:
+        while True:
+            for r in results.get(timeout=1.0):
+                if r["error"]:
+                    return f"; actor {r['actor_id']}: {r['error']}"
+    except queue.Empty:
+        return ""
+
+
+def _delta(b: Counter, a: Counter) -> dict[str, int]:
+    return {k: v for k, v in ((k, b[k] - a.get(k, 0)) for k in b) if v}
+
+
+def _row(n: int, rate: float, processes: int, depth: int, worst: float, canned: Canned, probe: Probe,
+         a: dict, b: dict, joined_s: float, reports: list[dict], core_metrics: dict, learner_rss: int, actors_rss: int,
+         endpoint_peers: int | None) -> dict[str, Any]:
+    dt = b["t"] - a["t"]
+    lags = probe.lags[a["lags"]:b["lags"]]
+    dropped = _delta(b["dropped"], a["dropped"])
+    dropped.update({f"decode:{k}": v for k, v in _delta(b["decode_dropped"], a["decode_dropped"]).items()})
+    window_by_actor = [b["by_actor"][i] - a["by_actor"].get(i, 0) for i in range(n)]
+    broadcasts_per_s = (b["broadcasts"] - a["broadcasts"]) / dt
+    row = {
+        "actors": n, "processes": processes, "rate_per_actor": rate, "offered_per_s": n * rate,
+        "sent_per_s": (b["sent"] - a["sent"]) / dt,
+        "ingested_per_s": (b["handled"] - a["handled"]) / dt,
+        "applied_per_s": (b["applied"] - a["applied"]) / dt,
+        "updates_per_s": (b["updates"] - a["updates"]) / dt,
+        "staleness_mean": float(np.mean(lags)) if lags else None,
+        "staleness_max": int(np.max(lags)) if lags else None,
+        # the A3C core's own figures: its last 200 applied gradients (absent for Ape-X, whose data is off-policy)
+        "learner_staleness_mean": core_metrics.get("train/staleness_mean"),
+        "learner_staleness_max": core_metrics.get("train/staleness_max"),
+        "dropped": dropped, "dropped_stale": dropped.get("stale", 0),
+        "dropped_bad": sum(v for k, v in dropped.items() if k != "stale"),
+        "seq_gaps": b["seq_gaps"] - a["seq_gaps"], "replay_skipped": b["skipped"] - a["skipped"],
+        "send_timeouts": b["send_timeouts"] - a["send_timeouts"],
+        "actors_heard_in_window": sum(1 for c in window_by_actor if c > 0),
+        "ingested_per_actor_min": min(window_by_actor), "ingested_per_actor_max": max(window_by_actor),
+        "learner_cpu_percent": 100 * (b["cpu"] - a["cpu"]) / dt,
+        "learner_loop_cpu_percent": 100 * (b["loop_cpu"] - a["loop_cpu"]) / dt,
+        "actors_cpu_cores": (b["actors_cpu"] - a["actors_cpu"]) / dt,
+        "machine_cpu_busy_cores": (b["machine_busy"] - a["machine_busy"]) / dt,
+        "broadcasts_per_s": broadcasts_per_s, "param_message_bytes": probe.param_message_bytes,
+        "subscribers": n, "subscribers_seen_by_learner": endpoint_peers,
+        "broadcast_bytes_per_s": probe.param_message_bytes * broadcasts_per_s * n,
+        "message_bytes": canned.message_bytes,
+        "ingested_bytes_per_s": canned.message_bytes * (b["handled"] - a["handled"]) / dt,
+        "loopback_bytes_per_s": (b["loopback"] - a["loopback"]) / dt,
+        "window_s": dt, "join_s": joined_s, "sndhwm": depth, "queue_worst_case_bytes": worst,
+        "learner_rss_mib": learner_rss / 2**20, "actors_rss_mib": actors_rss / 2**20,
+        "params_received_per_actor_mean": float(np.mean([r["params_received"] for r in reports])) if reports else None,
+        "first_params_s_max": max((r["first_params_s"] or 0.0) for r in reports) if reports else None,
+        "actor_reports": len(reports), "load_average_after": load_average(),
+    }
+    return row
+
+
+def knee(rows: list[dict[str, Any]]) -> int | None:
+    """The first actor count whose ingested messages/s fall below KNEE_SHARE of offered, or None."""
+    for r in rows:
+        if "skipped" not in r and r["ingested_per_s"] < KNEE_SHARE * r["offered_per_s"]:
+            return r["actors"]
+    return None
+
+
+# ----------------------------------------------------------------- the whole sweep
+HEADER = (f"{'actors':>6} {'offered/s':>9} {'sent/s':>8} {'ingest/s':>8} {'applied/s':>9} {'updates/s':>9} "
+          f"{'stale mean/max':>14} {'drops':>12} {'learner CPU%':>12} {'actors CPU':>10} {'bcast/s':>7} "
+          f"{'bcast MB/s':>10} {'lo MB/s':>8}")
+
+
+def format_row(r: dict[str, Any]) -> str:
+    if "skipped" in r:
+        return f"{r['actors']:>6} skipped: {r['skipped']}"
+    stale = ("-" if r["staleness_mean"] is None else f"{r['staleness_mean']:.1f}/{r['staleness_max']}")
+    drops = f"{r['dropped_stale']} st, {r['dropped_bad']} bad"
+    cpu = f"{r['learner_loop_cpu_percent']:.0f}/{r['learner_cpu_percent']:.0f}"
+    return (f"{r['actors']:>6} {r['offered_per_s']:>9.1f} {r['sent_per_s']:>8.1f} {r['ingested_per_s']:>8.1f} "
+            f"{r['applied_per_s']:>9.1f} {r['updates_per_s']:>9.1f} {stale:>14} {drops:>12} {cpu:>12} "
+            f"{r['actors_cpu_cores']:>10.2f} {r['broadcasts_per_s']:>7.1f} {r['broadcast_bytes_per_s'] / 1e6:>10.0f} "
+            f"{r['loopback_bytes_per_s'] / 1e6:>8.0f}")
+
+
+def bench_config(algo: str, config: str | None, seed: int, runs_dir: str) -> Any:
+    """The config of one algorithm's sweep: --config (default its tuned config) with train.algo set,
+    no evaluation (no episodes arrive), no TensorBoard sink and no budget (the sweep stops it)."""
+    from ..config import load_config
+    return load_config(config or DEFAULT_CONFIG[algo], {
+        "train.algo": algo, "train.eval_every_episodes": 0, "train.tensorboard": "false", "train.max_minutes": 0,
+        "train.max_steps": 0, "train.seed": seed, "train.runs_dir": runs_dir})
+
+
+def run_scale(algos: list[str], config: str | None, actors: list[int], rate: float | None, seconds: float,
+              warmup: float, processes: int, seed: int = 0, echo: bool = True) -> dict[str, Any]:
+    """Every algorithm of `algos`, every count of `actors`, one after the other; a table row per
+    count as it is measured. Returns {algo: {config, rate, ..., rows, knee}}."""
+    import tempfile
+
+    import torch
+
+    from .. import wiring
+
+    torch.set_num_threads(1)  # as run_distributed sets up the learner process
+    wiring._keep_freed_memory()  # likewise (glibc keeps freed memory; DIST_TLC_MALLOPT=0 turns it off)
+    out: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory(prefix="dist_tlc_bench_scale_") as tmp:
+        for algo in algos:
+            cfg = bench_config(algo, config, seed, tmp)
+            canned, param_bytes = build_canned(cfg, seed)
+            r = rate if rate is not None else default_rate(cfg)
+            res: dict[str, Any] = {
+                "config": config or DEFAULT_CONFIG[algo], "rate_per_actor": r, "rate_is_default": rate is None,
+                "message_kind": canned.kind, "message_bytes": canned.message_bytes,
+                "messages_per_cycle": len(canned.messages), "param_bytes": param_bytes,
+                "publish_every": cfg.train.publish_every, "decisions_per_episode": canned.decisions_per_episode,
+                "rows": []}
+            if echo:
+                what = {"gradients": "gradient messages", "transitions": "transition batches"}.get(canned.kind, canned.kind)
+                print(f"{algo}: config {res['config']}, {r:.2f} {what}/s per actor "
+                      f"({canned.message_bytes / 1e6:.2f} MB each), parameters {param_bytes / 1e6:.2f} MB per broadcast "
+                      f"(publish_every {cfg.train.publish_every}, and every {1.0:g} s); {seconds:g} s per count after "
+                      f"{warmup:g} s of warm-up", flush=True)
+                print("  " + HEADER, flush=True)
+            for n in actors:
+                row = measure(cfg, canned, param_bytes, n, r, seconds, warmup, processes, seed, Path(tmp))
+                gc.collect()  # the last learner (a reference cycle through Probe's wrappers) and its replay
+                res["rows"].append(row)
+                if echo:
+                    print("  " + format_row(row), flush=True)
+            res["knee"] = knee(res["rows"])
+            if echo:
+                print(f"  {knee_text(res)}", flush=True)
+            out[algo] = res
+    return out
+
+
+def knee_text(res: dict[str, Any]) -> str:
+    k = res["knee"]
+    done = [r for r in res["rows"] if "skipped" not in r]
+    if k is None:
+        most = max((r["actors"] for r in done), default=0)
+        return f"knee: none up to {most} actors (ingested stayed >= {KNEE_SHARE:.0%} of offered)"
+    r = next(r for r in done if r["actors"] == k)
+    return (f"knee: {k} actors (ingested {r['ingested_per_s']:.1f}/s of {r['offered_per_s']:.1f}/s offered, "
+            f"{100 * r['ingested_per_s'] / r['offered_per_s']:.0f}%; sent {r['sent_per_s']:.1f}/s)")
+
+
+def plot(results: dict[str, Any], path: Path) -> str:
+    """Messages/s (offered, ingested) and updates/s against actor count (log2 x axis), one panel per
+    algorithm. Returns '' or why nothing was drawn."""
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return "matplotlib is not installed (pip install matplotlib)"
+    algos = [a for a in results if any("skipped" not in r for r in results[a]["rows"])]
+    if not algos:
+        return "no measured rows"
+    fig, axes = plt.subplots(1, len(algos), figsize=(6 * len(algos), 4.2), squeeze=False)
+    for ax, algo in zip(axes[0], algos):
+        rows = [r for r in results[algo]["rows"] if "skipped" not in r]
+        x = [r["actors"] for r in rows]
+        ax.plot(x, [r["offered_per_s"] for r in rows], "k--", label="offered messages/s")
+        ax.plot(x, [r["ingested_per_s"] for r in rows], "o-", label="ingested messages/s")
+        ax.plot(x, [r["applied_per_s"] for r in rows], "s:", label="applied messages/s")
+        ax.plot(x, [r["updates_per_s"] for r in rows], "^-", label="updates/s")
+        if results[algo]["knee"] is not None:
+            ax.axvline(results[algo]["knee"], color="r", alpha=0.4, label=f"knee ({results[algo]['knee']} actors)")
+        ax.set_xscale("log", base=2)
+        ax.set_yscale("log")
+        ax.set_xticks(x, [str(v) for v in x])
+        ax.set_xlabel("synthetic actors")
+        ax.set_ylabel("per second")
+        ax.set_title(f"{algo}: {results[algo]['rate_per_actor']:.1f} msg/s per actor ({results[algo]['config']})")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return ""
