@@ -176,6 +176,14 @@ class TrainConfig:
     max_minutes: float = doc("stop after this many wall-clock minutes (0: no time budget)", 0.0)
     eval_every_episodes: int = doc("evaluate the greedy policy after every this many training episodes (0: never)", 10)
     eval_episodes: int = doc("evaluation episodes per evaluation", 5)
+    eval_every_epochs: int = doc("evaluate only the epochs that are multiples of this (1: every epoch); the others "
+                                 "are recorded as not requested (events.jsonl eval_skipped, why \"not_requested\"; "
+                                 "eval.csv gets an eval_every_epochs column when > 1), never as skipped by a busy "
+                                 "evaluator. Fixed for a run (not changed on --resume)", 1)
+    evaluators: int = doc("evaluator processes of a distributed run: the learner hands each requested epoch to one "
+                          "free evaluator (never the same epoch to two), so evaluation keeps up with many actors; "
+                          "an epoch is skipped only when all are busy and a newer one ends. Each runs its own "
+                          "simulation. --debug always runs one, in-process (a larger value is ignored there)", 1)
     best_metric: str = doc("evaluation figure that picks checkpoints/best.pt: mean_delay (network-wide, counts trips "
                            "still waiting to enter), mean_waiting_time, mean_queue (lower is better) or mean_reward", "mean_delay")
     eval_seed: int = doc("first scenario seed of evaluation; training never uses seeds at or above it", 1_000_000)
@@ -196,6 +204,8 @@ class TrainConfig:
         _range("train.max_minutes", self.max_minutes, 0.0, 10**7)
         _range("train.eval_every_episodes", self.eval_every_episodes, 0, 10**6)
         _positive("train.eval_episodes", self.eval_episodes)
+        _range("train.eval_every_epochs", self.eval_every_epochs, 1, 10**6)
+        _range("train.evaluators", self.evaluators, 1, 64)
         _choice("train.best_metric", self.best_metric, ("mean_delay", "mean_waiting_time", "mean_queue", "mean_reward"))
         _positive("train.publish_every", self.publish_every)
         _positive("train.checkpoint_every", self.checkpoint_every)
@@ -251,7 +261,7 @@ class TransportConfig:
 IDENTITY = ("scenario", "env", "model", "a3c", "apex", "train.algo")
 # what may differ between a run and its --resume: budgets, actor count, intervals, device, transport
 RESUMABLE = ("train.max_steps", "train.max_minutes", "train.workers", "train.log_every_seconds", "train.tensorboard",
-             "train.best_metric",
+             "train.best_metric", "train.evaluators",
              "train.checkpoint_every", "train.publish_every", "train.device", "transport.*")
 
 

@@ -1,8 +1,14 @@
 """The in-training evaluator (paper protocol): when the learner asks for epoch k, run the greedy
 policy of that epoch's parameters for `eval_episodes` episodes on the held-out evaluation seeds
 and send the rows back. The episodes are `episodes.run_episodes`, the loop `launch/evaluate.py`
-runs, so training-time rows carry the same columns. Runs as its own process, or shares the
-actor's env in the debug mode."""
+runs, so training-time rows carry the same columns. Runs as its own process (one of
+`train.evaluators`, each with its own id, broadcast channel and simulation), or shares the
+actor's env in the debug mode.
+
+Which evaluator runs which epoch is the learner's decision (learner.EvalPool): it sends a request
+only to a free evaluator, on that evaluator's own channel, and repeats it until the answer
+arrives. So an evaluator evaluates whatever epoch it is sent, older or newer than its last one,
+and only ignores the repeats of an epoch it has already answered."""
 from __future__ import annotations
 
 import time
@@ -12,7 +18,7 @@ from torch import nn
 
 from .config import Config
 from .episodes import run_episodes
-from .events import EVALUATOR_ID
+from .events import EVALUATOR_ID, evaluator_index
 from .models import load_arrays
 from .policy import GreedyPolicy
 from .transport import Message
@@ -27,11 +33,17 @@ def eval_seeds(cfg: Config) -> list[int]:
 
 class Evaluator:
     def __init__(self, cfg: Config, model: nn.Module, env: Any, transport: ActorTransport, run_id: str,
-                 env_free: Callable[[], bool] = lambda: True, last_epoch: int = 0):
+                 env_free: Callable[[], bool] = lambda: True, last_epoch: int = 0, evaluator_id: int = EVALUATOR_ID):
+        """last_epoch: epochs up to it were answered before (a resumed debug run) and are ignored.
+        evaluator_id: EVALUATOR_ID or below (events.evaluator_id); the id its messages carry."""
+        if evaluator_index(evaluator_id) is None:
+            raise ValueError(f"evaluator_id {evaluator_id} is an actor's id; evaluators have ids <= {EVALUATOR_ID}")
         self.cfg, self.model, self.env, self.transport, self.run_id = cfg, model, env, transport, run_id
         self.policy = GreedyPolicy(model, name=f"{cfg.train.algo}-{cfg.env.observation}")
         self.env_free = env_free
+        self.evaluator_id = evaluator_id
         self.last_epoch = last_epoch
+        self.answered: set[int] = set()  # epochs this process evaluated: their repeated requests are ignored
         self.pending: Message | None = None
         self.stopped = False
         self.seq = 0
@@ -40,7 +52,7 @@ class Evaluator:
 
     def _send(self, kind: str, param_version: int, meta: dict) -> None:
         self.seq += 1
-        self.transport.send(Message(kind, self.run_id, EVALUATOR_ID, param_version,
+        self.transport.send(Message(kind, self.run_id, self.evaluator_id, param_version,
                                     meta={**meta, "seq": self.seq, "incarnation": self.incarnation}))
         self._last_sent = time.monotonic()
 
@@ -54,7 +66,9 @@ class Evaluator:
         msg = self.transport.poll_params(timeout_ms)
         if msg is not None:
             self.stopped = bool(msg.meta.get("stop"))
-            if msg.meta.get("eval_epoch", 0) > self.last_epoch and msg.arrays:
+            epoch = int(msg.meta.get("eval_epoch", 0))
+            # a stop broadcast carries parameters too, but nobody would read their evaluation
+            if not self.stopped and epoch > self.last_epoch and epoch not in self.answered and msg.arrays:
                 self.pending = msg
         if self.pending is None or not self.env_free():
             return False
@@ -66,7 +80,7 @@ class Evaluator:
         for row in rows:
             row.update(epoch=epoch, param_version=msg.param_version, train_steps=msg.meta.get("steps", 0),
                        train_episodes=msg.meta.get("episodes", 0), params_elapsed_s=msg.meta.get("elapsed_s", 0.0))
-        self.last_epoch = epoch
+        self.answered.add(epoch)
         self._send("eval", msg.param_version, {"rows": rows, "epoch": epoch, "seconds": time.monotonic() - t0})
         return True
 

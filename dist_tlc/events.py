@@ -9,10 +9,15 @@ Every event has "event" (its kind), "wall" (Unix time) and, where the learner kn
     restart     process, actor_id, why, exit_code, restarts_in_window   (a dead or silent process)
     gave_up     process, actor_id, why, exit_code, restarts_in_window   (left down)
     failed      why, [process, last_error]                               (the run cannot make progress)
-    eval        epoch, param_version, episodes, mean_waiting_time, mean_queue, mean_reward, mean_delay
+    eval        epoch, param_version, episodes, mean_waiting_time, mean_queue, mean_reward, mean_delay,
+                evaluator (its index: 0 .. train.evaluators - 1)
+    eval_skipped epoch, why ("not_requested": not a multiple of train.eval_every_epochs, by design;
+                "evaluators_busy": every evaluator was busy and a newer epoch ended first; "evaluators_down":
+                every evaluator was left down), [superseded_by]
     best        epoch, metric, value, episodes, param_version, steps, time_s  (checkpoints/best.pt replaced)
     checkpoint  updates, steps, file
-    done        steps, episodes, updates, seconds, dropped {reason: n}, seq_gaps
+    done        steps, episodes, updates, seconds, dropped {reason: n}, seq_gaps,
+                eval_unanswered (requested epochs still being evaluated, or waiting, at the end)
 
 Process names are the Linux names the processes give themselves (ps, top), here in one place.
 """
@@ -26,13 +31,31 @@ from typing import Any, Iterable
 EVENTS_FILE = "events.jsonl"
 LEARNER_PROCESS = "dtlc-learner"
 ACTOR_PROCESS_PREFIX = "dtlc-actor-"
-EVALUATOR_PROCESS = "dtlc-evaluator"
-EVALUATOR_ID = -1  # the evaluator's id where actor ids are expected (messages, the supervisor)
+EVALUATOR_PROCESS = "dtlc-evaluator"  # the first evaluator (the only one unless train.evaluators > 1)
+EVALUATOR_PROCESS_PREFIX = "dtlc-eval"  # every evaluator's name starts with it (the others: dtlc-eval-1, ...)
+EVALUATOR_ID = -1  # the first evaluator's id where actor ids are expected (messages, the supervisor)
+
+
+def evaluator_id(index: int) -> int:
+    """The id of evaluator `index` (0, 1, ...) where actor ids are expected: -1, -2, ... Actor ids
+    are >= 0, so the two never meet, and evaluator 0 keeps the id the only evaluator always had."""
+    if index < 0:
+        raise ValueError(f"evaluator index {index} < 0")
+    return EVALUATOR_ID - index
+
+
+def evaluator_index(actor_id: int) -> int | None:
+    """The evaluator index behind an id (-1 -> 0, -2 -> 1, ...), or None for an actor's id."""
+    return EVALUATOR_ID - actor_id if actor_id <= EVALUATOR_ID else None
 
 
 def process_name(actor_id: int) -> str:
-    """The process name of an actor (or, for EVALUATOR_ID, of the evaluator)."""
-    return EVALUATOR_PROCESS if actor_id == EVALUATOR_ID else f"{ACTOR_PROCESS_PREFIX}{actor_id}"
+    """The process name of an actor, or of an evaluator (EVALUATOR_ID and the ids below it).
+    Linux keeps 15 bytes of a name: "dtlc-eval-12345" still fits, "dtlc-evaluator-1" would not."""
+    index = evaluator_index(actor_id)
+    if index is None:
+        return f"{ACTOR_PROCESS_PREFIX}{actor_id}"
+    return EVALUATOR_PROCESS if index == 0 else f"{EVALUATOR_PROCESS_PREFIX}-{index}"
 
 
 def append_event(run_dir: str | Path, event: str, **fields: Any) -> dict[str, Any]:

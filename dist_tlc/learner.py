@@ -7,23 +7,27 @@ and what to drop across a learner restart.
 """
 from __future__ import annotations
 
+import bisect
 import contextlib
 import json
+import math
 import random
 import time
 import uuid
 from collections import Counter, deque
-from typing import Any, Iterator
+from dataclasses import dataclass
+from typing import Any, Iterator, Sequence
 
 import numpy as np
 import torch
 
 from .algos.core import Algo, LearnerCore
 from .config import Config, ConfigError
+from .events import evaluator_id, evaluator_index
 from .models import state_to_arrays
 from .rundir import RunDir
 from .transport import Message
-from .transport.messages import LearnerTransport
+from .transport.messages import LearnerTransport, evaluator_channel
 
 
 # metrics.csv has the same columns from its first row on (a CSV cannot grow columns later)
@@ -44,6 +48,153 @@ def _mean_of(rows: list[dict], key: str) -> float | str:
     return float(np.mean(values)) if values else ""
 
 
+@dataclass
+class _Assignment:
+    epoch: int
+    sent_at: float  # when the request last went out (it is repeated every repeat_seconds until answered)
+    incarnation: int | None  # of the evaluator process it went to; None until that evaluator is heard from
+
+
+class EvalPool:
+    """Which evaluator evaluates which epoch: the learner's books of its evaluation requests.
+
+    Pure bookkeeping (no transport, no clock of its own: callers pass `now`), so it is tested
+    without processes. Every evaluator has its own broadcast channel; a request goes to one free
+    evaluator only, so no two evaluate the same epoch. An evaluator is busy from the moment it is
+    sent a request until its answer for that epoch arrives, and the request is repeated to it every
+    `repeat_seconds` meanwhile (PUB/SUB may drop a message; a restarted evaluator has missed it).
+
+    When every evaluator is busy, the newest unassigned epoch waits (`fresh`); a newer epoch
+    replaces it, and the replaced one is skipped: newest wins, as with the one evaluator of old.
+    When an evaluator is lost (its process died, was restarted, or answers under a new process
+    incarnation), its unanswered epoch goes back to `requeued`, and the next free evaluator gets
+    it before any fresh epoch: a lost request is re-assigned, never skipped. Answers may arrive in
+    any order; `result` hands back the request of the first answer for an epoch (the parameters
+    that were evaluated, for best.pt) and None for any later one.
+    """
+
+    def __init__(self, evaluator_ids: Sequence[int], repeat_seconds: float):
+        if not evaluator_ids or any(evaluator_index(e) is None for e in evaluator_ids):
+            raise ValueError(f"evaluator ids must be <= -1 (events.evaluator_id), got {list(evaluator_ids)}")
+        self.ids = list(evaluator_ids)
+        self.repeat_seconds = repeat_seconds
+        self.requests: dict[int, Message] = {}  # epoch -> its request, while in flight (for best.pt)
+        self.assigned: dict[int, _Assignment] = {}  # evaluator id -> what it is evaluating
+        self.fresh: int | None = None  # the newest epoch no evaluator has been given yet
+        self.requeued: list[int] = []  # epochs whose evaluator was lost, oldest first
+        self.incarnation: dict[int, int] = {}  # evaluator id -> the process incarnation its messages carry
+        self.retired: dict[int, set[int]] = {}  # evaluator id -> incarnations of its processes that are gone
+        self.down: set[int] = set()  # evaluators left down: nothing is assigned to them any more
+        self.evaluated: Counter[int] = Counter()  # evaluator id -> epochs it answered first
+        self._turns = 0  # assignments so far; self._last_turn[eid]: when eid last got one
+        self._last_turn: dict[int, int] = {}
+
+    def submit(self, epoch: int, request: Message) -> int | None:
+        """A new epoch to evaluate; returns the epoch it supersedes (skipped: never assigned), if any."""
+        if epoch in self.requests:
+            raise ValueError(f"epoch {epoch} was submitted twice")
+        skipped, self.fresh = self.fresh, epoch
+        if skipped is not None:
+            del self.requests[skipped]
+        self.requests[epoch] = request
+        return skipped
+
+    def free(self) -> list[int]:
+        """Evaluators with nothing to do, in the order they get work: those already heard from
+        first (a process still starting may not listen yet), then the one idle longest, so the work
+        spreads over all of them (and a broken one shows up early), then by index."""
+        idle = [e for e in self.ids if e not in self.assigned and e not in self.down]
+        return sorted(idle, key=lambda e: (e not in self.incarnation, self._last_turn.get(e, -1), evaluator_index(e)))
+
+    def due(self, now: float) -> list[tuple[int, Message]]:
+        """(evaluator id, request) to send now: waiting epochs handed to free evaluators (re-queued
+        ones first), and requests unanswered for repeat_seconds sent again to the same evaluator."""
+        out = []
+        for eid, a in self.assigned.items():
+            if now - a.sent_at >= self.repeat_seconds:
+                a.sent_at = now
+                out.append((eid, self.requests[a.epoch]))
+        for eid in self.free():
+            if self.requeued:
+                epoch = self.requeued.pop(0)
+            elif self.fresh is not None:
+                epoch, self.fresh = self.fresh, None
+            else:
+                break
+            self.assigned[eid] = _Assignment(epoch, now, self.incarnation.get(eid))
+            self._turns += 1
+            self._last_turn[eid] = self._turns
+            out.append((eid, self.requests[epoch]))
+        return out
+
+    def seen(self, eid: int, incarnation: int) -> int | None:
+        """A message from evaluator `eid` under process `incarnation`. If it comes from a new
+        process while the old one held a request, that request is lost: returns its epoch
+        (re-queued). Messages of a retired incarnation (a process already known to be gone) change nothing."""
+        if eid not in self.ids or incarnation in self.retired.get(eid, ()):
+            return None
+        previous = self.incarnation.get(eid)
+        self.incarnation[eid] = incarnation
+        a = self.assigned.get(eid)
+        if a is None:
+            return None
+        if a.incarnation is None:  # assigned before we knew it: it went to this process...
+            a.incarnation = incarnation
+            # ...which may not have been listening yet (a process speaks once its socket is up and
+            # its simulation built): send it again now rather than repeat_seconds later
+            a.sent_at = -math.inf
+            return None
+        if a.incarnation != incarnation:
+            self.retired.setdefault(eid, set()).add(a.incarnation)
+            if previous is not None:
+                self.retired[eid].add(previous)
+            return self._requeue(eid)
+        return None
+
+    def lost(self, eid: int, down: bool = False) -> int | None:
+        """Evaluator `eid`'s process is gone (the supervisor restarts it, or leaves it `down`):
+        returns the epoch it held, re-queued for the next free evaluator."""
+        if eid not in self.ids:
+            return None
+        if eid in self.incarnation:
+            self.retired.setdefault(eid, set()).add(self.incarnation.pop(eid))
+        if down:
+            self.down.add(eid)
+        return self._requeue(eid) if eid in self.assigned else None
+
+    def _requeue(self, eid: int) -> int | None:
+        epoch = self.assigned.pop(eid).epoch
+        if epoch in self.requests:  # not answered meanwhile by another evaluator
+            bisect.insort(self.requeued, epoch)
+            return epoch
+        return None
+
+    def result(self, eid: int, epoch: int) -> Message | None:
+        """Evaluator `eid` answered `epoch`: it is free again (if that was its request). Returns the
+        request (the parameters it evaluated) for the first answer, None for a repeat or an epoch
+        never requested (its rows must not be recorded twice), or from something not an evaluator."""
+        if eid not in self.ids:
+            return None
+        a = self.assigned.get(eid)
+        if a is not None and a.epoch == epoch:
+            del self.assigned[eid]
+        request = self.requests.pop(epoch, None)
+        if request is None:
+            return None
+        self.evaluated[eid] += 1
+        if epoch in self.requeued:
+            self.requeued.remove(epoch)
+        if self.fresh == epoch:
+            self.fresh = None
+        for other, held in list(self.assigned.items()):  # re-assigned after a loss, answered by the first after all
+            if held.epoch == epoch:
+                del self.assigned[other]
+        return request
+
+    def channel(self, eid: int) -> str:
+        return evaluator_channel(evaluator_index(eid))  # type: ignore[arg-type]  # ids are checked in __init__
+
+
 def resolve_device(name: str) -> torch.device:
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
@@ -56,11 +207,12 @@ class Learner:
     """Shell: receive, apply, publish, evaluate-on-schedule, log, checkpoint, stop at the budget."""
 
     PUBLISH_EVERY_SECONDS = 1.0  # also re-publish on a timer so late or restarted actors get parameters
-    KEEP_EVAL_PARAMS = 4  # epochs whose parameters stay in memory until their evaluation answers
     EVAL_REPEAT_SECONDS = 3.0  # re-send an unanswered evaluation request (PUB/SUB may drop; a restarted evaluator)
 
     def __init__(self, cfg: Config, algo: Algo, core: LearnerCore, transport: LearnerTransport, rundir: RunDir,
-                 run_id: str, resume: dict[str, Any] | None = None, echo: bool = True):
+                 run_id: str, resume: dict[str, Any] | None = None, echo: bool = True, evaluators: int | None = None):
+        """evaluators: how many evaluators answer this learner (ids -1, -2, ...; channels "evaluator",
+        "evaluator/1", ...); None: train.evaluators. The debug loop has one whatever the config says."""
         self.cfg, self.algo, self.core, self.transport, self.rundir, self.run_id = cfg, algo, core, transport, rundir, run_id
         self.echo = echo
         self.hash = cfg.fingerprint()
@@ -94,17 +246,20 @@ class Learner:
         self.recent: deque[dict] = deque(maxlen=20)
         self._published_version = -1
         self._published_at = 0.0
-        # the evaluation request of the newest epoch: parameters as they were when it ended
-        self._eval_request: Message | None = None
+        # evaluation requests: parameters as they were when each epoch ended, and who evaluates which
+        n_evaluators = cfg.train.evaluators if evaluators is None else evaluators
+        self.evals = EvalPool([evaluator_id(i) for i in range(n_evaluators)], self.EVAL_REPEAT_SECONDS)
+        self.eval_skipped: Counter[str] = Counter()  # why -> epochs not evaluated (eval_skipped events)
         self._last_eval_echo = -float("inf")
-        self._eval_params: dict[int, Message] = {}  # epoch -> the parameters sent for it (best.pt)
         self.best = self.rundir.read_best()  # {"epoch", "metric", "value", ...} of checkpoints/best.pt
-        self._eval_requested_at = 0.0
-        self.eval_answered = max((int(h.get("epoch") or 0) for h in self.eval_history), default=0)
         self._last_log = time.monotonic()
         self._log_mark = (self.steps, self.core.updates, time.monotonic())
         self._last_ckpt_updates = self.core.updates
         self.stop_requested = False
+        every = cfg.train.eval_every_epochs
+        if cfg.train.eval_every_episodes and every > 1:
+            self.rundir.log(f"evaluating epochs {every}, {2 * every}, ... (train.eval_every_epochs = {every}); "
+                            "the others are not requested (events.jsonl: eval_skipped, not_requested)", echo=echo)
 
     # ------------------------------------------------------------- parameters
     def publish(self, force: bool = False, stop: bool = False) -> None:
@@ -114,8 +269,9 @@ class Learner:
             return
         msg = self._params_message(stop)
         self.transport.publish(msg, channel="actors")
-        if stop:  # the evaluator listens on its own channel
-            self.transport.publish(msg, channel="evaluator")
+        if stop:  # each evaluator listens on its own channel
+            for eid in self.evals.ids:
+                self.transport.publish(msg, channel=self.evals.channel(eid))
         self._published_version, self._published_at = self.core.updates, now
 
     def _params_message(self, stop: bool) -> Message:
@@ -125,21 +281,41 @@ class Learner:
                 "learner": self.incarnation}
         return Message("params", self.run_id, 0, self.core.updates, meta=meta, arrays=state_to_arrays(self.core.model))
 
-    def request_eval(self, new_epoch: bool = False) -> None:
-        """Send the evaluator the parameters of the epoch that just ended (new_epoch), or send the
-        pending request again if no result for it has come back within EVAL_REPEAT_SECONDS. The
-        evaluator takes the newest request it holds, so when it falls behind it skips epochs."""
-        now = time.monotonic()
+    def request_eval(self, new_epoch: bool = False, now: float | None = None) -> None:
+        """At the end of an epoch (new_epoch) that train.eval_every_epochs asks for, take a snapshot
+        of the parameters as they are now; then send what EvalPool says is due: a waiting request
+        to a free evaluator, on that evaluator's channel, and a request unanswered for
+        EVAL_REPEAT_SECONDS again to the evaluator it went to. Epochs not asked for, and epochs
+        superseded while every evaluator was busy, are recorded (eval_skipped) with why."""
+        now = time.monotonic() if now is None else now
         if new_epoch:
-            self._eval_request = self._params_message(stop=False)
-            self._eval_params[self.eval_epoch] = self._eval_request
-            for old in sorted(self._eval_params)[:-self.KEEP_EVAL_PARAMS]:
-                del self._eval_params[old]
-        elif (self._eval_request is None or self.eval_answered >= self.eval_epoch
-              or now - self._eval_requested_at < self.EVAL_REPEAT_SECONDS):
-            return
-        self.transport.publish(self._eval_request, channel="evaluator")
-        self._eval_requested_at = now
+            if self.eval_epoch % self.cfg.train.eval_every_epochs:
+                self._eval_not_done(self.eval_epoch, "not_requested")
+            else:
+                superseded = self.evals.submit(self.eval_epoch, self._params_message(stop=False))
+                if superseded is not None:
+                    down = len(self.evals.down) == len(self.evals.ids)
+                    self._eval_not_done(superseded, "evaluators_down" if down else "evaluators_busy",
+                                        superseded_by=self.eval_epoch)
+        for eid, request in self.evals.due(now):
+            self.transport.publish(request, channel=self.evals.channel(eid))
+
+    def _eval_not_done(self, epoch: int, why: str, **fields: Any) -> None:
+        self.eval_skipped[why] += 1
+        self.rundir.event("eval_skipped", epoch=epoch, why=why, **fields, time_s=round(self.elapsed, 2))
+        if why != "not_requested":  # by design, every epoch but each k-th: the event is enough
+            n = len(self.evals.ids)
+            self.rundir.log(f"epoch {epoch} is not evaluated: {'the' if n > 1 else 'the one'} evaluator"
+                            f"{'s were' if n > 1 else ' was'} {why.removeprefix('evaluators_')} when epoch "
+                            f"{fields.get('superseded_by')} ended (train.evaluators = {n})", echo=False)
+
+    def evaluator_lost(self, eid: int, down: bool = False) -> None:
+        """The supervisor's word that evaluator `eid`'s process is gone (restarted, or left `down`):
+        the epoch it was evaluating goes to the next free evaluator."""
+        epoch = self.evals.lost(eid, down)
+        if epoch is not None:
+            self.rundir.log(f"epoch {epoch}, which evaluator {evaluator_index(eid)} had, goes to the next free "
+                            "evaluator", echo=False)
 
     # ------------------------------------------------------------- messages
     def handle(self, msg: Message) -> None:
@@ -154,6 +330,11 @@ class Learner:
             # transit (or dropped undecodable by the transport), which should never happen
             self.seq_gaps += seq[1] - prev[1] - 1
         self._last_seq[msg.actor_id] = seq
+        if evaluator_index(msg.actor_id) is not None:
+            lost = self.evals.seen(msg.actor_id, seq[0])
+            if lost is not None:
+                self.rundir.log(f"evaluator {evaluator_index(msg.actor_id)} is a new process: epoch {lost}, which the "
+                                "old one had, goes to the next free evaluator", echo=False)
         if msg.kind == self.algo.message_kind:
             self.last_work[msg.actor_id] = self.last_seen[msg.actor_id]
             self.steps += int(msg.meta.get("steps", 0))
@@ -198,21 +379,35 @@ class Learner:
             self.request_eval(new_epoch=True)
 
     def _on_eval(self, msg: Message) -> None:
+        """An evaluator's rows for one epoch. Results may come in any order (several evaluators, a
+        re-assigned request): the history stays sorted by epoch, best.pt is decided by value, then by
+        the earlier epoch, and a second answer for one epoch is dropped, never recorded twice."""
+        epoch = int(msg.meta.get("epoch") or 0)
+        sent = self.evals.result(msg.actor_id, epoch)
+        if sent is None:
+            self._drop("eval_not_in_flight", msg)
+            return
         rows = msg.meta.get("rows", [])
+        index = evaluator_index(msg.actor_id)
+        extra: dict[str, Any] = {}  # columns that exist only when they say something (k = 1, N = 1: as before)
+        if len(self.evals.ids) > 1:
+            extra["evaluator"] = index
+        if self.cfg.train.eval_every_epochs > 1:
+            extra["eval_every_epochs"] = self.cfg.train.eval_every_epochs
         time_s = round(self.elapsed, 2)
         for r in rows:  # time_s: the run's wall-clock when these parameters were published (learning speed)
             time_s = r.pop("params_elapsed_s", round(self.elapsed, 2))
             self.rundir.append_row("eval", {"time_s": time_s,
-                                            "eval_seconds": round(float(msg.meta.get("seconds", 0.0)), 2), **r})
-        self.eval_answered = max(self.eval_answered, int(msg.meta.get("epoch") or 0))
+                                            "eval_seconds": round(float(msg.meta.get("seconds", 0.0)), 2), **r, **extra})
         if rows:
             summary = {"epoch": msg.meta.get("epoch"), "param_version": msg.param_version,
                        **{k: _mean_of(rows, k) for k in SUMMARY}}
-            self.eval_history.append(summary)
-            self.rundir.event("eval", **summary, episodes=len(rows), time_s=time_s)
-            new_best = self._keep_if_best(summary, len(rows))
+            bisect.insort(self.eval_history, summary, key=lambda h: int(h.get("epoch") or 0))
+            self.rundir.event("eval", **summary, episodes=len(rows), evaluator=index, time_s=time_s)
+            new_best = self._keep_if_best(summary, len(rows), sent)
             delay = f", delay {summary['mean_delay']:.2f} s" if summary["mean_delay"] != "" else ""
-            self.rundir.log(f"eval epoch {summary['epoch']} (params v{msg.param_version}): waiting "
+            by = f", evaluator {index}" if len(self.evals.ids) > 1 else ""
+            self.rundir.log(f"eval epoch {summary['epoch']} (params v{msg.param_version}{by}): waiting "
                             f"{summary['mean_waiting_time']:.2f} s, queue {summary['mean_queue']:.2f}{delay}, "
                             f"reward {summary['mean_reward']:.3f}{' (best so far: checkpoints/best.pt)' if new_best else ''}",
                             echo=self.echo and self._eval_echo_due())
@@ -226,22 +421,25 @@ class Learner:
         self._last_eval_echo = now
         return True
 
-    def _keep_if_best(self, summary: dict[str, Any], n_episodes: int) -> bool:
-        """Save the evaluated parameters as checkpoints/best.pt when their train.best_metric beats
-        every earlier epoch's. These are the parameters the evaluator ran, not the learner's newer
-        ones, so best.pt is the policy that scored. It was chosen on the evaluation seeds: judge it
-        on others (evaluate's default seeds start past them)."""
+    def _keep_if_best(self, summary: dict[str, Any], n_episodes: int, sent: Message) -> bool:
+        """Save the evaluated parameters (`sent`: the request the evaluator ran) as
+        checkpoints/best.pt when their train.best_metric beats every other evaluated epoch's, the
+        earlier epoch winning a tie: the same choice whatever order the results arrive in. These are
+        the parameters the evaluator ran, not the learner's newer ones, so best.pt is the policy that
+        scored. It was chosen on the evaluation seeds: judge it on others (evaluate's default seeds
+        start past them)."""
         metric = self.cfg.train.best_metric
         value = summary.get(metric, "")
-        sent = self._eval_params.get(int(summary.get("epoch") or 0))
-        if value == "" or sent is None:
+        epoch = int(summary.get("epoch") or 0)
+        if value == "":
             return False
         if self.best.get("metric") == metric:
-            best = self.best["value"]
-            if not ((value > best) if metric in HIGHER_IS_BETTER else (value < best)):
+            best, best_epoch = self.best["value"], int(self.best.get("epoch") or 0)
+            better = (value > best) if metric in HIGHER_IS_BETTER else (value < best)
+            if not (better or (value == best and epoch < best_epoch)):
                 return False
         model = {k: torch.from_numpy(np.array(v, copy=True)) for k, v in sent.arrays.items()}
-        self.best = {"epoch": int(summary["epoch"]), "metric": metric, "value": float(value),
+        self.best = {"epoch": epoch, "metric": metric, "value": float(value),
                      "episodes": n_episodes, "param_version": sent.param_version,
                      "steps": int(sent.meta.get("steps", 0)), "time_s": float(sent.meta.get("elapsed_s", 0.0))}
         self.rundir.save_best({"model": model, "config": self.cfg.to_toml(), "run_id": self.run_id, "best": self.best,
@@ -309,7 +507,9 @@ class Learner:
         unit = {"mean_delay": " s", "mean_waiting_time": " s"}.get(metric, "")
         best = (f"; best {self.best['value']:.2f}{unit} at epoch {self.best['epoch']}"
                 if self.best.get("metric") == metric else "")
-        return f"eval {name} {last[metric]:.2f}{unit} (epoch {last['epoch']}{best})"
+        busy = self.eval_skipped["evaluators_busy"] + self.eval_skipped["evaluators_down"]
+        skipped = f"; {busy} epoch{'s' if busy > 1 else ''} skipped, evaluators busy" if busy else ""
+        return f"eval {name} {last[metric]:.2f}{unit} (epoch {last['epoch']}{best}){skipped}"
 
     def _maybe_log(self, force: bool = False) -> None:
         now = time.monotonic()
@@ -410,7 +610,7 @@ class Learner:
             time.sleep(0.05)
         self.rundir.event("done", steps=self.steps, episodes=self.episodes, updates=self.core.updates,
                           seconds=round(self.elapsed, 2), dropped=dict(self.dropped), seq_gaps=self.seq_gaps,
-                          time_s=round(self.elapsed, 2))
+                          eval_unanswered=sorted(self.evals.requests), time_s=round(self.elapsed, 2))
         self.rundir.log(f"done: {self.steps} steps, {self.episodes} episodes, {self.core.updates} updates in "
                         f"{self.elapsed:.1f} s; dropped {dict(self.dropped) or 'none'}; "
                         f"messages missing in sequence {self.seq_gaps}", echo=self.echo)

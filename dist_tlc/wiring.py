@@ -2,11 +2,11 @@
 
 The graph, edge by edge:
   actor i  --gradients | transitions, episode reports, heartbeats-->  learner   (PUSH -> PULL)
-  learner  --parameters (version, eval request, stop)-->  actors, evaluator     (PUB -> SUB)
-  evaluator --evaluation rows-->  learner                                       (PUSH -> PULL)
+  learner  --parameters (version, eval request, stop)-->  actors, evaluators    (PUB -> SUB)
+  evaluator k --evaluation rows-->  learner                                     (PUSH -> PULL)
   learner  --> run directory (config, metrics.csv, episodes.csv, eval.csv, checkpoints, log)
 `run_debug` is literally the same objects on one loop over an in-process transport that still
-encodes and decodes every message; `run_distributed` puts each actor (and the evaluator) in its
+encodes and decodes every message; `run_distributed` puts each actor (and each evaluator) in its
 own spawned process with its own libsumo, and supervises them from the learner's process.
 """
 from __future__ import annotations
@@ -30,14 +30,14 @@ from .actor import Actor, EpisodeRunner, train_seed
 from .algos import get_algo
 from .config import Config, from_dict, merge_for_resume
 from .evaluator import Evaluator
-from .events import EVALUATOR_ID, LEARNER_PROCESS, process_name
+from .events import EVALUATOR_ID, LEARNER_PROCESS, evaluator_id, evaluator_index, process_name
 from .host import code_version
 from .learner import Learner, resolve_device
 from .algos.core import Signals
 from .policy import build_policy, network_spec
 from .rundir import RunDir
 from .transport import ActorEndpoint, ClientKeys, InProcHub, LearnerEndpoint, ServerKeys
-from .transport.messages import ActorTransport, LearnerTransport
+from .transport.messages import ActorTransport, LearnerTransport, evaluator_channel
 
 # ----------------------------------------------------------------- builders
 def make_env(cfg: Config):
@@ -64,13 +64,13 @@ def make_actor(cfg: Config, actor_id: int, transport: ActorTransport, run_id: st
 
 
 def make_learner(cfg: Config, transport: LearnerTransport, rundir: RunDir, run_id: str,
-                 resume: dict[str, Any] | None = None, echo: bool = True) -> Learner:
+                 resume: dict[str, Any] | None = None, echo: bool = True, evaluators: int | None = None) -> Learner:
     algo = get_algo(cfg.train.algo)
     observation, mask = network_spec(cfg)  # from the network file: the learner starts no simulation
     signals = Signals(observation, mask)
     model = build_policy(cfg, observation.shape, signals.n_actions, signals.n_agents)
     core = algo.make_learner_core(cfg, model, signals, resolve_device(cfg.train.device))
-    return Learner(cfg, algo, core, transport, rundir, run_id, resume=resume, echo=echo)
+    return Learner(cfg, algo, core, transport, rundir, run_id, resume=resume, echo=echo, evaluators=evaluators)
 
 
 def _seed_everything(seed: int) -> None:
@@ -94,6 +94,9 @@ def run_debug(cfg: Config, rundir: RunDir, resume: dict[str, Any] | None = None,
                               actor.runner.env, hub.actor_side(EVALUATOR_ID, channel="evaluator"), run_id,
                               env_free=lambda: actor.runner.at_boundary, last_epoch=learner.eval_epoch)
     rundir.log(f"debug run {run_id}: {cfg.train.algo}, one actor, in-process transport", echo=echo)
+    if evaluator is not None and cfg.train.evaluators > 1:
+        rundir.log(f"train.evaluators = {cfg.train.evaluators} applies to distributed runs; debug mode has one "
+                   "in-process evaluator", echo=echo)
     rundir.event("start", run_id=run_id, algo=cfg.train.algo, mode="debug", workers=1, code=code_version())
     learner.publish(force=True)
     try:
@@ -190,25 +193,29 @@ def actor_main(cfg_text: str, actor_id: int, data_address: str, param_address: s
             transport.close()
 
 
-def evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id: str, last_epoch: int,
+def evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id: str, index: int,
                    keys_dir: str, parent_pid: int, error_path: str = "") -> None:
+    """Entry point of evaluator `index` (0 .. train.evaluators - 1): its id is evaluator_id(index),
+    and it hears only the requests on its own channel (evaluator_channel(index))."""
     with _last_error_to(error_path):
-        _evaluator_main(cfg_text, data_address, param_address, run_id, last_epoch, keys_dir, parent_pid)
+        _evaluator_main(cfg_text, data_address, param_address, run_id, index, keys_dir, parent_pid)
 
 
-def _evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id: str, last_epoch: int,
+def _evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id: str, index: int,
                     keys_dir: str, parent_pid: int) -> None:
-    _name_process(process_name(EVALUATOR_ID))
+    _name_process(process_name(evaluator_id(index)))
     _keep_freed_memory()
     torch.set_num_threads(1)
     cfg = _config_from_text(cfg_text)
     curve = ClientKeys.load(keys_dir) if keys_dir else None
-    transport = ActorEndpoint(run_id, data_address, param_address, curve=curve, channel="evaluator")
+    transport = ActorEndpoint(run_id, data_address, param_address, curve=curve, channel=evaluator_channel(index))
     env = make_env(cfg)
     signals = env_signals(env)
     model = build_policy(cfg, signals.observation.shape, signals.n_actions, signals.n_agents)
     try:
-        Evaluator(cfg, model, env, transport, run_id, last_epoch=last_epoch).run(
+        # no floor (last_epoch 0): the learner sends a restarted evaluator only what it assigns it,
+        # which may be an epoch older than others already answered (a re-assigned request)
+        Evaluator(cfg, model, env, transport, run_id, evaluator_id=evaluator_id(index)).run(
             should_stop=lambda: not _parent_alive(parent_pid))
     except KeyboardInterrupt:
         pass
@@ -255,11 +262,13 @@ class Supervisor:
     def start(self, actor_id: int) -> None:
         self.errors_dir.mkdir(parents=True, exist_ok=True)
         self.error_path(actor_id).unlink(missing_ok=True)
-        if actor_id == EVALUATOR_ID:
-            # last answered epoch, not the newest: a restarted evaluator picks up a pending request
+        index = evaluator_index(actor_id)
+        if index is not None:
+            # a restarted evaluator gets no floor: the learner re-sends or re-assigns what it held
             args = (self.text, self.endpoint.data_address, self.endpoint.param_address, self.learner.run_id,
-                    self.learner.eval_answered, self.keys_dir, os.getpid(), str(self.error_path(actor_id)))
-            proc = self.ctx.Process(target=evaluator_main, args=args, name="dist_tlc-evaluator", daemon=True)
+                    index, self.keys_dir, os.getpid(), str(self.error_path(actor_id)))
+            proc = self.ctx.Process(target=evaluator_main, args=args, daemon=True,
+                                    name="dist_tlc-evaluator" + (f"-{index}" if index else ""))
         else:
             args = (self.text, actor_id, self.endpoint.data_address, self.endpoint.param_address,
                     self.learner.run_id, self.learner.actor_episodes.get(actor_id, 0), self.workers,
@@ -274,7 +283,8 @@ class Supervisor:
         for i in range(self.workers):
             self.start(i)
         if self.cfg.train.eval_every_episodes:
-            self.start(EVALUATOR_ID)
+            for eid in self.learner.evals.ids:  # train.evaluators of them: ids -1, -2, ...
+                self.start(eid)
 
     def check(self) -> None:
         now = time.monotonic()
@@ -294,11 +304,13 @@ class Supervisor:
                 proc.kill()
                 proc.join(5)
             error = self.last_error(actor_id)
-            name = "evaluator" if actor_id == EVALUATOR_ID else f"actor {actor_id}"
+            index = evaluator_index(actor_id)
+            many = len(self.learner.evals.ids) > 1
+            name = f"actor {actor_id}" if index is None else f"evaluator {index}" if many else "evaluator"
             rd = self.learner.rundir
             fields = dict(process=process_name(actor_id), actor_id=actor_id, why=why, exit_code=exit_code,
                           last_error=error, time_s=round(self.learner.elapsed, 2))
-            if actor_id != EVALUATOR_ID:
+            if index is None:
                 worked = self.learner.last_work.get(actor_id, 0.0) >= self.started_at[actor_id]
                 self.failed_starts[actor_id] = 0 if worked else self.failed_starts.get(actor_id, 0) + 1
                 n = self.failed_starts[actor_id]
@@ -315,18 +327,22 @@ class Supervisor:
                        f"{t.restart_window_seconds:.0f} s, leaving it down; training goes on without it")
                 rd.event("gave_up", **fields, restarts_in_window=len(recent))
                 del self.procs[actor_id]
+                if index is not None:  # what it was evaluating goes to another evaluator, and nothing more to it
+                    self.learner.evaluator_lost(actor_id, down=True)
                 continue
             self.restarts[actor_id] = recent + [now]
             rd.log(f"{said}; restarting it under the same id ({len(recent) + 1} restarts "
                    f"in the last {t.restart_window_seconds:.0f} s)")
             rd.event("restart", **fields, restarts_in_window=len(recent) + 1)
+            if index is not None:  # before the new process is heard from: its first word is a fresh start
+                self.learner.evaluator_lost(actor_id)
             self.start(actor_id)
         if self.learner.steps == 0 and now - self._t0 > t.startup_timeout_seconds:
             errors = [f"actor {i}: {e}" for i in range(self.workers) if (e := self.last_error(i))]
             self.failure = (f"no decision from any actor in the first {t.startup_timeout_seconds:.0f} s "
                             f"(transport.startup_timeout_seconds); the run cannot make progress"
                             + (f". Last errors: {'; '.join(errors)}" if errors else ""))
-        elif not any(i != EVALUATOR_ID for i in self.procs) and self.learner.steps == 0:
+        elif not any(evaluator_index(i) is None for i in self.procs) and self.learner.steps == 0:
             self.failure = "every actor is down and none made a decision; the run cannot make progress"
 
     def stop(self, grace_s: float = 10.0) -> None:

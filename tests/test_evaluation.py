@@ -2,6 +2,7 @@
 own channel, repeats it until answered, and actors never receive it."""
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -43,16 +44,15 @@ def test_one_snapshot_per_epoch_on_the_evaluator_channel(tmp_path):
             p.add_(1.0)
     learner.request_eval()
     assert evaluator.poll_params() is None  # ...and does not repeat the request at once
-    learner._eval_requested_at -= learner.EVAL_REPEAT_SECONDS + 0.1
-    again = learner.request_eval() or evaluator.poll_params()
+    later = time.monotonic() + learner.EVAL_REPEAT_SECONDS + 0.1
+    again = learner.request_eval(now=later) or evaluator.poll_params()
     assert again is not None and again.meta["eval_epoch"] == 1
     for k, v in snapshot.items():  # the same snapshot: parameters as they were when the epoch ended
         np.testing.assert_array_equal(again.arrays[k], v)
 
     learner.handle(Message("eval", "run-x", EVALUATOR_ID, request.param_version,
                            meta={"seq": 1, "incarnation": 5, "epoch": 1, "rows": []}))
-    learner._eval_requested_at -= learner.EVAL_REPEAT_SECONDS + 0.1
-    learner.request_eval()
+    learner.request_eval(now=later + learner.EVAL_REPEAT_SECONDS + 0.1)
     assert evaluator.poll_params() is None  # answered: no more repeats
     learner.finish()
     assert evaluator.poll_params().meta["stop"]  # the stop broadcast reaches the evaluator too
@@ -65,6 +65,5 @@ def test_no_evaluation_no_requests(tmp_path):
     evaluator = hub.actor_side(EVALUATOR_ID, channel="evaluator")
     for seq in range(1, 30):
         learner.handle(_episode(seq))
-    learner._eval_requested_at -= 100
-    learner.request_eval()
+    learner.request_eval(now=time.monotonic() + 100)
     assert evaluator.poll_params() is None

@@ -121,11 +121,7 @@ def load_run(path: str | Path) -> Run:
     if short:
         notes.append(f"epochs {_ranges(short)} have a number of evaluation episodes other than "
                      f"train.eval_episodes = {cfg.train.eval_episodes}")
-    every = cfg.train.eval_every_episodes
-    skipped = sorted(set(range(1, epochs[-1].epoch + 1)) - {e.epoch for e in epochs})
-    if skipped:
-        notes.append(f"{len(skipped)} epoch(s) never evaluated (the evaluator skips to the newest when it falls "
-                     f"behind): {_ranges(skipped)}")
+    notes += evaluation_gaps(cfg, [e.epoch for e in epochs])
     bad = gridlock_signs(rows)
     if bad:
         where = sorted({int(e) for e in (_num(r.get("epoch")) for r in bad) if e is not None})
@@ -133,6 +129,27 @@ def load_run(path: str | Path) -> Run:
                      f"one vehicle never inserted, or a teleport), epochs {_ranges(where)}")
     total_s, total_steps = _totals(p, epochs)
     return Run(p, cfg, run_label(cfg), epochs, source, total_s, total_steps, notes, rows)
+
+
+def evaluation_gaps(cfg: Config, evaluated: Iterable[int]) -> list[str]:
+    """Notes on the epochs up to the last evaluated one that have no rows in eval.csv. Only
+    multiples of train.eval_every_epochs were requested; a gap among them is an epoch skipped
+    because every evaluator was busy when a newer one ended (events.jsonl: eval_skipped). The
+    epochs in between were never requested, by design, and are no gap in the learning curve."""
+    done = set(evaluated)
+    if not done:
+        return []
+    every = cfg.train.eval_every_epochs
+    requested = range(every, max(done) + 1, every)
+    skipped = [e for e in requested if e not in done]
+    notes = []
+    if every > 1:
+        notes.append(f"only epochs {every}, {2 * every}, ... were requested (train.eval_every_epochs = {every}); "
+                     f"the {max(done) - len(requested)} epochs in between are not evaluated, by design")
+    if skipped:
+        notes.append(f"{len(skipped)} requested epoch(s) never evaluated (skipped: every evaluator was busy when a "
+                     f"newer epoch ended, train.evaluators = {cfg.train.evaluators}): {_ranges(skipped)}")
+    return notes
 
 
 def _num(value: Any) -> float | None:

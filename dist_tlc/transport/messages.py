@@ -15,18 +15,34 @@ from typing import Any, Collection, Protocol, Sequence
 import numpy as np
 
 PROTOCOL_VERSION = 2  # 2: parameter broadcasts travel under a channel topic (CHANNEL_TOPICS)
-# Parameter broadcasts go to one of two channels. Actors need every version; the evaluator needs
-# one snapshot per epoch. A ZeroMQ PUB filters by topic on the sending side, so the evaluator
-# no longer receives (and copies, and queues) the ~20 broadcasts a second meant for actors.
-CHANNEL_TOPICS = {"actors": b"dtlc.p", "evaluator": b"dtlc.e"}  # neither is a prefix of the other
+# Parameter broadcasts go to channels. Actors need every version; an evaluator needs the one
+# snapshot per epoch the learner hands it. A ZeroMQ PUB filters by topic on the sending side, so an
+# evaluator does not receive (and copy, and queue) the ~20 broadcasts a second meant for actors,
+# nor the requests meant for the other evaluators. "evaluator" is evaluator 0's channel, and
+# "evaluator/K" evaluator K's (K >= 1; train.evaluators). SUB topics match by prefix, so every
+# topic ends in a delimiter: b"dtlc.e1." is no prefix of b"dtlc.e10.", nor b"dtlc.p" of any of them.
+CHANNEL_TOPICS = {"actors": b"dtlc.p", "evaluator": b"dtlc.e0."}
+_EVALUATOR_TOPIC = b"dtlc.e%d."
+
+
+def evaluator_channel(index: int) -> str:
+    """The broadcast channel of evaluator `index` (0, 1, ...): its own, so no two get one request."""
+    if index < 0:
+        raise ValueError(f"evaluator index {index} < 0")
+    return "evaluator" if index == 0 else f"evaluator/{index}"
 
 
 def channel_topic(channel: str) -> bytes:
     """The ZeroMQ topic of a broadcast channel; a clear error for an unknown one."""
-    try:
+    if channel in CHANNEL_TOPICS:
         return CHANNEL_TOPICS[channel]
-    except KeyError:
-        raise ValueError(f"unknown channel {channel!r}; expected one of {sorted(CHANNEL_TOPICS)}") from None
+    name, sep, index = channel.partition("/")
+    # one spelling per topic ("evaluator", not "evaluator/0"; no leading zeros): the in-process
+    # transport matches channels by name, zmq by topic, and the two must agree
+    if name == "evaluator" and sep and index.isdigit() and index.isascii() and index[0] != "0":
+        return _EVALUATOR_TOPIC % int(index)
+    raise ValueError(f"unknown channel {channel!r}; expected one of {sorted(CHANNEL_TOPICS)} "
+                     f"or 'evaluator/K' for evaluator K >= 1")
 KINDS = frozenset({"gradients", "transitions", "params", "heartbeat", "episode", "eval"})
 DTYPES = frozenset({"uint8", "int8", "int32", "int64", "float16", "float32", "float64", "bool"})
 MAX_ARRAY_BYTES = 2**31  # one array may declare at most 2 GiB; stops a header from forcing huge allocations
