@@ -241,6 +241,7 @@ class TransportConfig:
     pause_after_seconds: float = doc("an actor that has heard no parameters this long stops acting and waits for the learner to come back (it re-publishes every second)", 10.0)
     learner_timeout_seconds: float = doc("an actor that has heard no parameters this long assumes the learner is gone and exits", 120.0)
     startup_timeout_seconds: float = doc("the run fails (exit status 1) if no actor has made a decision this long after the start", 300.0)
+    forwarder: bool = doc("actors started with --connect share one parameter subscription per host (an XSUB/XPUB forwarder): the learner sends each broadcast once per host instead of once per actor", True)
 
     def validate(self) -> None:
         _range("transport.data_port", self.data_port, 0, 65535)

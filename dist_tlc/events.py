@@ -16,6 +16,7 @@ Every event has "event" (its kind), "wall" (Unix time) and, where the learner kn
                 every evaluator was left down), [superseded_by]
     best        epoch, metric, value, episodes, param_version, steps, time_s  (checkpoints/best.pt replaced)
     checkpoint  updates, steps, file
+    param_peers n       (peers holding the parameter broadcast now: local actors, the evaluator, one per forwarder host)
     done        steps, episodes, updates, seconds, dropped {reason: n}, seq_gaps,
                 eval_unanswered (requested epochs still being evaluated, or waiting, at the end)
 

@@ -36,7 +36,7 @@ from .learner import Learner, resolve_device
 from .algos.core import Signals
 from .policy import build_policy, network_spec
 from .rundir import RunDir
-from .transport import ActorEndpoint, ClientKeys, InProcHub, LearnerEndpoint, ServerKeys
+from .transport import ActorEndpoint, ClientKeys, InProcHub, LearnerEndpoint, ParamForwarder, ServerKeys
 from .transport.messages import ActorTransport, LearnerTransport, evaluator_channel
 
 # ----------------------------------------------------------------- builders
@@ -85,7 +85,7 @@ def run_debug(cfg: Config, rundir: RunDir, resume: dict[str, Any] | None = None,
     _seed_everything(cfg.train.seed)
     run_id = resume["run_id"] if resume else uuid.uuid4().hex[:12]
     hub = InProcHub(run_id)
-    learner = make_learner(cfg, hub.learner_side(), rundir, run_id, resume, echo)
+    learner = make_learner(cfg, hub.learner_side(), rundir, run_id, resume, echo, evaluators=1)  # one, in-process
     actor = make_actor(cfg, 0, hub.actor_side(0), run_id, learner.actor_episodes.get(0, 0), n_actors=1)
     evaluator = None
     if cfg.train.eval_every_episodes:
@@ -172,8 +172,12 @@ def _last_error_to(path: str) -> Iterator[None]:
 
 
 def actor_main(cfg_text: str, actor_id: int, data_address: str, param_address: str, run_id: str | None,
-               first_episode: int, n_actors: int, keys_dir: str, parent_pid: int, error_path: str = "") -> None:
-    """Entry point of an actor process (spawned locally, or started on another host via --connect)."""
+               first_episode: int, n_actors: int, keys_dir: str, parent_pid: int, error_path: str = "",
+               params_via_forwarder: bool = False) -> None:
+    """Entry point of an actor process (spawned locally, or started on another host via --connect).
+
+    params_via_forwarder: param_address is this host's ParamForwarder on loopback (no CURVE there;
+    the forwarder holds the host's one encrypted subscription to the learner)."""
     _name_process(process_name(actor_id))
     _keep_freed_memory()
     logging.basicConfig(level=logging.WARNING, format="[%(asctime)s] %(message)s", datefmt="%H:%M:%S")
@@ -182,7 +186,8 @@ def actor_main(cfg_text: str, actor_id: int, data_address: str, param_address: s
         cfg = _config_from_text(cfg_text)
         _seed_everything(cfg.train.seed * 1000 + actor_id)
         curve = ClientKeys.load(keys_dir) if keys_dir else None
-        transport = ActorEndpoint(run_id, data_address, param_address, curve=curve)
+        transport = ActorEndpoint(run_id, data_address, param_address, curve=curve,
+                                  param_curve=None if params_via_forwarder else True)
         actor = make_actor(cfg, actor_id, transport, run_id, first_episode, n_actors=n_actors)
         try:
             actor.run(should_stop=(lambda: not _parent_alive(parent_pid)) if parent_pid else (lambda: False))
@@ -376,10 +381,14 @@ def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: dict[str,
     learner.publish(force=True)
     sup.start_all()
     learner.supervisor = sup  # type: ignore[attr-defined]
+    peers = 0
     try:
         with learner.finishing():
             while learner.step(timeout_ms=20):
                 sup.check()
+                if endpoint.param_peers() != peers:  # what one broadcast costs: a send per peer
+                    peers = endpoint.param_peers()
+                    rundir.event("param_peers", n=peers, time_s=round(learner.elapsed, 2))
                 if sup.failure:
                     learner.fail(sup.failure)
                     break
@@ -395,22 +404,48 @@ def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: dict[str,
     return learner
 
 
-def run_remote_actors(cfg: Config, connect: str, workers: int, first_id: int = 0, param_port: int = 0) -> None:
-    """Actors on this host for a learner elsewhere: `--connect tcp://HOST:PORT` (params on PORT+1)."""
+def run_remote_actors(cfg: Config, connect: str, workers: int, first_id: int = 0, param_port: int = 0,
+                      total_actors: int = 0) -> None:
+    """Actors on this host for a learner elsewhere: `--connect tcp://HOST:PORT` (params on PORT+1).
+
+    total_actors: the run's actors on every host, so that Ape-X's epsilon ladder is the same one
+    on every host (0: first_id + workers, right for the host with the highest ids)."""
     host, _, port = connect.rpartition(":")
     if not host.startswith("tcp://") or not port.isdigit():
         raise ValueError(f"--connect {connect!r}: expected tcp://HOST:PORT of the learner's data port")
+    if first_id < 0 or workers < 1:
+        raise ValueError(f"--actor-id-offset {first_id} / --workers {workers}: need an offset >= 0 and >= 1 worker")
+    if total_actors and total_actors < first_id + workers:
+        raise ValueError(f"--total-actors {total_actors} is less than --actor-id-offset {first_id} + --workers "
+                         f"{workers}: the run's actor ids must fit in it")
+    n_actors = total_actors or max(cfg.train.workers, first_id + workers)
     param_address = f"{host}:{param_port or cfg.transport.param_port or int(port) + 1}"
+    forwarder = None
+    if cfg.transport.forwarder:  # this host's one subscription; the actors subscribe to it on loopback
+        keys = ClientKeys.load(cfg.transport.keys_dir) if cfg.transport.keys_dir else None
+        forwarder = ParamForwarder(param_address, curve=keys)
+        print(f"[{time.strftime('%H:%M:%S')}] {workers} actors here share one parameter stream from "
+              f"{param_address} (forwarder on {forwarder.address})", file=sys.stderr, flush=True)
     ctx = mp.get_context("spawn")
     text = cfg.to_toml()
-    procs = [ctx.Process(target=actor_main, args=(text, first_id + i, connect, param_address, None, 0,
-                                                  max(cfg.train.workers, first_id + workers),
-                                                  cfg.transport.keys_dir, 0), name=f"dist_tlc-actor-{first_id + i}")
+    procs = [ctx.Process(target=actor_main, args=(text, first_id + i, connect,
+                                                  forwarder.address if forwarder else param_address, None, 0,
+                                                  n_actors,
+                                                  cfg.transport.keys_dir, 0, "", forwarder is not None),
+                         name=f"dist_tlc-actor-{first_id + i}")
              for i in range(workers)]
-    for p in procs:
-        p.start()
-    for p in procs:
-        p.join()
+    try:
+        for p in procs:
+            p.start()
+        for p in procs:
+            p.join()
+    finally:
+        for p in procs:  # Ctrl-C reaches the actors too: give them a moment to send their last messages
+            p.join(5)
+            if p.is_alive():
+                p.kill()
+        if forwarder is not None:
+            forwarder.close()
 
 
 def open_run(cfg: Config, run_dir: str | Path | None, resume: str | Path | None) -> tuple[Config, RunDir, dict | None]:

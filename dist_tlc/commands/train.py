@@ -36,6 +36,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint")
     ap.add_argument("--connect", metavar="tcp://HOST:PORT", help="start only actors, for the learner at HOST:PORT")
     ap.add_argument("--actor-id-offset", type=int, default=0, help="with --connect: id of the first actor here")
+    ap.add_argument("--total-actors", type=int, default=0,
+                    help="with --connect: actors of the whole run on all hosts, for Ape-X's epsilon ladder "
+                         "(default: actor-id-offset + workers)")
     ap.add_argument("--insecure", action="store_true", help="allow a non-loopback bind without CURVE keys")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help="override a config key")
     ap.add_argument("--help-config", action="store_true", help="list every config key with its default and meaning")
@@ -57,7 +60,8 @@ def main(argv: list[str] | None = None) -> int:
         cfg = load_config(config_path, overrides)
         from dist_tlc import wiring
         if args.connect:
-            wiring.run_remote_actors(cfg, args.connect, cfg.train.workers, args.actor_id_offset)
+            wiring.run_remote_actors(cfg, args.connect, cfg.train.workers, args.actor_id_offset,
+                                     total_actors=args.total_actors)
             return 0
         cfg, rundir, resume = wiring.open_run(cfg, args.run_dir, args.resume)
         if args.debug:

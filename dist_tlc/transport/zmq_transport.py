@@ -1,4 +1,5 @@
-"""ZeroMQ endpoints. Actors PUSH data to the learner's PULL; the learner PUBlishes params to SUBs.
+"""ZeroMQ endpoints. Actors PUSH data to the learner's PULL; the learner PUBlishes params to SUBs,
+directly or, for a host of actors, through one ParamForwarder (XSUB/XPUB) that the host's actors share.
 
 The learner binds and actors connect, so actors can start, die and restart in any order.
 """
@@ -7,11 +8,13 @@ from __future__ import annotations
 import collections
 import logging
 import socket
+import threading
 import time
 from typing import Any
 
 import zmq
 from zmq.auth.thread import ThreadAuthenticator
+from zmq.utils.monitor import recv_monitor_message
 
 from .messages import FINITE_KINDS, MAX_ARRAY_BYTES, Message, channel_topic, decode_or_drop, encode
 from .security import ClientKeys, ServerKeys
@@ -93,6 +96,7 @@ class LearnerEndpoint:
         self._ctx = zmq.Context()  # own context: close() can terminate it without touching others
         self._auth: ThreadAuthenticator | None = None
         self._pull = self._pub = None
+        self._pub_monitor: zmq.Socket | None = None
         bind_host = "127.0.0.1" if host == "localhost" else host  # libzmq binds interfaces, not names
         try:
             if curve is not None:  # ZAP handler must run before the first peer handshakes
@@ -103,6 +107,10 @@ class LearnerEndpoint:
             self._pull.setsockopt(zmq.RCVHWM, DATA_HWM)
             self._pub = self._socket(zmq.PUB, bind_host, curve)
             self._pub.setsockopt(zmq.SNDHWM, PARAM_HWM)  # a slow actor misses versions, never stalls us
+            # who holds a parameter subscription: one per local actor and evaluator, one per host
+            # whose actors share a ParamForwarder (the bandwidth the broadcast costs us)
+            self._pub_monitor = self._pub.get_monitor_socket(zmq.EVENT_ACCEPTED | zmq.EVENT_DISCONNECTED)
+            self._param_peers: set[int] = set()
             dport = self._bind(self._pull, bind_host, data_port)
             pport = self._bind(self._pub, bind_host, param_port)
         except BaseException:
@@ -148,6 +156,26 @@ class LearnerEndpoint:
                 self.received += 1
                 return msg
 
+    def param_peers(self) -> int:
+        """How many peers hold a connection to the parameter broadcast now.
+
+        Each copy of a broadcast costs the learner one send per peer: an actor or evaluator
+        connected directly is one, and so is a whole host whose actors share a ParamForwarder. A
+        connection is counted from its TCP accept (the event that names it: its socket's file
+        descriptor) until it closes; one whose CURVE handshake fails is closed at once."""
+        if self._pub_monitor is None:
+            return 0
+        while True:
+            try:
+                event = recv_monitor_message(self._pub_monitor, zmq.NOBLOCK)
+            except zmq.Again:
+                break
+            if event["event"] == zmq.EVENT_ACCEPTED:
+                self._param_peers.add(int(event["value"]))  # value: the connection's file descriptor
+            elif event["event"] == zmq.EVENT_DISCONNECTED:
+                self._param_peers.discard(int(event["value"]))
+        return len(self._param_peers)
+
     def publish(self, msg: Message, channel: str = "actors") -> None:
         """Broadcast to the subscribers of `channel` ("actors" or "evaluator"), newest wins."""
         # copy=True although state_to_arrays already copies: with zero-copy sends pending, pyzmq's
@@ -156,6 +184,11 @@ class LearnerEndpoint:
         self._pub.send_multipart([channel_topic(channel), *encode(msg)], copy=True)
 
     def close(self) -> None:
+        if self._pub_monitor is not None:
+            if self._pub is not None:
+                self._pub.disable_monitor()
+            self._pub_monitor.close(linger=0)
+            self._pub_monitor = None
         for sock in (self._pull, self._pub):
             if sock is not None:
                 sock.close(linger=0)
@@ -183,7 +216,8 @@ class ActorEndpoint:
 
     def __init__(self, run_id: str | None, data_address: str, param_address: str,
                  curve: ClientKeys | None = None, log: logging.Logger = LOG, *,
-                 send_timeout_ms: int = 10_000, sndhwm: int = DATA_HWM, channel: str = "actors") -> None:
+                 send_timeout_ms: int = 10_000, sndhwm: int = DATA_HWM, channel: str = "actors",
+                 param_curve: ClientKeys | None | bool = True) -> None:
         self.run_id, self.log, self.data_address = run_id, log, data_address
         self._topic = channel_topic(channel)
         self.send_timeout_ms = send_timeout_ms
@@ -192,7 +226,8 @@ class ActorEndpoint:
         self._push = self._sub = None
         try:
             self._push = self._socket(zmq.PUSH, data_address, curve)
-            self._sub = self._socket(zmq.SUB, param_address, curve)
+            # param_curve True: the same keys as the data socket; None: a plain local ParamForwarder
+            self._sub = self._socket(zmq.SUB, param_address, curve if param_curve is True else param_curve or None)
             self._push.setsockopt(zmq.SNDHWM, sndhwm)  # bounds memory while the learner is down
             self._push.setsockopt(zmq.SNDTIMEO, send_timeout_ms)  # then a full queue raises, not hangs
             self._push.setsockopt(zmq.LINGER, ACTOR_LINGER_MS)
@@ -259,6 +294,72 @@ class ActorEndpoint:
             self._ctx.term()
 
     def __enter__(self) -> "ActorEndpoint":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+class ParamForwarder:
+    """One subscription to the learner's parameter broadcast, shared by every actor of a host.
+
+    Without it the learner sends each broadcast (6.5 MB for the paper's CNN, ~20 a second under
+    A3C) once per actor; with it, once per host. ZeroMQ's own pattern: an XSUB socket connects to
+    the learner's PUB (with this host's CURVE client keys, if any), an XPUB socket binds on
+    loopback for the local actors, and `zmq.proxy` moves frames between them in a thread that
+    holds no GIL. Subscriptions travel upstream (XPUB -> XSUB -> PUB), so the learner still
+    filters by channel, and XSUB re-subscribes by itself when the learner restarts. High-water
+    marks stay newest-wins on both sides: a slow actor misses versions, it never stalls the others.
+    """
+
+    def __init__(self, upstream: str, curve: ClientKeys | None = None, log: logging.Logger = LOG) -> None:
+        self.upstream, self.log = upstream, log
+        self._ctx = zmq.Context()
+        self._xsub = self._xpub = None
+        try:
+            self._xsub = self._ctx.socket(zmq.XSUB)
+            _set_common(self._xsub, ipv6=upstream.startswith("tcp://["))
+            self._xsub.setsockopt(zmq.RECONNECT_IVL, RECONNECT_IVL_MS)
+            self._xsub.setsockopt(zmq.RECONNECT_IVL_MAX, RECONNECT_IVL_MAX_MS)
+            self._xsub.setsockopt(zmq.RCVHWM, PARAM_HWM)
+            self._xsub.setsockopt(zmq.LINGER, 0)
+            if curve is not None:
+                self._xsub.curve_secretkey, self._xsub.curve_publickey = curve.secret, curve.public
+                self._xsub.curve_serverkey = curve.server_public
+            self._xpub = self._ctx.socket(zmq.XPUB)
+            _set_common(self._xpub, ipv6=False)
+            self._xpub.setsockopt(zmq.SNDHWM, PARAM_HWM)
+            self._xpub.setsockopt(zmq.LINGER, 0)
+            port = self._xpub.bind_to_random_port("tcp://127.0.0.1")  # loopback only: no keys needed
+            self._xsub.connect(upstream)
+        except zmq.ZMQError as e:
+            self._close_sockets()
+            self._ctx.term()
+            raise TransportError(f"parameter forwarder for {upstream}: {e}") from e
+        self.address = _url("127.0.0.1", port)
+        self._thread = threading.Thread(target=self._run, name="dist_tlc-param-forwarder", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            zmq.proxy(self._xsub, self._xpub)
+        except zmq.ZMQError as e:  # ETERM: close() terminated the context, the normal way out
+            if e.errno != zmq.ETERM:
+                self.log.error("parameter forwarder for %s stopped: %s", self.upstream, e)
+        finally:
+            self._close_sockets()  # in this thread: the sockets are this thread's while the proxy runs
+
+    def _close_sockets(self) -> None:
+        for sock in (self._xsub, self._xpub):
+            if sock is not None and not sock.closed:
+                sock.close(linger=0)
+
+    def close(self) -> None:
+        if not self._ctx.closed:
+            self._ctx.term()  # the proxy returns ETERM, its thread closes the sockets, term returns
+        self._thread.join(5)
+
+    def __enter__(self) -> "ParamForwarder":
         return self
 
     def __exit__(self, *exc: Any) -> None:
