@@ -44,7 +44,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 from ..events import ACTOR_PROCESS_PREFIX as ACTOR_PREFIX
-from ..events import EVALUATOR_PROCESS as EVALUATOR_NAME
+from ..events import EVALUATOR_PROCESS_PREFIX  # every evaluator: dtlc-evaluator, dtlc-eval-1, ...
 from ..events import LEARNER_PROCESS as LEARNER_NAME
 from ..events import read_events
 from ..host import proc_status_bytes, read_csv
@@ -151,7 +151,7 @@ def role_of(name: str, cmdline: str = "") -> str:
         return "learner"
     if name.startswith(ACTOR_PREFIX):
         return "actors"
-    if name == EVALUATOR_NAME:
+    if name.startswith(EVALUATOR_PROCESS_PREFIX):
         return "evaluator"
     return "starting" if "spawn_main" in cmdline else "other"
 
@@ -165,7 +165,8 @@ def cmdline_of(pid: int, proc: str = "/proc") -> str:
 
 
 def killable(p: ProcInfo, include_evaluator: bool) -> bool:
-    return p.state != "Z" and (p.name.startswith(ACTOR_PREFIX) or (include_evaluator and p.name == EVALUATOR_NAME))
+    evaluator = include_evaluator and p.name.startswith(EVALUATOR_PROCESS_PREFIX)
+    return p.state != "Z" and (p.name.startswith(ACTOR_PREFIX) or evaluator)
 
 
 # ----------------------------------------------------------------- files of the run
