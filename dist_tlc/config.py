@@ -241,9 +241,11 @@ class TransportConfig:
     pause_after_seconds: float = doc("an actor that has heard no parameters this long stops acting and waits for the learner to come back (it re-publishes every second)", 10.0)
     learner_timeout_seconds: float = doc("an actor that has heard no parameters this long assumes the learner is gone and exits", 120.0)
     startup_timeout_seconds: float = doc("the run fails (exit status 1) if no actor has made a decision this long after the start", 300.0)
+    param_dtype: str = doc("dtype of the parameter broadcasts to actors: 'float32', or 'float16' (half the bytes on the wire; the learner keeps float32 master weights and applies every update to them; actors act with the rounded weights; evaluation requests and checkpoints stay float32)", "float32")
     forwarder: bool = doc("actors started with --connect share one parameter subscription per host (an XSUB/XPUB forwarder): the learner sends each broadcast once per host instead of once per actor", True)
 
     def validate(self) -> None:
+        _choice("transport.param_dtype", self.param_dtype, ("float32", "float16"))
         _range("transport.data_port", self.data_port, 0, 65535)
         _range("transport.param_port", self.param_port, 0, 65535)
         _positive("transport.heartbeat_seconds", self.heartbeat_seconds)

@@ -268,11 +268,23 @@ class Learner:
         if not (force or stop or due or now - self._published_at >= self.PUBLISH_EVERY_SECONDS):
             return
         msg = self._params_message(stop)
-        self.transport.publish(msg, channel="actors")
+        self.transport.publish(self._on_the_wire(msg), channel="actors")
         if stop:  # each evaluator listens on its own channel
             for eid in self.evals.ids:
                 self.transport.publish(msg, channel=self.evals.channel(eid))
         self._published_version, self._published_at = self.core.updates, now
+
+    def _on_the_wire(self, msg: Message) -> Message:
+        """The actors' copy of a broadcast in transport.param_dtype. float16 halves the bytes; an
+        array with a value beyond float16's range (65504) goes as float32 rather than as inf."""
+        if self.cfg.transport.param_dtype == "float32":
+            return msg
+        arrays = {}
+        for name, a in msg.arrays.items():
+            with np.errstate(over="ignore"):  # an out-of-range value becomes inf: checked next
+                half = a.astype(np.float16) if a.dtype == np.float32 else a
+            arrays[name] = half if half is a or np.isfinite(half).all() else a
+        return Message(msg.kind, msg.run_id, msg.actor_id, msg.param_version, meta=msg.meta, arrays=arrays)
 
     def _params_message(self, stop: bool) -> Message:
         """The current parameters (a fresh copy) with the run's counters, as actors and the evaluator read them."""
