@@ -323,7 +323,7 @@ def test_table_numbers_show_float_noise_as_zero():
 GRID2 = Path(__file__).resolve().parent.parent / "configs" / "grid2x2_baselines.toml"
 
 
-def network_run(path: Path, seeds: list[int]) -> Path:
+def network_run(path: Path, seeds: list[int], epochs: tuple[int, int, int] = (1, 2, 3)) -> Path:
     """A run on the shipped 2x2 grid: 3 epochs x 2 evaluation episodes, each with per-signal queues."""
     from dist_tlc.config import load_config
     path.mkdir(parents=True)
@@ -335,7 +335,7 @@ def network_run(path: Path, seeds: list[int]) -> Path:
     with open(path / "eval.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=cols)
         w.writeheader()
-        for epoch, delay in ((1, 60.0), (2, 40.0), (3, 30.0)):
+        for epoch, delay in zip(epochs, (60.0, 40.0, 30.0)):
             for j, seed in enumerate(seeds):
                 d = delay + 2.0 * j  # epoch means: 61, 41, 31
                 w.writerow({"time_s": 60.0 * epoch, "epoch": epoch, "seed": seed, "mean_queue": d / 10,
@@ -366,6 +366,25 @@ def test_a_network_run_gets_network_table1_tail_curves_and_map(tmp_path):
     assert "| A3C camera | 4 | 36.00 | 42.0 | 3/4 | 0 |" in text
     assert (out / "map.png").stat().st_size > 10_000
     assert "## Network results" in (out / "report.md").read_text()
+
+
+def test_the_tail_of_two_runs_compares_every_episode_of_each(tmp_path):
+    """Two runs whose last epochs have different numbers (one skipped some): each run's episodes
+    are all compared with the reference on their seeds, not only those of epochs the first run has."""
+    seeds = [2000, 2001]
+    a = network_run(tmp_path / "a", seeds)
+    b = network_run(tmp_path / "b", seeds, epochs=(1, 3, 5))  # epochs 2 and 4 were never evaluated
+    (b / "config.toml").write_text((b / "config.toml").read_text().replace('algo = "a3c"', 'algo = "apex"'))
+    base = [{"controller": "actuated", "seed": s, "mean_queue": 3.0, "mean_waiting_time": 15.0, "mean_reward": -0.3,
+             "mean_delay": 35.0, "mean_trip_duration": 130.0, "throughput_per_hour": 590.0, "vehicles_pending": 0,
+             "teleports": 0, "signals": []} for s in seeds]
+    given = tmp_path / "base.json"
+    given.write_text(json.dumps(base))
+    make_report([a, b], tmp_path / "out", last_k=2, baselines=["actuated"], baseline_json=given, evaluate_fn=no_sumo)
+    tail = [line for line in (tmp_path / "out" / "network.md").read_text().splitlines()
+            if line.startswith(("| A3C camera | 4 |", "| Ape-X camera | 4 |"))]
+    # each run's last 2 epochs: delays 40, 42, 30, 32 against 35: 2 of 4 worse, for both runs
+    assert [line.split(" | ")[4] for line in tail] == ["2/4", "2/4"], tail
 
 
 def test_baselines_run_by_their_own_rules_not_the_agents_safety_limits():

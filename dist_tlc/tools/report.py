@@ -769,8 +769,9 @@ def network_md(runs: list[Run], baselines: Baselines, specs: Sequence[str], k: i
         ref = min(base_means, key=base_means.get)
         ref_plain = next(rows for n, rows, a in cols if n == ref)
         # an agent's episodes (epoch, seed) against the reference on the same seed; baselines seed by seed
-        ref_rows = [{**r, "controller": ref, "seed": f"{e.epoch}:{r['seed']}"} for e in last_k(nets[0], k)
-                    for r in ref_plain]
+        # every run's epochs: two runs' last k epochs need not have the same numbers
+        epochs = sorted({e.epoch for run in nets for e in last_k(run, k)})
+        ref_rows = [{**r, "controller": ref, "seed": f"{epoch}:{r['seed']}"} for epoch in epochs for r in ref_plain]
         tail = [t for t in episode_tail(tail_rows + ref_rows, ref, "mean_delay") if t["controller"] != ref]
         tail += episode_tail([{**r, "controller": n} for n, rows, a in cols if not a for r in rows], ref, "mean_delay")
         text += [f"### The tail (network delay per episode, against {ref}, the best baseline)", "",
