@@ -61,6 +61,8 @@ def test_learner_takes_every_synthetic_actors_messages(tiny, algo):
         assert r["broadcast_bytes_per_s"] == pytest.approx(r["param_message_bytes"] * r["broadcasts_per_s"] * n)
         assert r["learner_cpu_percent"] > 0
     assert res["knee"] is None or res["knee"] in (1, 2)
+    assert res["knee_applied"] is None or res["knee_applied"] in (1, 2)
+    assert res["peak_updates_per_s"] == max(r["updates_per_s"] for r in rows)
 
 
 @pytest.mark.slow
@@ -70,7 +72,7 @@ def test_json_records_the_machine_and_stdout_the_table(tiny):
     assert "broadcast_bytes_formula" in data
     for algo in ("a3c", "apex"):
         assert f"{algo}: config smoke" in tiny["stdout"]
-    assert tiny["stdout"].count("knee:") == 2
+    assert tiny["stdout"].count("knee (ingested):") == 2 and tiny["stdout"].count("knee (applied):") == 2
 
 
 def test_knee_is_the_first_count_below_the_share():
@@ -81,6 +83,8 @@ def test_knee_is_the_first_count_below_the_share():
             {"actors": 16, "offered_per_s": 160, "ingested_per_s": 51}]
     assert bench_scale.knee(rows) == 8
     assert bench_scale.knee(rows[:2]) is None
+    applied = [{**r, "applied_per_s": r.get("ingested_per_s", 0) / 2} for r in rows]
+    assert bench_scale.knee(applied, "applied_per_s") == 1
 
 
 def test_canned_apex_cycle_repeats_with_valid_references():

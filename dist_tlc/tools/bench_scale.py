@@ -526,6 +526,10 @@ def _row(n: int, rate: float, processes: int, depth: int, worst: float, canned: 
         "message_bytes": canned.message_bytes,
         "ingested_bytes_per_s": canned.message_bytes * (b["handled"] - a["handled"]) / dt,
         "loopback_bytes_per_s": (b["loopback"] - a["loopback"]) / dt,
+        # what the PUB got onto loopback (it drops for subscribers whose queue is full): all loopback bytes
+        # less the messages ingested; an estimate that holds while nothing else on the machine uses loopback
+        "broadcast_delivered_bytes_per_s_estimate": max(0.0, (b["loopback"] - a["loopback"]) / dt
+                                                        - canned.message_bytes * (b["handled"] - a["handled"]) / dt),
         "window_s": dt, "join_s": joined_s, "sndhwm": depth, "queue_worst_case_bytes": worst,
         "learner_rss_mib": learner_rss / 2**20, "actors_rss_mib": actors_rss / 2**20,
         "params_received_per_actor_mean": float(np.mean([r["params_received"] for r in reports])) if reports else None,
@@ -535,10 +539,11 @@ def _row(n: int, rate: float, processes: int, depth: int, worst: float, canned: 
     return row
 
 
-def knee(rows: list[dict[str, Any]]) -> int | None:
-    """The first actor count whose ingested messages/s fall below KNEE_SHARE of offered, or None."""
+def knee(rows: list[dict[str, Any]], key: str = "ingested_per_s") -> int | None:
+    """The first actor count whose `key` (ingested messages/s; or applied_per_s: ingested and not
+    dropped) falls below KNEE_SHARE of offered, or None."""
     for r in rows:
-        if "skipped" not in r and r["ingested_per_s"] < KNEE_SHARE * r["offered_per_s"]:
+        if "skipped" not in r and r[key] < KNEE_SHARE * r["offered_per_s"]:
             return r["actors"]
     return None
 
@@ -608,6 +613,11 @@ def run_scale(algos: list[str], config: str | None, actors: list[int], rate: flo
                 if echo:
                     print("  " + format_row(row), flush=True)
             res["knee"] = knee(res["rows"])
+            res["knee_applied"] = knee(res["rows"], "applied_per_s")
+            done = [x for x in res["rows"] if "skipped" not in x]
+            if done:
+                best = max(done, key=lambda x: x["updates_per_s"])
+                res["peak_updates_per_s"], res["peak_updates_at_actors"] = best["updates_per_s"], best["actors"]
             if echo:
                 print(f"  {knee_text(res)}", flush=True)
             out[algo] = res
@@ -615,14 +625,21 @@ def run_scale(algos: list[str], config: str | None, actors: list[int], rate: flo
 
 
 def knee_text(res: dict[str, Any]) -> str:
-    k = res["knee"]
+    """'knee: ...' lines: where ingest falls behind what is offered, and where applying does."""
     done = [r for r in res["rows"] if "skipped" not in r]
-    if k is None:
-        most = max((r["actors"] for r in done), default=0)
-        return f"knee: none up to {most} actors (ingested stayed >= {KNEE_SHARE:.0%} of offered)"
-    r = next(r for r in done if r["actors"] == k)
-    return (f"knee: {k} actors (ingested {r['ingested_per_s']:.1f}/s of {r['offered_per_s']:.1f}/s offered, "
-            f"{100 * r['ingested_per_s'] / r['offered_per_s']:.0f}%; sent {r['sent_per_s']:.1f}/s)")
+    most = max((r["actors"] for r in done), default=0)
+    lines = []
+    for key, what in (("knee", "ingested"), ("knee_applied", "applied")):
+        k = res.get(key)
+        if k is None:
+            lines.append(f"knee ({what}): none up to {most} actors ({what} stayed >= {KNEE_SHARE:.0%} of offered)")
+            continue
+        r = next(r for r in done if r["actors"] == k)
+        lines.append(f"knee ({what}): {k} actors ({what} {r[what + '_per_s']:.1f}/s of {r['offered_per_s']:.1f}/s "
+                     f"offered, {100 * r[what + '_per_s'] / r['offered_per_s']:.0f}%; sent {r['sent_per_s']:.1f}/s)")
+    if "peak_updates_per_s" in res:
+        lines.append(f"peak: {res['peak_updates_per_s']:.1f} updates/s at {res['peak_updates_at_actors']} actors")
+    return "\n  ".join(lines)
 
 
 def plot(results: dict[str, Any], path: Path) -> str:
@@ -645,8 +662,10 @@ def plot(results: dict[str, Any], path: Path) -> str:
         ax.plot(x, [r["ingested_per_s"] for r in rows], "o-", label="ingested messages/s")
         ax.plot(x, [r["applied_per_s"] for r in rows], "s:", label="applied messages/s")
         ax.plot(x, [r["updates_per_s"] for r in rows], "^-", label="updates/s")
-        if results[algo]["knee"] is not None:
-            ax.axvline(results[algo]["knee"], color="r", alpha=0.4, label=f"knee ({results[algo]['knee']} actors)")
+        for key, what, style in (("knee", "ingested", "-"), ("knee_applied", "applied", ":")):
+            if results[algo].get(key) is not None:
+                ax.axvline(results[algo][key], color="r", alpha=0.5, linestyle=style,
+                           label=f"knee, {what} ({results[algo][key]} actors)")
         ax.set_xscale("log", base=2)
         ax.set_yscale("log")
         ax.set_xticks(x, [str(v) for v in x])
