@@ -659,6 +659,7 @@ def plot(results: dict[str, Any], path: Path) -> str:
         rows = [r for r in results[algo]["rows"] if "skipped" not in r]
         x = [r["actors"] for r in rows]
         ax.plot(x, [r["offered_per_s"] for r in rows], "k--", label="offered messages/s")
+        ax.plot(x, [r["sent_per_s"] for r in rows], "x-.", color="gray", label="sent messages/s")
         ax.plot(x, [r["ingested_per_s"] for r in rows], "o-", label="ingested messages/s")
         ax.plot(x, [r["applied_per_s"] for r in rows], "s:", label="applied messages/s")
         ax.plot(x, [r["updates_per_s"] for r in rows], "^-", label="updates/s")
