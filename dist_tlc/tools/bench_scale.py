@@ -17,7 +17,8 @@ what gives out first (its loop, the parameter broadcast, the queues)?
   sent once, n-step, with the actor's own initial priorities), with what the learner checks:
   seq and incarnation (duplicates, gaps), the learner incarnation of the newest parameters (A3C
   drops any other as `other_learner`) and the param_version of the newest parameters the thread
-  has received, so staleness is real. They send no heartbeats or episode reports: only the
+  held one period before the send, so staleness is real: a real actor syncs its parameters, spends
+  its rollout (about one period when it is busy) and then sends, stamped with what it synced. They send no heartbeats or episode reports: only the
   supervisor reads liveness, and episodes would start evaluation requests.
 - Why threads in a few processes: 64 actor processes on 2 cores would each import numpy and zmq
   and measure the scheduler more than the learner. A thread per actor still has one socket pair
@@ -187,8 +188,12 @@ class SyntheticActor(threading.Thread):
         self.actor_id, self.spec, self.canned = actor_id, spec, canned
         self.counts, self.slot, self.stop = counts, slot, stop
         self.rng = np.random.default_rng([spec["seed"], actor_id])
-        self.param_version = -1
+        self.param_version = -1  # the newest parameters received
         self.learner_token: str | None = None
+        # what the next message is stamped with: the parameters held when its "rollout" began, one
+        # period before it is sent, as a real actor syncs, spends its rollout, then sends
+        self.rollout_version = -1
+        self.rollout_token: str | None = None
         self.incarnation = (int(time.time() * 1000) + actor_id) % (1 << 40)
         self.seq = 0
         self.sent = self.send_timeouts = self.params_received = 0
@@ -216,9 +221,14 @@ class SyntheticActor(threading.Thread):
     def _message(self, k: int) -> Message:
         self.seq += 1
         meta = {**self.canned.meta_for(k), "seq": self.seq, "incarnation": self.incarnation,
-                "learner": self.learner_token}
-        return Message(self.canned.kind, self.spec["run_id"], self.actor_id, self.param_version, meta,
+                "learner": self.rollout_token}
+        return Message(self.canned.kind, self.spec["run_id"], self.actor_id, self.rollout_version, meta,
                        self.canned.arrays_for(k))
+
+    def _begin_rollout(self, ep: ActorEndpoint) -> None:
+        """Actor.step's sync_params: drain, keep the newest, and stamp the next message with it."""
+        self._take(ep.poll_params(0))
+        self.rollout_version, self.rollout_token = self.param_version, self.learner_token
 
     def _run(self) -> None:
         t0 = time.monotonic()
@@ -228,12 +238,14 @@ class SyntheticActor(threading.Thread):
             while self.param_version < 0 and not self.stop.is_set():  # never send before the first parameters
                 self._take(ep.poll_params(100))
             self.first_params_s = time.monotonic() - t0
+            self._begin_rollout(ep)
             period = 1.0 / self.spec["rate"]
             next_t = time.monotonic() + self.rng.uniform(0.0, period)  # spread the actors' sends over a period
             k = 0
             while not self.stop.is_set() and not self.stopped_by_learner:
                 wait = next_t - time.monotonic()
-                self._take(ep.poll_params(max(0, int(wait * 1000))))  # waiting is reading parameters, as an actor does
+                if wait > 0:  # the "rollout": parameters are read only at its start, as Actor.step does
+                    self.stop.wait(wait)
                 now = time.monotonic()
                 if now < next_t:
                     continue
@@ -247,6 +259,7 @@ class SyntheticActor(threading.Thread):
                     self.send_timeouts += 1
                     self.counts[len(self.counts) // 2 + self.slot] = self.send_timeouts
                 next_t = max(next_t + period, now)  # fell behind: send at once, but never in a burst
+                self._begin_rollout(ep)
         finally:
             self.dropped = dict(ep.dropped)
             ep.close()
