@@ -106,3 +106,10 @@ def test_canned_apex_cycle_repeats_with_valid_references():
     assert added == 3 * sum(len(arrays["actions"]) for arrays, _ in canned.messages) > 0
     serials = np.concatenate([canned.arrays_for(k)["frame_serials"] for k in range(3 * len(canned.messages))])
     assert (np.diff(serials) > 0).all()
+
+
+def test_a_bad_config_is_one_error_line():
+    proc = subprocess.run([sys.executable, str(ROOT / "launch" / "bench.py"), "scale", "--config", "no_such_config",
+                           "--actors", "1", "--seconds", "1"], capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("error: config file not found: no_such_config") and "Traceback" not in proc.stderr

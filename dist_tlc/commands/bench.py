@@ -749,8 +749,15 @@ def apex_capacity(args: argparse.Namespace, cfg: Config, baseline: float) -> dic
 
 # ----------------------------------------------------------------- scale: synthetic actors, real learner
 def cmd_scale(args: argparse.Namespace) -> int:
+    from dist_tlc.config import ConfigError
     from dist_tlc.tools import bench_scale, bench_util
     algos = ["a3c", "apex"] if args.algo == "both" else [args.algo]
+    try:  # a bad --config is one error line before anything starts, not a traceback after the first sweep
+        for algo in algos:
+            bench_scale.bench_config(algo, args.config, args.seed, "runs")
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     results: dict[str, Any] = {"command": " ".join(sys.argv), "machine": bench_util.machine(), "actors": args.actors,
                                "seconds": args.seconds, "warmup_s": args.warmup, "processes": args.processes,
                                "broadcast_bytes_formula": "param_message_bytes (encoded frames of one broadcast) x "
