@@ -4,7 +4,7 @@
     dist-tlc evaluate --config grid4x4_baselines --controller actuated,max-pressure --episodes 3
     dist-tlc report runs/a3c-camera-... --out report/
     dist-tlc compare rows.json --against actuated
-    dist-tlc bench env | grid | a3c | apex
+    dist-tlc bench env | grid | a3c | apex | scale
     dist-tlc tensorboard runs/a3c-camera-...
     dist-tlc keys keys/
 
