@@ -1,4 +1,5 @@
-"""Facts about this machine, process and checkout, read one way everywhere (stdlib only)."""
+"""Facts about this machine, process and checkout, read one way everywhere (stdlib only), and
+the process name that ps and top show."""
 from __future__ import annotations
 
 import csv
@@ -72,6 +73,16 @@ def read_csv(path: str | Path) -> list[dict[str, str]]:
         return []
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
+
+
+def name_process(name: str) -> None:
+    """Show `name` in ps/top (Linux comm, 15 bytes), so people and tools can tell actors from the
+    evaluator (and the benchmark's synthetic actors from both)."""
+    try:
+        with open("/proc/self/comm", "w") as f:
+            f.write(name[:15])
+    except OSError:  # not Linux, or /proc read-only: cosmetic only
+        pass
 
 
 def load_average() -> list[float]:

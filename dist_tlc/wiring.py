@@ -31,7 +31,7 @@ from .algos import get_algo
 from .config import Config, from_dict, merge_for_resume
 from .evaluator import Evaluator
 from .events import EVALUATOR_ID, LEARNER_PROCESS, evaluator_id, evaluator_index, process_name
-from .host import code_version
+from .host import code_version, name_process
 from .learner import Learner, resolve_device
 from .algos.core import Signals
 from .policy import build_policy, network_spec
@@ -145,15 +145,6 @@ def _keep_freed_memory() -> None:
         pass
 
 
-def _name_process(name: str) -> None:
-    """Show `name` in ps/top (Linux comm, 15 bytes), so people and tools can tell actors from the evaluator."""
-    try:
-        with open("/proc/self/comm", "w") as f:
-            f.write(name[:15])
-    except OSError:  # not Linux, or /proc read-only: cosmetic only
-        pass
-
-
 @contextlib.contextmanager
 def _last_error_to(path: str) -> Iterator[None]:
     """An exception that ends this process goes to `path` (when given): its one-line summary first,
@@ -178,7 +169,7 @@ def actor_main(cfg_text: str, actor_id: int, data_address: str, param_address: s
 
     params_via_forwarder: param_address is this host's ParamForwarder on loopback (no CURVE there;
     the forwarder holds the host's one encrypted subscription to the learner)."""
-    _name_process(process_name(actor_id))
+    name_process(process_name(actor_id))
     _keep_freed_memory()
     logging.basicConfig(level=logging.WARNING, format="[%(asctime)s] %(message)s", datefmt="%H:%M:%S")
     torch.set_num_threads(1)
@@ -187,7 +178,7 @@ def actor_main(cfg_text: str, actor_id: int, data_address: str, param_address: s
         _seed_everything(cfg.train.seed * 1000 + actor_id)
         curve = ClientKeys.load(keys_dir) if keys_dir else None
         transport = ActorEndpoint(run_id, data_address, param_address, curve=curve,
-                                  param_curve=None if params_via_forwarder else True)
+                                  plain_params=params_via_forwarder)
         actor = make_actor(cfg, actor_id, transport, run_id, first_episode, n_actors=n_actors)
         try:
             actor.run(should_stop=(lambda: not _parent_alive(parent_pid)) if parent_pid else (lambda: False))
@@ -208,7 +199,7 @@ def evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id:
 
 def _evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id: str, index: int,
                     keys_dir: str, parent_pid: int) -> None:
-    _name_process(process_name(evaluator_id(index)))
+    name_process(process_name(evaluator_id(index)))
     _keep_freed_memory()
     torch.set_num_threads(1)
     cfg = _config_from_text(cfg_text)
@@ -363,7 +354,7 @@ class Supervisor:
 def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: dict[str, Any] | None = None,
                     echo: bool = True) -> Learner:
     torch.set_num_threads(1)  # 2-core machines: actors need the cores more than the learner's BLAS
-    _name_process(LEARNER_PROCESS)
+    name_process(LEARNER_PROCESS)
     _keep_freed_memory()
     _seed_everything(cfg.train.seed)
     t = cfg.transport
@@ -386,8 +377,9 @@ def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: dict[str,
         with learner.finishing():
             while learner.step(timeout_ms=20):
                 sup.check()
-                if endpoint.param_peers() != peers:  # what one broadcast costs: a send per peer
-                    peers = endpoint.param_peers()
+                now_peers = endpoint.param_peers()
+                if now_peers != peers:  # what one broadcast costs: a send per peer
+                    peers = now_peers
                     rundir.event("param_peers", n=peers, time_s=round(learner.elapsed, 2))
                 if sup.failure:
                     learner.fail(sup.failure)

@@ -36,8 +36,8 @@ def test_forwarder_fans_out_one_upstream_subscription_and_keeps_channels():
     channel it subscribed to (and not the other), and the learner still sees one peer after
     a fourth actor joins the same forwarder."""
     with LearnerEndpoint("run") as learner, ParamForwarder(learner.param_address) as fwd:
-        actors = [ActorEndpoint("run", learner.data_address, fwd.address, param_curve=None) for _ in range(3)]
-        evaluator = ActorEndpoint("run", learner.data_address, fwd.address, param_curve=None, channel="evaluator")
+        actors = [ActorEndpoint("run", learner.data_address, fwd.address, plain_params=True) for _ in range(3)]
+        evaluator = ActorEndpoint("run", learner.data_address, fwd.address, plain_params=True, channel="evaluator")
         try:
             assert _wait_for(lambda: learner.param_peers() == 1), learner.param_peers()
             got: dict[int, int] = {}
@@ -56,7 +56,7 @@ def test_forwarder_fans_out_one_upstream_subscription_and_keeps_channels():
             msg = evaluator.poll_params(2000)
             assert msg is not None and msg.param_version == 9
             assert float(msg.arrays["w"][0]) == 9.0
-            actors.append(ActorEndpoint("run", learner.data_address, fwd.address, param_curve=None))
+            actors.append(ActorEndpoint("run", learner.data_address, fwd.address, plain_params=True))
             time.sleep(0.3)
             assert learner.param_peers() == 1
         finally:

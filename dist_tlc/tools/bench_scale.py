@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from ..host import available_memory, load_average, proc_status_bytes
+from ..host import available_memory, load_average, name_process, proc_status_bytes
 from ..transport.messages import Message, encode
 from ..transport.zmq_transport import DATA_HWM, PARAM_HWM, ActorEndpoint, LearnerEndpoint, TransportTimeout
 
@@ -274,11 +274,7 @@ def actor_process_main(spec: dict[str, Any], canned: Canned, actor_ids: list[int
                        results: Any) -> None:
     """Entry point of one process of synthetic actors: a thread per actor id, until `stop` is set,
     the learner broadcasts a stop, or the parent is gone; then one report per actor to `results`."""
-    try:
-        with open("/proc/self/comm", "w") as f:  # tell them apart from real actors in ps/top
-            f.write("dtlc-synth")
-    except OSError:
-        pass
+    name_process("dtlc-synth")  # tell them apart from real actors in ps/top
     halt = threading.Event()
     threads = [SyntheticActor(a, spec, canned, counts, i, halt) for i, a in enumerate(actor_ids)]
     for t in threads:

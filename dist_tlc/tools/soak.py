@@ -99,7 +99,7 @@ def restarts_needed(lo: float, duration_s: float, quiet_tail_s: float, window_s:
 class ProcInfo:
     pid: int
     ppid: int
-    name: str  # Linux comm (15 bytes): what _name_process in dist_tlc/wiring.py wrote
+    name: str  # Linux comm (15 bytes): what host.name_process wrote
     state: str  # R, S, D, Z (zombie: dead, not yet reaped by its parent), ...
 
 

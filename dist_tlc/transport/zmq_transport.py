@@ -212,12 +212,14 @@ class ActorEndpoint:
     run_id=None accepts params of any run (a remote actor learns it from the first params);
     `run_id` is read on every poll, so the caller may set it later. `channel` picks which
     broadcasts arrive: "actors" (every parameter version) or "evaluator" (evaluation requests).
+    plain_params: param_address is this host's ParamForwarder on loopback, so the SUB uses no CURVE
+    keys there (the data PUSH still does).
     """
 
     def __init__(self, run_id: str | None, data_address: str, param_address: str,
                  curve: ClientKeys | None = None, log: logging.Logger = LOG, *,
                  send_timeout_ms: int = 10_000, sndhwm: int = DATA_HWM, channel: str = "actors",
-                 param_curve: ClientKeys | None | bool = True) -> None:
+                 plain_params: bool = False) -> None:
         self.run_id, self.log, self.data_address = run_id, log, data_address
         self._topic = channel_topic(channel)
         self.send_timeout_ms = send_timeout_ms
@@ -226,8 +228,8 @@ class ActorEndpoint:
         self._push = self._sub = None
         try:
             self._push = self._socket(zmq.PUSH, data_address, curve)
-            # param_curve True: the same keys as the data socket; None: a plain local ParamForwarder
-            self._sub = self._socket(zmq.SUB, param_address, curve if param_curve is True else param_curve or None)
+            # plain_params: the parameters come from this host's ParamForwarder on loopback, without CURVE
+            self._sub = self._socket(zmq.SUB, param_address, None if plain_params else curve)
             self._push.setsockopt(zmq.SNDHWM, sndhwm)  # bounds memory while the learner is down
             self._push.setsockopt(zmq.SNDTIMEO, send_timeout_ms)  # then a full queue raises, not hangs
             self._push.setsockopt(zmq.LINGER, ACTOR_LINGER_MS)
