@@ -5,6 +5,7 @@
     dist-tlc bench a3c --seconds 45 --repeats 2 [--rollouts 60]
     dist-tlc bench apex --seconds 45 --repeats 2 [--learner-rounds 5 --learner-seconds 8]
     dist-tlc bench scale --actors 1,2,4,8,16,32,64 --seconds 12 [--algo a3c|apex|both --rate R --json OUT --plot OUT.png]
+                         [--processes P --forwarder --bare-seconds S]
 
 `env`: decisions per second of SignalEnv on the paper scenario with random actions in one
 process, with camera and with vector observations; and, when sumo-rl is importable by the
@@ -24,8 +25,11 @@ loop on random tensors, alternating; whole-system decisions/s with 1 and 2 actor
 loop) against 1, 2, 4, ... synthetic actors: threads in a few spawned processes, each with a real
 ActorEndpoint (PUSH + parameter SUB), sending canned but valid messages made once by the real actor
 core at a set rate. Per actor count: messages/s offered, sent, ingested and applied, updates/s,
-staleness, drops by reason, learner and actor CPU, parameter broadcast bytes/s, and the knee (the
-first count ingesting under 90% of what was offered). The logic is in dist_tlc/tools/bench_scale.py.
+staleness, drops by reason, learner and actor CPU, parameter broadcast bytes/s and the learner's
+parameter peers, the bare loop's updates/s (the learner core's arithmetic alone) and the learner's
+efficiency against it, and the knee (the first count ingesting under 90% of what was offered).
+--forwarder gives each actor process one ParamForwarder, as a --connect host has; --processes 1
+puts every actor on one host. The logic is in dist_tlc/tools/bench_scale.py.
 """
 from __future__ import annotations
 
@@ -760,10 +764,16 @@ def cmd_scale(args: argparse.Namespace) -> int:
         return 2
     results: dict[str, Any] = {"command": " ".join(sys.argv), "machine": bench_util.machine(), "actors": args.actors,
                                "seconds": args.seconds, "warmup_s": args.warmup, "processes": args.processes,
+                               "forwarder": args.forwarder, "bare_seconds": args.bare_seconds,
                                "broadcast_bytes_formula": "param_message_bytes (encoded frames of one broadcast) x "
-                                                          "broadcasts/s on the actors channel x subscribers (actors)"}
+                                                          "broadcasts/s on the actors channel x subscribers (the "
+                                                          "learner PUB's peers: the actors, or with --forwarder the "
+                                                          "actor processes)",
+                               "efficiency_formula": "a3c: applied/s / min(offered/s, bare/s); apex: updates/s / "
+                                                     "bare/s (bare: the learner core's arithmetic alone, no transport)"}
     results["algos"] = bench_scale.run_scale(algos, args.config, args.actors, args.rate, args.seconds, args.warmup,
-                                             args.processes, args.seed)
+                                             args.processes, args.seed, forwarder=args.forwarder,
+                                             bare_seconds=args.bare_seconds)
     results["load_average_end"] = bench_util.load_average()
     write_json(args, results)
     if args.plot:
@@ -786,6 +796,16 @@ def positive_float(text: str) -> float:
     x = float(text)
     if not x > 0:
         raise argparse.ArgumentTypeError(f"expected a number > 0, got {text}")
+    return x
+
+
+def non_negative_float(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
+    if not x >= 0 or x == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text}")
     return x
 
 
@@ -874,7 +894,14 @@ def main(argv: list[str] | None = None) -> int:
     scale.add_argument("--warmup", type=float, default=2.0,
                        help="seconds after every actor was first heard that are left out (default 2)")
     scale.add_argument("--processes", type=positive_int, default=4,
-                       help="processes the synthetic actors are spread over, as threads (default 4)")
+                       help="processes the synthetic actors are spread over, as threads (default 4; 1 puts every "
+                            "actor on one host)")
+    scale.add_argument("--forwarder", action="store_true",
+                       help="each actor process is one host: one ParamForwarder subscribed to the learner, its "
+                            "actors subscribed to it (the learner's parameter peers are then the processes)")
+    scale.add_argument("--bare-seconds", type=non_negative_float, default=2.0,
+                       help="seconds of the bare loop (the learner core's arithmetic without transport) before "
+                            "each actor count, for the bare/s and efficiency columns (default 2; 0: none)")
     scale.add_argument("--seed", type=int, default=0, help="train.seed, and the canned messages' seed")
     scale.add_argument("--json", type=Path, help="also write every figure to this file")
     scale.add_argument("--plot", type=Path, help="messages/s and updates/s against actor count (needs matplotlib)")

@@ -24,11 +24,33 @@ what gives out first (its loop, the parameter broadcast, the queues)?
   and measure the scheduler more than the learner. A thread per actor still has one socket pair
   and one zmq context (one I/O thread) per actor, as a real actor has.
 
+- **Forwarder mode** (`forwarder=True`, `--forwarder`): each synthetic actor process is one
+  "host" that starts one `ParamForwarder` (XSUB/XPUB) connected to the learner, and its threads
+  subscribe to that forwarder (`ActorEndpoint(plain_params=True)`), as a `--connect` group of
+  actors does. The learner's PUB then has one peer per process, not per actor. Put every actor on
+  one host with `processes=1`.
+- **Learner broadcast bytes/s** = the encoded parameter message x broadcasts/s on the actors
+  channel x the learner PUB's peers (the actors; with the forwarder the processes). The peers the
+  learner's PUB itself counted (`LearnerEndpoint.param_peers`) are in every row beside it.
+- **The bare loop**: for every actor count, right before its actors start, the same learner
+  arithmetic without transport, for `bare_seconds`, in this process with the learner's torch
+  thread setting (one thread), on a twin core built as `wiring.make_learner` builds the real one
+  (the real learner's own counters are left alone). A3C: `on_message` of the canned gradient
+  (the one the synthetic actors send, stamped with the twin's current version, so it is always
+  applied): `assign_grads` and Adam's step. Ape-X: `update()` on a replay prefilled to
+  `min_replay` as the real one is, with the config's batch (`max_replay_ratio` lifted on the twin,
+  so that the figure is the arithmetic; the real learner keeps the config's). Efficiency: A3C
+  applied/s / min(offered/s, bare/s) (the learner cannot apply more than arrives, nor more than
+  its arithmetic allows); Ape-X updates/s / bare/s (its updates are not paced by arrivals). The
+  rest, 1 - efficiency, is what receiving, decoding, bookkeeping, broadcasting and sharing the
+  machine with the actors cost the learner.
+
 Each actor count gets a fresh learner and fresh actor processes. The rates are taken over a
 window that starts `warmup` seconds after every actor's first message reached the learner.
 """
 from __future__ import annotations
 
+import copy
 import gc
 import math
 import multiprocessing as mp
@@ -45,7 +67,14 @@ import numpy as np
 
 from ..host import available_memory, load_average, name_process, proc_status_bytes
 from ..transport.messages import Message, encode
-from ..transport.zmq_transport import DATA_HWM, PARAM_HWM, ActorEndpoint, LearnerEndpoint, TransportTimeout
+from ..transport.zmq_transport import (
+    DATA_HWM,
+    PARAM_HWM,
+    ActorEndpoint,
+    LearnerEndpoint,
+    ParamForwarder,
+    TransportTimeout,
+)
 
 # What one actor sends per second, from the 30-minute learning runs on the 2-core machine
 # (docs/benchmarks.md, "Learning speed": 2 actors sharing 2 cores with the learner): A3C 637k
@@ -233,7 +262,8 @@ class SyntheticActor(threading.Thread):
     def _run(self) -> None:
         t0 = time.monotonic()
         ep = ActorEndpoint(self.spec["run_id"], self.spec["data_address"], self.spec["param_address"],
-                           send_timeout_ms=SEND_TIMEOUT_MS, sndhwm=self.spec["sndhwm"])
+                           send_timeout_ms=SEND_TIMEOUT_MS, sndhwm=self.spec["sndhwm"],
+                           plain_params=self.spec.get("plain_params", False))
         try:
             while self.param_version < 0 and not self.stop.is_set():  # never send before the first parameters
                 self._take(ep.poll_params(100))
@@ -273,18 +303,27 @@ class SyntheticActor(threading.Thread):
 def actor_process_main(spec: dict[str, Any], canned: Canned, actor_ids: list[int], counts: Any, stop: Any,
                        results: Any) -> None:
     """Entry point of one process of synthetic actors: a thread per actor id, until `stop` is set,
-    the learner broadcasts a stop, or the parent is gone; then one report per actor to `results`."""
+    the learner broadcasts a stop, or the parent is gone; then one report per actor to `results`.
+    With spec["forwarder"] the process is one host: one ParamForwarder to the learner, which its
+    threads subscribe to instead of the learner."""
     name_process("dtlc-synth")  # tell them apart from real actors in ps/top
-    halt = threading.Event()
-    threads = [SyntheticActor(a, spec, canned, counts, i, halt) for i, a in enumerate(actor_ids)]
-    for t in threads:
-        t.start()
-    while not stop.wait(0.5):
-        if os.getppid() != spec["parent_pid"] or all(not t.is_alive() for t in threads):
-            break
-    halt.set()
-    for t in threads:
-        t.join(10)
+    forwarder = ParamForwarder(spec["param_address"]) if spec.get("forwarder") else None
+    if forwarder is not None:  # as a --connect group: the host's actors share one subscription, on loopback
+        spec = {**spec, "param_address": forwarder.address, "plain_params": True}
+    try:
+        halt = threading.Event()
+        threads = [SyntheticActor(a, spec, canned, counts, i, halt) for i, a in enumerate(actor_ids)]
+        for t in threads:
+            t.start()
+        while not stop.wait(0.5):
+            if os.getppid() != spec["parent_pid"] or all(not t.is_alive() for t in threads):
+                break
+        halt.set()
+        for t in threads:
+            t.join(10)
+    finally:
+        if forwarder is not None:
+            forwarder.close()
     results.put([t.report() for t in threads])
 
 
@@ -368,13 +407,14 @@ def _snapshot(learner: Any, endpoint: LearnerEndpoint, probe: Probe, procs: list
             "send_timeouts": sum(sum(c[len(c) // 2:]) for c in counts)}
 
 
-def _fit_sndhwm(n: int, message_bytes: float, param_bytes: int, avail: int) -> tuple[int, float]:
+def _fit_sndhwm(n: int, message_bytes: float, param_bytes: int, avail: int, forwarders: int = 0) -> tuple[int, float]:
     """The synthetic actors' send queue depth (DATA_HWM, as a real actor's, or less) such that every
     queue full at once fits in MEMORY_SHARE of MemAvailable: per actor the learner's receive pipe
-    (DATA_HWM messages), its own send queue and its parameter subscription (PARAM_HWM broadcasts).
+    (DATA_HWM messages), its own send queue and its parameter subscription (PARAM_HWM broadcasts),
+    and per ParamForwarder its upstream subscription (PARAM_HWM broadcasts).
     Returns (depth, the worst case in bytes); depth 0 when not even a depth of 1 fits."""
     def worst(depth: int) -> float:
-        return n * ((DATA_HWM + depth) * message_bytes + PARAM_HWM * param_bytes)
+        return n * ((DATA_HWM + depth) * message_bytes + PARAM_HWM * param_bytes) + forwarders * PARAM_HWM * param_bytes
     budget = MEMORY_SHARE * avail if avail else float("inf")
     for depth in range(DATA_HWM, 0, -1):
         if worst(depth) <= budget:
@@ -382,14 +422,84 @@ def _fit_sndhwm(n: int, message_bytes: float, param_bytes: int, avail: int) -> t
     return 0, worst(1)
 
 
+def _prefill(core: Any, cfg: Any, canned: Canned, run_id: str) -> None:
+    """Fill an Ape-X core's replay to min_replay through its own ingest, so updates start at once."""
+    k = 0
+    while len(core.replay) < cfg.apex.min_replay:
+        core.on_message(Message("transitions", run_id, PREFILL_ACTOR, 0, {}, canned.arrays_for(k)))
+        k += 1
+
+
+def bare_loop(cfg: Any, canned: Canned, seconds: float, run_id: str = "bare") -> dict[str, Any]:
+    """The learner's arithmetic without transport, for `seconds` (after 2 untimed calls that make
+    Adam's state and warm the allocator): A3C the canned gradient through a twin core's
+    `on_message` (always at staleness 0, so always applied), Ape-X `update()` on a twin core whose
+    replay is prefilled as the real one's. The twin is built as `wiring.make_learner` builds the
+    learner's core; torch runs with whatever thread setting this process has (run_scale: one, as
+    the learner). Returns {"bare_updates_per_s", "bare_calls", "bare_s", "bare_cpu_percent"}."""
+    import torch  # noqa: F401  (the twin core is torch)
+
+    from ..algos import get_algo
+    from ..algos.core import Signals
+    from ..learner import resolve_device
+    from ..policy import build_policy, network_spec
+
+    twin_cfg = copy.deepcopy(cfg)
+    if canned.kind == "transitions":
+        twin_cfg.apex.max_replay_ratio = 0  # the arithmetic, not the config's pacing
+    algo = get_algo(twin_cfg.train.algo)
+    observation, mask = network_spec(twin_cfg)
+    signals = Signals(observation, mask)
+    model = build_policy(twin_cfg, observation.shape, signals.n_actions, signals.n_agents)
+    core = algo.make_learner_core(twin_cfg, model, signals, resolve_device(twin_cfg.train.device))
+    if canned.kind == "transitions":
+        _prefill(core, twin_cfg, canned, run_id)
+
+        def once() -> None:
+            if not core.update():
+                raise RuntimeError(f"the bare loop's Ape-X update() did nothing with {len(core.replay)} transitions "
+                                   f"in its replay (min_replay {twin_cfg.apex.min_replay})")
+    else:
+        arrays, meta = canned.arrays_for(0), canned.meta_for(0)
+
+        def once() -> None:
+            why = core.on_message(Message(canned.kind, run_id, 0, core.updates, meta, arrays))
+            if why is not None:
+                raise RuntimeError(f"the bare loop's learner core dropped the canned {canned.kind} message: {why}")
+    for _ in range(2):
+        once()
+    calls = 0
+    cpu0, t0 = time.thread_time(), time.perf_counter()
+    while calls < 3 or time.perf_counter() - t0 < seconds:
+        once()
+        calls += 1
+    dt, cpu = time.perf_counter() - t0, time.thread_time() - cpu0
+    return {"bare_updates_per_s": calls / dt, "bare_calls": calls, "bare_s": dt, "bare_cpu_percent": 100 * cpu / dt}
+
+
+def efficiency(kind: str, row: dict[str, Any]) -> float | None:
+    """The learner's rate over what its bare arithmetic allows. A3C (gradients): applied/s over
+    min(offered/s, bare/s); Ape-X (transitions): updates/s over bare/s. None without a bare figure."""
+    bare = row.get("bare_updates_per_s")
+    if not bare:
+        return None
+    if kind == "gradients":
+        return row["applied_per_s"] / min(row["offered_per_s"], bare)
+    return row["updates_per_s"] / bare
+
+
 def measure(cfg: Any, canned: Canned, param_bytes: int, n: int, rate: float, seconds: float, warmup: float,
-            processes: int, seed: int, workdir: Path) -> dict[str, Any]:
-    """One actor count: a fresh real learner, `n` synthetic actors in min(n, processes) processes,
-    `seconds` of measurement after every actor has been heard and `warmup` has passed."""
+            processes: int, seed: int, workdir: Path, forwarder: bool = False,
+            bare_seconds: float = 0.0) -> dict[str, Any]:
+    """One actor count: a fresh real learner, `n` synthetic actors in min(n, processes) processes
+    (with `forwarder`, each process one host behind its own ParamForwarder), `seconds` of
+    measurement after every actor has been heard and `warmup` has passed. With `bare_seconds`
+    the bare loop runs first, just before the actors start."""
     from .. import wiring
     from ..rundir import RunDir
 
-    depth, worst = _fit_sndhwm(n, canned.message_bytes, param_bytes, available_memory())
+    hosts = min(n, processes)
+    depth, worst = _fit_sndhwm(n, canned.message_bytes, param_bytes, available_memory(), hosts if forwarder else 0)
     if depth == 0:
         return {"actors": n, "skipped": f"the queues of {n} actors could hold {worst / 2**30:.1f} GiB at saturation, "
                                          f"more than {MEMORY_SHARE:.0%} of MemAvailable"}
@@ -405,14 +515,12 @@ def measure(cfg: Any, canned: Canned, param_bytes: int, n: int, rate: float, sec
     try:
         learner = wiring.make_learner(cfg, endpoint, rd, run_id, echo=False)
         if canned.kind == "transitions":  # updates start at min_replay: fill it first, through the core's own ingest
-            k = 0
-            while len(learner.core.replay) < cfg.apex.min_replay:
-                learner.core.on_message(Message("transitions", run_id, PREFILL_ACTOR, 0, {}, canned.arrays_for(k)))
-                k += 1
+            _prefill(learner.core, cfg, canned, run_id)
+        bare = bare_loop(cfg, canned, bare_seconds, run_id) if bare_seconds > 0 else {}
         probe = Probe(learner, endpoint, canned.kind)
         spec = {"run_id": run_id, "data_address": endpoint.data_address, "param_address": endpoint.param_address,
-                "rate": rate, "sndhwm": depth, "seed": seed, "parent_pid": os.getpid()}
-        groups = [list(range(n))[i::min(n, processes)] for i in range(min(n, processes))]
+                "rate": rate, "sndhwm": depth, "seed": seed, "parent_pid": os.getpid(), "forwarder": forwarder}
+        groups = [list(range(n))[i::hosts] for i in range(hosts)]
         for ids in groups:
             slots = ctx.Array("q", 2 * len(ids), lock=False)  # each thread writes its own slots: no lock needed
             proc = ctx.Process(target=actor_process_main, args=(spec, canned, ids, slots, stop, results),
@@ -480,8 +588,11 @@ def measure(cfg: Any, canned: Canned, param_bytes: int, n: int, rate: float, sec
                 p.kill()
                 p.join(2)
         endpoint.close()
-    return _row(n, rate, len(procs), depth, worst, canned, probe, a, b, joined_s, reports, core_metrics,
-                learner_rss, actors_rss, endpoint_peers)
+    row = _row(n, rate, len(procs), depth, worst, canned, probe, a, b, joined_s, reports, core_metrics,
+               learner_rss, actors_rss, endpoint_peers, forwarder)
+    row.update(bare)
+    row["efficiency"] = efficiency(canned.kind, row)
+    return row
 
 
 def _first_error(results: Any) -> str:
@@ -501,8 +612,9 @@ def _delta(b: Counter, a: Counter) -> dict[str, int]:
 
 def _row(n: int, rate: float, processes: int, depth: int, worst: float, canned: Canned, probe: Probe,
          a: dict, b: dict, joined_s: float, reports: list[dict], core_metrics: dict, learner_rss: int, actors_rss: int,
-         endpoint_peers: int | None) -> dict[str, Any]:
+         endpoint_peers: int | None, forwarder: bool = False) -> dict[str, Any]:
     dt = b["t"] - a["t"]
+    subscribers = processes if forwarder else n  # the learner PUB's peers: a forwarder per host, or every actor
     lags = probe.lags[a["lags"]:b["lags"]]
     dropped = _delta(b["dropped"], a["dropped"])
     dropped.update({f"decode:{k}": v for k, v in _delta(b["decode_dropped"], a["decode_dropped"]).items()})
@@ -530,8 +642,11 @@ def _row(n: int, rate: float, processes: int, depth: int, worst: float, canned: 
         "actors_cpu_cores": (b["actors_cpu"] - a["actors_cpu"]) / dt,
         "machine_cpu_busy_cores": (b["machine_busy"] - a["machine_busy"]) / dt,
         "broadcasts_per_s": broadcasts_per_s, "param_message_bytes": probe.param_message_bytes,
-        "subscribers": n, "subscribers_seen_by_learner": endpoint_peers,
-        "broadcast_bytes_per_s": probe.param_message_bytes * broadcasts_per_s * n,
+        "forwarder": forwarder, "subscribers": subscribers, "subscribers_seen_by_learner": endpoint_peers,
+        "learner_param_peers": endpoint_peers,
+        "broadcast_bytes_per_s": probe.param_message_bytes * broadcasts_per_s * subscribers,
+        "broadcast_bytes_per_update": (probe.param_message_bytes * broadcasts_per_s * subscribers
+                                       / ((b["updates"] - a["updates"]) / dt) if b["updates"] > a["updates"] else None),
         "message_bytes": canned.message_bytes,
         "ingested_bytes_per_s": canned.message_bytes * (b["handled"] - a["handled"]) / dt,
         "loopback_bytes_per_s": (b["loopback"] - a["loopback"]) / dt,
@@ -560,7 +675,7 @@ def knee(rows: list[dict[str, Any]], key: str = "ingested_per_s") -> int | None:
 # ----------------------------------------------------------------- the whole sweep
 HEADER = (f"{'actors':>6} {'offered/s':>9} {'sent/s':>8} {'ingest/s':>8} {'applied/s':>9} {'updates/s':>9} "
           f"{'stale mean/max':>14} {'drops':>12} {'learner CPU%':>12} {'actors CPU':>10} {'bcast/s':>7} "
-          f"{'bcast MB/s':>10} {'lo MB/s':>8}")
+          f"{'bcast MB/s':>10} {'peers':>5} {'lo MB/s':>8} {'bare/s':>7} {'eff':>5}")
 
 
 def format_row(r: dict[str, Any]) -> str:
@@ -572,7 +687,12 @@ def format_row(r: dict[str, Any]) -> str:
     return (f"{r['actors']:>6} {r['offered_per_s']:>9.1f} {r['sent_per_s']:>8.1f} {r['ingested_per_s']:>8.1f} "
             f"{r['applied_per_s']:>9.1f} {r['updates_per_s']:>9.1f} {stale:>14} {drops:>12} {cpu:>12} "
             f"{r['actors_cpu_cores']:>10.2f} {r['broadcasts_per_s']:>7.1f} {r['broadcast_bytes_per_s'] / 1e6:>10.0f} "
-            f"{r['loopback_bytes_per_s'] / 1e6:>8.0f}")
+            f"{_text(r.get('learner_param_peers'), 'd'):>5} {r['loopback_bytes_per_s'] / 1e6:>8.0f} "
+            f"{_text(r.get('bare_updates_per_s'), '.1f'):>7} {_text(r.get('efficiency'), '.2f'):>5}")
+
+
+def _text(x: float | None, spec: str) -> str:
+    return "-" if x is None else format(x, spec)
 
 
 def bench_config(algo: str, config: str | None, seed: int, runs_dir: str) -> Any:
@@ -585,9 +705,16 @@ def bench_config(algo: str, config: str | None, seed: int, runs_dir: str) -> Any
 
 
 def run_scale(algos: list[str], config: str | None, actors: list[int], rate: float | None, seconds: float,
-              warmup: float, processes: int, seed: int = 0, echo: bool = True) -> dict[str, Any]:
+              warmup: float, processes: int, seed: int = 0, echo: bool = True, forwarder: bool = False,
+              bare_seconds: float = 0.0) -> dict[str, Any]:
     """Every algorithm of `algos`, every count of `actors`, one after the other; a table row per
-    count as it is measured. Returns {algo: {config, rate, ..., rows, knee}}."""
+    count as it is measured (with `bare_seconds`, the bare loop just before each count's actors
+    start; with `forwarder`, a ParamForwarder per actor process). Returns {algo: {config, rate,
+    ..., rows, knee}}."""
+    if processes < 1:
+        raise ValueError(f"processes must be >= 1, got {processes}")
+    if bare_seconds < 0:
+        raise ValueError(f"bare_seconds must be >= 0 (0: no bare loop), got {bare_seconds}")
     import tempfile
 
     import torch
@@ -607,6 +734,9 @@ def run_scale(algos: list[str], config: str | None, actors: list[int], rate: flo
                 "message_kind": canned.kind, "message_bytes": canned.message_bytes,
                 "messages_per_cycle": len(canned.messages), "param_bytes": param_bytes,
                 "publish_every": cfg.train.publish_every, "decisions_per_episode": canned.decisions_per_episode,
+                "forwarder": forwarder, "bare_seconds": bare_seconds,
+                "bare_measured": "per actor count, just before its actors start, on a twin core" if bare_seconds > 0
+                                 else "not measured",
                 "rows": []}
             if echo:
                 what = {"gradients": "gradient messages", "transitions": "transition batches"}.get(canned.kind, canned.kind)
@@ -614,9 +744,17 @@ def run_scale(algos: list[str], config: str | None, actors: list[int], rate: flo
                       f"({canned.message_bytes / 1e6:.2f} MB each), parameters {param_bytes / 1e6:.2f} MB per broadcast "
                       f"(publish_every {cfg.train.publish_every}, and every {1.0:g} s); {seconds:g} s per count after "
                       f"{warmup:g} s of warm-up", flush=True)
+                procs = f"up to {processes} actor processes" if processes > 1 else "one actor process"
+                hosts = (f"{procs}, each one host with a ParamForwarder (learner peers: the processes)" if forwarder
+                         else f"{procs}, a parameter subscription per actor (learner peers: the actors)")
+                bare_what = (f"bare loop {bare_seconds:g} s per count; eff = "
+                             + ("applied/s / min(offered/s, bare/s)" if canned.kind == "gradients" else
+                                "updates/s / bare/s") if bare_seconds > 0 else "no bare loop")
+                print(f"  {hosts}; {bare_what}", flush=True)
                 print("  " + HEADER, flush=True)
             for n in actors:
-                row = measure(cfg, canned, param_bytes, n, r, seconds, warmup, processes, seed, Path(tmp))
+                row = measure(cfg, canned, param_bytes, n, r, seconds, warmup, processes, seed, Path(tmp),
+                              forwarder, bare_seconds)
                 gc.collect()  # the last learner (a reference cycle through Probe's wrappers) and its replay
                 res["rows"].append(row)
                 if echo:
@@ -652,8 +790,9 @@ def knee_text(res: dict[str, Any]) -> str:
 
 
 def plot(results: dict[str, Any], path: Path) -> str:
-    """Messages/s (offered, ingested) and updates/s against actor count (log2 x axis), one panel per
-    algorithm. Returns '' or why nothing was drawn."""
+    """Messages/s (offered, ingested), updates/s and the bare loop's updates/s against actor count
+    (log2 x axis), one panel per algorithm; below each, the learner's broadcast MB/s (with its
+    parameter peers) and the efficiency. Returns '' or why nothing was drawn."""
     try:
         import matplotlib
         matplotlib.use("Agg")
@@ -663,8 +802,9 @@ def plot(results: dict[str, Any], path: Path) -> str:
     algos = [a for a in results if any("skipped" not in r for r in results[a]["rows"])]
     if not algos:
         return "no measured rows"
-    fig, axes = plt.subplots(1, len(algos), figsize=(6 * len(algos), 4.2), squeeze=False)
-    for ax, algo in zip(axes[0], algos):
+    fig, axes = plt.subplots(2, len(algos), figsize=(6 * len(algos), 7.6), squeeze=False,
+                             gridspec_kw={"height_ratios": [3, 2]})
+    for ax, low, algo in zip(axes[0], axes[1], algos):
         rows = [r for r in results[algo]["rows"] if "skipped" not in r]
         x = [r["actors"] for r in rows]
         ax.plot(x, [r["offered_per_s"] for r in rows], "k--", label="offered messages/s")
@@ -672,6 +812,9 @@ def plot(results: dict[str, Any], path: Path) -> str:
         ax.plot(x, [r["ingested_per_s"] for r in rows], "o-", label="ingested messages/s")
         ax.plot(x, [r["applied_per_s"] for r in rows], "s:", label="applied messages/s")
         ax.plot(x, [r["updates_per_s"] for r in rows], "^-", label="updates/s")
+        bare = [(r["actors"], r["bare_updates_per_s"]) for r in rows if r.get("bare_updates_per_s")]
+        if bare:
+            ax.plot(*zip(*bare), "v--", color="purple", alpha=0.7, label="bare-loop updates/s")
         for key, what, style in (("knee", "ingested", "-"), ("knee_applied", "applied", ":")):
             if results[algo].get(key) is not None:
                 ax.axvline(results[algo][key], color="r", alpha=0.5, linestyle=style,
@@ -684,8 +827,40 @@ def plot(results: dict[str, Any], path: Path) -> str:
         ax.set_title(f"{algo}: {results[algo]['rate_per_actor']:.1f} msg/s per actor ({results[algo]['config']})")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
+        _plot_broadcast(low, results[algo], rows, x)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return ""
+
+
+def _plot_broadcast(ax: Any, res: dict[str, Any], rows: list[dict[str, Any]], x: list[int]) -> None:
+    """The lower panel: learner broadcast MB/s (each point labelled with the learner's parameter
+    peers) and, on the right axis, the efficiency against the bare loop with KNEE_SHARE marked."""
+    mbs = [r["broadcast_bytes_per_s"] / 1e6 for r in rows]
+    ax.plot(x, mbs, "o-", color="tab:green", label="learner broadcast MB/s")
+    for xi, yi, r in zip(x, mbs, rows):
+        if r.get("learner_param_peers") is not None:
+            ax.annotate(f"{r['learner_param_peers']}", (xi, yi), textcoords="offset points", xytext=(0, 5),
+                        ha="center", fontsize=7, color="tab:green")
+    ax.set_xscale("log", base=2)
+    ax.set_xticks(x, [str(v) for v in x])
+    ax.set_xlabel("synthetic actors")
+    ax.set_ylabel("MB/s (labels: learner param peers)")
+    ax.set_ylim(bottom=0)
+    ax.grid(True, alpha=0.3)
+    ax.set_title("forwarder per process" if res.get("forwarder") else "a parameter subscription per actor",
+                 fontsize=9)
+    eff = [(r["actors"], r["efficiency"]) for r in rows if r.get("efficiency") is not None]
+    if eff:
+        right = ax.twinx()
+        right.plot(*zip(*eff), "d:", color="tab:red", label="efficiency vs bare loop")
+        right.axhline(KNEE_SHARE, color="tab:red", alpha=0.3)
+        right.set_ylim(0, max(1.2, max(e for _, e in eff) * 1.1))
+        right.set_ylabel("efficiency", color="tab:red")
+        lines = ax.get_legend_handles_labels()
+        more = right.get_legend_handles_labels()
+        ax.legend(lines[0] + more[0], lines[1] + more[1], fontsize=8, loc="lower left")
+    else:
+        ax.legend(fontsize=8, loc="lower left")
