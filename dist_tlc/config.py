@@ -70,6 +70,7 @@ class EnvConfig:
     all_red: int = doc("seconds of red on every link after each yellow, before the next green (clearance: vehicles "
                        "still inside the junction leave it); SUMO's actuated baseline gets the same (0: none)", 0)
     max_red: int = doc("a green with a halting vehicle on its lanes is shown at the latest this many seconds after it was last shown, overriding the action (0: no limit)", 0)
+    max_red_by: str = doc("what max_red protects: 'phase' (a green with a halting vehicle on its lanes, not shown for max_red s, is switched to) or 'lane' (an incoming lane with a halting vehicle, from which no vehicle has crossed the stop line for max_red s and which was not shown its best green then, gets the green serving it best: a 'G' before a 'g'; a lane moving under a permissive green does not count); bounds in PhaseMachine", "phase")
     neighbour_reward_weight: float = doc("each signal's reward adds this weight x the sum of its neighbours' rewards (signals one edge away)", 0.0)
     pending_weight: float = doc("each signal's reward loses this weight x the vehicles waiting to enter the network on its incoming roads (spill-back the reward cannot otherwise see), before reward_scale", 0.0)
 
@@ -90,6 +91,8 @@ class EnvConfig:
         _positive("env.fov_m", self.fov_m)
         _range("env.max_green", self.max_green, 0, 3600)
         _range("env.max_red", self.max_red, 0, 3600)
+        from .env.phases import MAX_RED_BY
+        _choice("env.max_red_by", self.max_red_by, MAX_RED_BY)
         _range("env.all_red", self.all_red, 0, 60)
         if self.max_green and self.max_green < self.min_green:
             raise ConfigError(f"env.max_green ({self.max_green}) must be 0 or at least env.min_green ({self.min_green})")
@@ -148,6 +151,7 @@ class ApexConfig:
     max_grad_norm: float = doc("gradient clipping norm of the learner", 40.0)
     huber: bool = doc("Huber loss on the TD error (squared error if false, as in the paper)", True)
     save_replay: bool = doc("checkpoints also hold the replay contents and priorities", False)
+    prefetch: str = doc("a sampler thread draws and assembles the next minibatch while the learner trains on the current one (its priorities then lag the last update or two, as in Ape-X, and a --debug run is no longer bit-for-bit repeatable): 'auto' (only when the learner device is CUDA), 'true' or 'false'. A learner setting: actors need not agree, and --resume may change it", "auto")
 
     def validate(self) -> None:
         _range("apex.gamma", self.gamma, 0.0, 1.0)
@@ -165,6 +169,7 @@ class ApexConfig:
         _positive("apex.send_every", self.send_every)
         _range("apex.max_replay_ratio", self.max_replay_ratio, 0.0, 1e6)
         _positive("apex.max_grad_norm", self.max_grad_norm)
+        _choice("apex.prefetch", self.prefetch, ("auto", "true", "false"))
 
 
 @dataclass
@@ -262,10 +267,12 @@ class TransportConfig:
 
 # what actors, evaluator and learner of one run must agree on
 IDENTITY = ("scenario", "env", "model", "a3c", "apex", "train.algo")
+# keys of those sections that only the learner reads, left out of the fingerprint
+LEARNER_ONLY = ("apex.prefetch",)
 # what may differ between a run and its --resume: budgets, actor count, intervals, device, transport
 RESUMABLE = ("train.max_steps", "train.max_minutes", "train.workers", "train.log_every_seconds", "train.tensorboard",
              "train.best_metric", "train.evaluators",
-             "train.checkpoint_every", "train.publish_every", "train.device", "transport.*")
+             "train.checkpoint_every", "train.publish_every", "train.device", "apex.prefetch", "transport.*")
 
 
 @dataclass
@@ -305,6 +312,10 @@ class Config:
         with another config is refused); the report keys its baseline cache on the parts a
         baseline episode depends on."""
         data = {p: self.value(p) for p in parts}
+        for key in LEARNER_ONLY:
+            section, _, name = key.partition(".")
+            if isinstance(data.get(section), dict):
+                data[section].pop(name, None)
         if extra:
             data["extra"] = extra
         return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]

@@ -11,11 +11,17 @@ here each frame is stored once, so a transition costs about one frame plus ~130 
 Eviction rule: the transition ring is FIFO (the oldest transition is overwritten at capacity), and
 a transition is dropped (priority 0, invalid) as soon as the oldest frame it references is
 overwritten in the frame ring, so a stack is never rebuilt from a foreign frame.
+
+Threads: add, sample and update_priorities may run in different threads (the Ape-X learner's
+replay sampler samples while the learner thread adds and writes priorities). One lock guards the
+tables; sample copies the frames of its stacks outside it and then checks, under the lock, that no
+add overwrote one of them meanwhile (if one did, it draws again with the lock held).
 """
 from __future__ import annotations
 
 import json
 import math
+import threading
 
 import numpy as np
 
@@ -165,6 +171,7 @@ class PrioritizedReplay:
         # actor_id -> [serial table (L,), g table (L,), newest serial]
         self._actors: dict[int, list] = {}
         self.skipped = 0  # transitions rejected by add() for unknown / too-old references
+        self._lock = threading.Lock()  # add / sample / update_priorities may run in different threads
 
     # ------------------------------------------------------------------ sizes
     def __len__(self) -> int:
@@ -225,6 +232,12 @@ class PrioritizedReplay:
         Transitions referencing unknown, too old or overwritten frames are skipped (self.skipped).
         A batch whose first serial is not above the actor's newest is taken as an actor restart.
         """
+        with self._lock:
+            return self._add(actor_id, frame_serials, frames, obs_refs, next_obs_refs, actions, returns,
+                             discounts, dones, priorities, agents)
+
+    def _add(self, actor_id, frame_serials, frames, obs_refs, next_obs_refs, actions, returns, discounts, dones,
+             priorities, agents) -> int:
         actor_id = int(actor_id)
         serials = np.asarray(frame_serials, dtype=np.int64).ravel()
         frames = np.asarray(frames)
@@ -321,25 +334,43 @@ class PrioritizedReplay:
         self._min_live_g = int(live.min()) if live.size else np.iinfo(np.int64).max
 
     # ------------------------------------------------------------------ sample / priorities
-    def sample(self, batch_size: int, beta: float | None = None) -> dict[str, np.ndarray]:
+    def sample(self, batch_size: int, beta: float | None = None,
+               frames_out: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Draw a stratified prioritized batch.
 
         Returns obs, next_obs (B, stack, *frame_shape) rebuilt from the frame store, actions,
         returns (n-step), discounts (gamma**k), dones, weights (importance weights
         (N * P(i)) ** -beta divided by the batch maximum) and indices (global transition ids, to
-        pass back to update_priorities).
+        pass back to update_priorities). frames_out, a C-contiguous (B, 2*stack, *frame_shape)
+        array of the frame dtype (a pinned host buffer, say), receives the stacks (obs then
+        next_obs along axis 1); obs and next_obs are then views of it.
         """
+        batch_size = int(batch_size)
+        if frames_out is not None:
+            want = (batch_size, 2 * self.stack, *self.frame_shape)
+            if frames_out.shape != want or frames_out.dtype != self.frame_dtype or not frames_out.flags.c_contiguous:
+                raise ValueError(f"frames_out must be a C-contiguous {self.frame_dtype} array of shape {want}, "
+                                 f"got {frames_out.dtype} {frames_out.shape}")
+        beta = self.beta if beta is None else float(beta)
+        with self._lock:
+            drawn = self._draw(batch_size, beta)
+        g = drawn.pop("g")
+        frames = self._gather(g, frames_out)  # the big copy, outside the lock
+        with self._lock:
+            if int(g.min()) < self._frame_count - self.frame_capacity:  # an add() overwrote one meanwhile
+                drawn = self._draw(batch_size, beta)
+                frames = self._gather(drawn.pop("g"), frames_out)
+        return {"obs": frames[:, : self.stack], "next_obs": frames[:, self.stack :], **drawn}
+
+    def _draw(self, batch_size: int, beta: float) -> dict[str, np.ndarray]:
+        """Positions, frame indices and columns of a prioritized batch (with the lock held)."""
         if self._n_valid == 0:
             raise ValueError("cannot sample from an empty replay")
-        beta = self.beta if beta is None else float(beta)
-        pos = self._tree.sample(int(batch_size), self._rng)
-        refs = self._refs[pos] % self.frame_capacity
-        frames = self._frames[refs]  # (B, 2*stack, *frame_shape)
+        pos = self._tree.sample(batch_size, self._rng)
         probs = self._tree.priorities(pos) / self._tree.total
         weights = (self._n_valid * probs) ** (-beta)  # N cancels in the max-normalization below
         return {
-            "obs": frames[:, : self.stack],
-            "next_obs": frames[:, self.stack :],
+            "g": self._refs[pos],  # (B, 2*stack) global frame indices
             "actions": self._actions[pos].copy(),
             "returns": self._returns[pos].copy(),
             "discounts": self._discounts[pos].copy(),
@@ -348,6 +379,13 @@ class PrioritizedReplay:
             "weights": (weights / weights.max()).astype(np.float32),
             "indices": self._tid[pos].copy(),
         }
+
+    def _gather(self, g: np.ndarray, out: np.ndarray | None) -> np.ndarray:
+        """The frames at global indices g: (B, 2*stack, *frame_shape), into `out` if given."""
+        refs = g % self.frame_capacity
+        if out is None:
+            return self._frames[refs]
+        return np.take(self._frames, refs, axis=0, out=out, mode="clip")  # clip: unbuffered; refs are in range
 
     def update_priorities(self, indices: np.ndarray, td_errors: np.ndarray) -> None:
         """Set p = (|td| + eps) ** alpha for sampled transitions (indices from sample()).
@@ -361,16 +399,20 @@ class PrioritizedReplay:
         if not np.all(np.isfinite(td)):
             raise ValueError("td_errors must be finite")
         pos = tid % self.capacity
-        live = (tid >= 0) & (self._tid[pos] == tid) & self._valid[pos]
-        self._tree.update(pos[live], self._priority(td[live]))
+        prio = self._priority(td)
+        with self._lock:
+            live = (tid >= 0) & (self._tid[pos] == tid) & self._valid[pos]
+            self._tree.update(pos[live], prio[live])
 
     # ------------------------------------------------------------------ checkpoint
     def rng_state(self) -> dict:
         """The sampler's random stream (JSON-able): checkpoints keep it even without the contents."""
-        return self._rng.bit_generator.state
+        with self._lock:
+            return self._rng.bit_generator.state
 
     def set_rng_state(self, state: dict) -> None:
-        self._rng.bit_generator.state = state
+        with self._lock:
+            self._rng.bit_generator.state = state
 
     def _layout(self) -> np.ndarray:
         return np.array([self.capacity, self.frame_capacity, self.stack, self.ref_window,
@@ -378,6 +420,10 @@ class PrioritizedReplay:
 
     def state_dict(self) -> dict[str, np.ndarray]:
         """Exact contents (frames, transitions, priorities, actor tables, RNG) as numpy copies."""
+        with self._lock:
+            return self._state_dict()
+
+    def _state_dict(self) -> dict[str, np.ndarray]:
         ids = sorted(self._actors)
         rng = json.dumps(self._rng.bit_generator.state).encode()
         return {
@@ -405,6 +451,10 @@ class PrioritizedReplay:
     def load_state_dict(self, d: dict[str, np.ndarray]) -> None:
         """Restore from state_dict(); the layout (capacity, frame shape/dtype, stack, ...) must match.
         alpha/beta/eps stay as constructed (stored priorities are already transformed)."""
+        with self._lock:
+            self._load_state_dict(d)
+
+    def _load_state_dict(self, d: dict[str, np.ndarray]) -> None:
         if not np.array_equal(np.asarray(d["layout"]), self._layout()):
             raise ValueError(f"state_dict layout {list(d['layout'])} != this replay's {list(self._layout())}")
         dtype = bytes(np.asarray(d["frame_dtype"], dtype=np.uint8)).decode()

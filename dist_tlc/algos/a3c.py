@@ -18,7 +18,7 @@ import torch.nn.functional as F
 from torch import nn
 from torch.nn.utils import clip_grad_norm_ as clip_grad_norm
 
-from ..models import ActorCritic, as_batch, assign_grads, grads_to_arrays
+from ..models import ActorCritic, _check_names_shapes, as_batch, assign_grads, grads_to_arrays
 from .core import LOGIT_MASK, Algo, EpisodeStepper, Signals, agent_rows, make_adam, masked, mean_stats
 
 if TYPE_CHECKING:
@@ -169,6 +169,19 @@ class A3CActorCore:
         return grads_to_arrays(self.model), stats, T
 
 
+def assign_grads_pinned(model: nn.Module, arrays: dict[str, np.ndarray]) -> None:
+    """assign_grads for a model on CUDA: each gradient goes through a page-locked host buffer
+    (one copy out of the decoded message) and an asynchronous copy to the device, ordered before
+    the optimizer step on the same stream. PyTorch's caching host allocator keeps a buffer until
+    its copy is done, so dropping it here is safe."""
+    params = dict(model.named_parameters())
+    _check_names_shapes("assign_grads", {k: tuple(p.shape) for k, p in params.items()}, arrays)
+    for name, p in params.items():
+        host = torch.empty(p.shape, dtype=p.dtype, pin_memory=True)
+        host.numpy()[...] = arrays[name]
+        p.grad = host.to(p.device, non_blocking=True)
+
+
 class A3CLearnerCore:
     """Applies each actor gradient with Adam as it arrives (bounded staleness)."""
 
@@ -190,7 +203,10 @@ class A3CLearnerCore:
         if staleness > self.cfg.max_staleness or staleness < 0:
             return "stale" if staleness > 0 else "future_version"
         try:
-            assign_grads(self.model, {k: v for k, v in msg.arrays.items()})
+            if self.device.type == "cuda":
+                assign_grads_pinned(self.model, msg.arrays)
+            else:
+                assign_grads(self.model, {k: v for k, v in msg.arrays.items()})
         except ValueError:
             return "shape"
         self.optimizer.step()

@@ -4,16 +4,19 @@
   transitions with initial priorities from its own Q values, and sends each frame once
   (transitions reference frames by serial number; message kind "transitions").
 - `ApexLearnerCore`: prioritized replay fed by actor transitions; samples, updates, writes back
-  priorities, syncs the target network.
+  priorities, syncs the target network. With `apex.prefetch` a `ReplaySampler` thread draws and
+  assembles the next minibatch while the current one trains.
 The DQN maths (targets, loss, priorities, n-step accumulator, epsilon ladder) is in `dqn.py`.
 """
 from __future__ import annotations
 
 import copy
 import json
+import queue
+import threading
 import time
 from collections import OrderedDict, deque
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 import torch
@@ -32,7 +35,7 @@ if TYPE_CHECKING:
     from ..observations import Observation
     from ..transport.messages import Message
 
-__all__ = ["ApexActorCore", "ApexLearnerCore", "ALGO"]
+__all__ = ["ApexActorCore", "ApexLearnerCore", "ReplaySampler", "ALGO"]
 
 
 class ApexActorCore:
@@ -165,6 +168,73 @@ def replay_bytes(cfg: "Config", signals: Signals) -> int:
 MAX_SIGNALS = 1 << 12  # frame streams in replay: actor id x MAX_SIGNALS + signal
 
 
+class ReplaySampler:
+    """A thread that draws minibatches ahead of the learner: `draw(u)` (the batch of update number
+    u, assembled into host tensors) runs here while the learner thread trains on update u - 1.
+
+    The queue holds `depth` batches and the thread one more, waiting to be put, so a batch is
+    drawn up to depth + 1 updates before it is used, from priorities that do not yet have those
+    updates' TD errors: the usual Ape-X trade-off (the replay's own lock makes add, sample and
+    update_priorities safe across the threads). While it runs only this thread draws from the
+    replay's random stream; `stop()` ends the thread and returns the stream's state before the
+    oldest batch not handed out, so a checkpoint can rewind to what the learner actually used. An
+    exception in `draw` ends the thread and is raised by the next `get()` that finds no batch."""
+
+    def __init__(self, draw: Callable[[int], Any], rng_state: Callable[[], dict], first_update: int,
+                 depth: int = 1):
+        self._draw, self._rng_state = draw, rng_state
+        self._queue: queue.Queue[tuple[dict, Any]] = queue.Queue(maxsize=depth)
+        self._stopping = threading.Event()
+        self._error: BaseException | None = None
+        self._held: dict | None = None  # rng state before the draw this thread has not handed over yet
+        self._next_update = first_update
+        self._thread = threading.Thread(target=self._run, name="dtlc-replay-sampler", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            while not self._stopping.is_set():
+                self._held = self._rng_state()
+                item = (self._held, self._draw(self._next_update))
+                while not self._stopping.is_set():
+                    try:
+                        self._queue.put(item, timeout=0.05)
+                        break
+                    except queue.Full:
+                        continue
+                else:
+                    return  # stopped holding a batch: _held stays, stop() rewinds to it
+                self._held = None
+                self._next_update += 1
+        except BaseException as e:  # noqa: BLE001  (re-raised in the learner thread by get())
+            self._error = e
+
+    def get(self) -> Any:
+        """The next batch, waiting for it; re-raises the exception that ended the thread."""
+        while self._thread.is_alive() or not self._queue.empty():
+            try:
+                return self._queue.get(timeout=0.05)[1]
+            except queue.Empty:
+                continue
+        if self._error is not None:
+            raise self._error
+        raise RuntimeError("the replay sampler thread has stopped")
+
+    @property
+    def alive(self) -> bool:
+        return self._thread.is_alive()
+
+    def stop(self) -> dict | None:
+        """End the thread and drop the batches not handed out; the rng state to rewind the replay
+        to (before the oldest of them), or None when every draw was handed out."""
+        self._stopping.set()
+        self._thread.join()
+        queued = []
+        while not self._queue.empty():
+            queued.append(self._queue.get_nowait()[0])
+        return queued[0] if queued else self._held  # queued batches are older than the held one
+
+
 class ApexLearnerCore:
     """Prioritized replay fed by actor transitions; samples, updates, writes back priorities."""
 
@@ -190,6 +260,12 @@ class ApexLearnerCore:
             raise ConfigError(f"apex.capacity = {a.capacity} needs about {need / 2**30:.1f} GiB of replay memory, "
                               f"but only {avail / 2**30:.1f} GiB is available; lower apex.capacity")
         self.replay = replay_for(cfg, signals)
+        # a sampler thread draws the next batch while this one trains; "auto": only on CUDA, so the
+        # CPU learner stays one thread (and bit-identical to the inline loop)
+        self.prefetch = a.prefetch == "true" or (a.prefetch == "auto" and device.type == "cuda")
+        self.pinned = device.type == "cuda"  # batches in page-locked host memory, copied without blocking
+        self._frame_dtype = torch.from_numpy(np.zeros(0, self.replay.frame_dtype)).dtype
+        self._sampler: ReplaySampler | None = None  # started by the first update that samples
         self.updates = 0
         self.inserted = 0  # transitions accepted into replay, for the replay-ratio cap
         self.stats: dict[str, deque[float]] = {}
@@ -212,9 +288,61 @@ class ApexLearnerCore:
             return "shape"
         return None
 
-    def beta(self) -> float:
-        frac = min(1.0, self.updates / self.cfg.beta_anneal_updates)
+    def beta(self, updates: int | None = None) -> float:
+        """The importance-weight exponent of the update after `updates` (default: the current count)."""
+        frac = min(1.0, (self.updates if updates is None else updates) / self.cfg.beta_anneal_updates)
         return self.cfg.priority_beta + frac * (1.0 - self.cfg.priority_beta)
+
+    def _draw(self, updates: int) -> dict[str, Any]:
+        """The batch of the update after `updates` as host tensors (pinned on CUDA: the frame stacks
+        are gathered straight into a page-locked buffer) plus the transition ids ("indices")."""
+        bs = self.cfg.batch_size
+        if self.pinned:
+            host = torch.empty((bs, 2 * self.replay.stack, *self.replay.frame_shape), dtype=self._frame_dtype,
+                               pin_memory=True)
+            b = self.replay.sample(bs, beta=self.beta(updates), frames_out=host.numpy())
+            out: dict[str, Any] = {k: torch.from_numpy(v).pin_memory() for k, v in b.items()
+                                   if k not in ("obs", "next_obs", "indices")}
+            out["frames"] = host
+        else:
+            b = self.replay.sample(bs, beta=self.beta(updates))
+            out = {k: torch.from_numpy(v) for k, v in b.items() if k != "indices"}
+        out["indices"] = b["indices"]
+        return out
+
+    def _on_device(self, b: dict[str, Any]) -> dict[str, torch.Tensor]:
+        """A drawn batch on the learner's device, observations in the network's shape (B, *obs_shape)."""
+        dev, batch = self.device, len(b["actions"])
+        if self.pinned:  # asynchronous copies from pinned memory, ordered before the update on the stream
+            t = {k: v.to(dev, non_blocking=True) for k, v in b.items() if k != "indices"}
+            frames, s = t.pop("frames"), self.replay.stack
+            t["obs"], t["next_obs"] = frames[:, :s], frames[:, s:]
+        else:
+            t = {k: v.to(dev) for k, v in b.items() if k != "indices"}
+        t["obs"] = t["obs"].reshape(batch, *self.obs_shape)
+        t["next_obs"] = t["next_obs"].reshape(batch, *self.obs_shape)
+        return t
+
+    def _next_batch(self) -> dict[str, Any]:
+        if not self.prefetch:
+            return self._draw(self.updates)
+        if self._sampler is None:
+            self._sampler = ReplaySampler(self._draw, self.replay.rng_state, self.updates)
+        return self._sampler.get()
+
+    def stop_sampler(self) -> None:
+        """End the sampler thread (if any) and rewind the replay's random stream to before the
+        batches it drew but did not hand out, as if they had never been drawn; the next update
+        starts a new one. Called around checkpoints and restores, and by close()."""
+        if self._sampler is not None:
+            rewind = self._sampler.stop()
+            self._sampler = None
+            if rewind is not None:
+                self.replay.set_rng_state(rewind)
+
+    def close(self) -> None:
+        """Stop the sampler thread. The shell's final checkpoint (Learner.finish) stops it too."""
+        self.stop_sampler()
 
     def update(self) -> bool:
         if len(self.replay) < self.cfg.min_replay:
@@ -222,27 +350,22 @@ class ApexLearnerCore:
         ratio = self.cfg.max_replay_ratio
         if ratio and (self.updates + 1) * self.cfg.batch_size > ratio * self.inserted:
             return False  # sampled enough per new transition: leave the CPU to the actors
-        b = self.replay.sample(self.cfg.batch_size, beta=self.beta())
-        dev = self.device
-        batch = len(b["actions"])  # replay gives (B, stack, *frame); the network takes (B, *obs_shape)
-        obs = torch.from_numpy(b["obs"]).to(dev).reshape(batch, *self.obs_shape)
-        next_obs = torch.from_numpy(b["next_obs"]).to(dev).reshape(batch, *self.obs_shape)
-        agents = torch.from_numpy(b["agents"]).to(dev)
+        drawn = self._next_batch()
+        b = self._on_device(drawn)
+        agents = b["agents"]
         agent = agents if self.takes_agent else None
-        q = self.model(obs, agent)
+        q = self.model(b["obs"], agent)
         with torch.no_grad():
             mask = None if self.mask is None else self.mask[agents]  # a signal's next action is one of its greens
-            next_online = masked(self.model(next_obs, agent), mask) if self.cfg.double else None
-            targets = td_targets(torch.from_numpy(b["returns"]).to(dev), torch.from_numpy(b["discounts"]).to(dev),
-                                 torch.from_numpy(b["dones"]).to(dev), masked(self.target(next_obs, agent), mask),
+            next_online = masked(self.model(b["next_obs"], agent), mask) if self.cfg.double else None
+            targets = td_targets(b["returns"], b["discounts"], b["dones"], masked(self.target(b["next_obs"], agent), mask),
                                  next_online, double=self.cfg.double)
-        loss, td = dqn_loss(q, torch.from_numpy(b["actions"]).to(dev), targets,
-                            torch.from_numpy(b["weights"]).to(dev), huber=self.cfg.huber)
+        loss, td = dqn_loss(q, b["actions"], targets, b["weights"], huber=self.cfg.huber)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         clip_grad_norm(self.model.parameters(), self.cfg.max_grad_norm)
         self.optimizer.step()
-        self.replay.update_priorities(b["indices"], td.cpu().numpy())
+        self.replay.update_priorities(drawn["indices"], td.cpu().numpy())
         self.updates += 1
         if self.updates % self.cfg.target_sync_every == 0:
             self.target.load_state_dict(self.model.state_dict())
@@ -258,6 +381,7 @@ class ApexLearnerCore:
 
     def state_dict(self) -> dict[str, Any]:
         """With apex.save_replay, also the replay's contents and priorities."""
+        self.stop_sampler()  # the replay's random stream as of the last update, not of the prefetched batches
         state = {"model": self.model.state_dict(), "target": self.target.state_dict(),
                  "optimizer": self.optimizer.state_dict(), "updates": self.updates, "inserted": self.inserted}
         if self.cfg.save_replay:
@@ -265,6 +389,7 @@ class ApexLearnerCore:
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.stop_sampler()  # its batches were drawn from the replay being replaced
         self.model.load_state_dict(state["model"])
         self.target.load_state_dict(state["target"])
         self.optimizer.load_state_dict(state["optimizer"])
@@ -275,9 +400,11 @@ class ApexLearnerCore:
 
     def rng_states(self) -> dict[str, str]:
         # prioritized sampling; saved even when the replay contents are not
+        self.stop_sampler()
         return {"replay": json.dumps(self.replay.rng_state())}
 
     def set_rng_states(self, states: dict[str, str]) -> None:
+        self.stop_sampler()
         if "replay" in states:
             self.replay.set_rng_state(json.loads(states["replay"]))
 

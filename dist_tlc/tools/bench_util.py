@@ -219,3 +219,61 @@ def build_grid(out_dir: Any, side: int, lanes: int = 2, entry_rate: float = 0.08
     routes = out / f"grid{side}x{side}.rou.xml"
     routes.write_text("<routes>\n" + "\n".join(rows) + "\n</routes>\n")
     return net, routes
+
+
+# ----------------------------------------------------------------- Ape-X learner: inline vs prefetch
+def apex_prefetch_rates(cfg: Any, batch_sizes: list[int], seconds: float, rounds: int, seed: int = 0) -> dict:
+    """Updates/s of ApexLearnerCore.update on a full replay of synthetic camera transitions, with the
+    minibatch drawn inline and by the sampler thread (apex.prefetch), in alternating rounds of
+    `seconds` each (after one warm-up round of each), per batch size. Updates only: no ingest, no
+    publish (launch/bench.py apex times those). One torch thread, as the learner process runs."""
+    import copy
+    import statistics
+
+    import torch
+
+    from ..algos.apex import ApexLearnerCore
+    from ..algos.core import Signals
+    from ..observations import make_observation
+    from ..policy import build_policy
+
+    torch.set_num_threads(1)
+    a = cfg.apex
+    observation = make_observation(cfg.env, 4, 2)  # the paper junction's shapes: 4 lanes, 2 greens
+    s, stack = cfg.env.frame_size, observation.stack
+    out: dict[str, Any] = {"frame_shape": list(observation.frame_shape), "stack": stack, "capacity": a.capacity,
+                           "seconds": seconds, "rounds": rounds, "torch_threads": 1, "by_batch": {}}
+    for bs in batch_sizes:
+        torch.manual_seed(seed)
+        cfg = copy.deepcopy(cfg)
+        cfg.apex.batch_size, cfg.apex.max_replay_ratio, cfg.apex.min_replay = bs, 0.0, 1  # every call updates
+        core = ApexLearnerCore(cfg, build_policy(cfg, observation.shape, 2, 1), Signals(observation, np.ones((1, 2), bool)),
+                               torch.device("cpu"))
+        actors = [SyntheticApexActor(i, (s, s), stack, a.send_every, cfg.scenario.episode_seconds // cfg.env.delta_t,
+                                     seed=seed) for i in range(2)]
+        fill_replay(core.replay, actors, a.capacity)
+        _update_round(core, False, min(seconds, 2.0))  # warm-up: Adam's state, the replay's pages
+        _update_round(core, True, min(seconds, 2.0))
+        rows = [{"inline": _update_round(core, False, seconds), "prefetch": _update_round(core, True, seconds)}
+                for _ in range(rounds)]
+        core.close()
+        med = {f"{mode}_{key}": statistics.median(r[mode][key] for r in rows)
+               for mode in ("inline", "prefetch") for key in ("updates_per_s", "cpu_ms_per_update")}
+        gain = statistics.median(r["prefetch"]["updates_per_s"] / r["inline"]["updates_per_s"] - 1 for r in rows)
+        out["by_batch"][str(bs)] = {"rounds": rows, **med, "gain": gain}
+    return out
+
+
+def _update_round(core: Any, prefetch: bool, seconds: float) -> dict:
+    """ApexLearnerCore.update() for `seconds` (at least 2 updates), batches inline or prefetched."""
+    core.stop_sampler()
+    core.prefetch = prefetch
+    n, t0, c0 = 0, time.perf_counter(), time.process_time()
+    while time.perf_counter() - t0 < seconds or n < 2:
+        if not core.update():
+            raise RuntimeError("ApexLearnerCore.update() did not update on a full replay")
+        n += 1
+    core.stop_sampler()  # inside the timing: a prefetching learner pays for its thread's start and stop
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return {"updates": n, "updates_per_s": n / wall, "ms_per_update": 1000 * wall / n,
+            "cpu_ms_per_update": 1000 * cpu / n, "load_average": load_average()}
