@@ -414,3 +414,66 @@ def test_the_pending_penalty_sees_vehicles_that_cannot_enter(tmp_path):
     p = np.array(pending)
     assert p[-1, 0] > 1 and (p[:, 1:] == 0).all(), "the vehicles wait to enter at J00's west road"
     assert np.allclose(rewards["2.0"], rewards["0.0"] - 0.5 * 2.0 * p)
+
+
+HEAVY_LEFT = Path(__file__).resolve().parent.parent / "configs" / "four_phase_heavy_left_baselines.toml"
+
+
+def lane_waits(monkeypatch, overrides: dict, policy, seconds: int = 600, seed: int = 1001000):
+    """One episode on the heavy-left four-phase junction: the longest time (s) an incoming lane had a
+    halting vehicle, lost none across its stop line and was not shown its best green (measured
+    with libsumo's own lane reads, not the env's), the forced switches and the seconds of the
+    protected lefts (greens 1 and 3)."""
+    from dist_tlc.env import make_network_env, network_env
+    cfg = load_config(HEAVY_LEFT, {"scenario.episode_seconds": seconds, "env.all_red": 2, **overrides})
+    lane_api = network_env.libsumo.lane
+    with make_network_env(cfg) as env:
+        s = env.signals[0]
+        best = {lane: "G" if any(g[j] == "G" for g in s.greens for j, l in enumerate(s.link_in) if l == lane)
+                else "g" for lane in s.incoming}
+        edge_of = {lane: lane.rsplit("_", 1)[0] for lane in s.incoming}
+        env.reset(seed=seed)
+        seen = record_states(monkeypatch, env)
+        ids = {lane: set(lane_api.getLastStepVehicleIDs(lane)) for lane in s.incoming}
+        halted = {lane: lane_api.getLastStepHaltingNumber(lane) > 0 for lane in s.incoming}
+        run = {lane: 0 for lane in s.incoming}
+        worst, truncated, t, moved_seen = 0, False, 0, 0
+        while not truncated:
+            *_, truncated, info = env.step(np.array([policy(t)]))
+            states = [row[0] for row in seen[-cfg.env.delta_t:]]
+            now = {lane: set(lane_api.getLastStepVehicleIDs(lane)) for lane in s.incoming}
+            on_edge = {e: set().union(*(now[l] for l in s.incoming if edge_of[l] == e)) for e in edge_of.values()}
+            by_lane = env._lane_rule
+            for i, lane in enumerate(s.incoming):
+                halting = lane_api.getLastStepHaltingNumber(lane) > 0
+                left = bool(ids[lane] - on_edge[edge_of[lane]])
+                if by_lane:  # what the rule reads from the env's one vehicle read is what the lanes say
+                    at = env._in_idx[0][i]
+                    assert env._lane_moved[at] == left and (env._halting[at] > 0) == halting, (t, lane)
+                    moved_seen += left
+                served = any(st[j] == best[lane] for st in states for j, l in enumerate(s.link_in) if l == lane)
+                run[lane] = run[lane] + cfg.env.delta_t if halted[lane] and halting and not left and not served else 0
+                worst = max(worst, run[lane])
+                halted[lane] = halting
+            ids, t = now, t + 1
+        m = info["episode_metrics"]
+        protected = sum(row[0] in (s.greens[1], s.greens[3]) for row in seen)
+        assert moved_seen or not env._lane_rule, "no lane lost a vehicle: the check above checked nothing"
+        return worst, m["forced_switches"], protected
+
+
+def test_max_red_by_lane_serves_a_lane_that_cannot_move_within_the_bound(monkeypatch):
+    held = lambda t: 0  # noqa: E731  (an untrained policy's failure: one green for the whole episode)
+    delta_t, yellow, all_red, min_green, max_red = 5, 3, 2, 5, 30
+    service = delta_t * -(-(min_green + yellow + all_red) // delta_t)
+    bound = delta_t * -(-max_red // delta_t) + delta_t + 3 * service + yellow + all_red  # PhaseMachine's
+    worst, forced, _ = lane_waits(monkeypatch, {"env.max_red": max_red, "env.max_red_by": "lane"}, held)
+    assert max_red < worst <= bound and forced > 0, (worst, bound, forced)
+    worst, forced, _ = lane_waits(monkeypatch, {}, held)  # no limit: the measurement sees the starvation
+    assert worst > bound and forced == 0
+    # through phases in turn (20 s each), left-turners going through gaps: by phase the protected lefts
+    # are forced whenever one waits; by lane only when a left lane stops moving
+    turns = lambda t: 0 if t % 8 < 4 else 2  # noqa: E731
+    by = {rule: lane_waits(monkeypatch, {"env.max_red": max_red, "env.max_red_by": rule}, turns)
+          for rule in ("phase", "lane")}
+    assert by["lane"][1] < by["phase"][1] and by["lane"][2] < by["phase"][2], by

@@ -1,6 +1,7 @@
 """PhaseMachine timing rules and program parsing. No SUMO."""
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from dist_tlc.env.phases import PhaseMachine, green_phases, yellow_between
@@ -97,3 +98,138 @@ def test_all_red_follows_the_yellow_and_holds_back_requests():
     pm = PhaseMachine([NS, EW], yellow_time=0, min_green=1, all_red=1)
     pm.advance(1)
     assert pm.request(1) is True and seconds(pm, 2) == ["r" * 12, EW]
+
+
+# max_red by lane: a through lane 'a', a left lane 'b' (permissive in T, protected in L), a crossing lane 'c'
+LINKS = ["a", "b", "c"]
+T, L, C, LC = "Ggr", "rGr", "rrG", "rGG"
+
+
+def decide(pm: PhaseMachine, action: int, halting, moved, delta_t: int = 5) -> str:
+    """One decision: request with each lane's state (in pm.lanes order: a, b, c), then delta_t seconds."""
+    pm.request(action, [True] * pm.n_actions, halting=halting, moved=moved)
+    shown = pm.state()
+    pm.advance(delta_t)
+    return shown
+
+
+def lane_machine(greens, max_red=20, **kw) -> PhaseMachine:
+    return PhaseMachine(greens, yellow_time=3, min_green=5, max_red=max_red, max_red_by="lane", link_lanes=LINKS, **kw)
+
+
+def test_by_lane_a_left_lane_moving_under_its_permissive_green_is_not_starved():
+    pm = lane_machine([T, L, C])
+    assert pm.lanes == ["a", "b", "c"] and pm.service == [[2, 1, 0], [0, 2, 0], [0, 0, 2]]
+    for _ in range(40):  # 200 s of T, lane b halting but a left-turner getting through every decision
+        decide(pm, 0, halting=[False, True, False], moved=[False, True, False])
+        assert not pm.forced and pm.green == 0
+    # the same lanes by phase: L has a halting vehicle and is not shown, so it is forced every max_red
+    pm = PhaseMachine([T, L, C], yellow_time=3, min_green=5, max_red=20)
+    forced = 0
+    for _ in range(40):
+        pm.request(0, [True, True, False], halting=[False, True, False], moved=[False, True, False])
+        forced += pm.forced
+        pm.advance(5)
+    assert forced >= 5
+
+
+def test_by_lane_a_halted_lane_with_no_progress_for_max_red_gets_its_priority_green():
+    pm = lane_machine([T, L, C])
+    decide(pm, 0, halting=[False, True, False], moved=[False, True, False])  # a left-turner got through
+    for i in range(1, 5):  # then none: 5, 10, 15 s without progress, not yet max_red
+        shown = decide(pm, 0, halting=[False, True, False], moved=[False, False, False])
+        if i < 4:
+            assert not pm.forced and shown == T, i
+    # at 20 s the permissive green it is shown is not enough: the protected left, 'G' before 'g'
+    assert pm.forced and pm.green == 1 and shown == "ygr"  # b keeps its green through the yellow
+    assert seconds(pm, 5) == ["rGr"] * 5 and pm.lane_starving[1] == 0
+    # served, it does not starve again at once: the action is free again
+    decide(pm, 0, halting=[False, True, False], moved=[False, False, False])
+    assert not pm.forced and pm.green == 0
+
+
+def test_by_lane_a_lane_waiting_under_its_priority_green_is_not_starved():
+    pm = lane_machine([T, L, C])
+    for _ in range(30):  # lane a blocked further on: halting, not moving, but shown its 'G' all along
+        decide(pm, 0, halting=[True, False, False], moved=[False, False, False])
+        assert not pm.forced and pm.green == 0
+    decide(pm, 2, halting=[True, False, False], moved=[False, False, False])  # so the policy may leave it
+    assert not pm.forced and pm.green == 2
+
+
+def test_by_lane_the_green_serving_most_starved_lanes_best_and_ties_to_the_action():
+    halted, still = [False, True, True], [False, False, False]
+    pm = lane_machine([T, L, C, LC])
+    decide(pm, 0, [False, False, False], still)
+    for _ in range(3):  # 5, 10, 15 s halted without progress
+        decide(pm, 0, halted, still)
+        assert not pm.forced
+    decide(pm, 2, halted, still)  # at 20 s b and c starve: LC gives both their 'G'; L and C one each
+    assert pm.forced and pm.green == 3
+    # only b starved: L and LC give it its 'G' equally, T only a 'g'
+    for action, longest, expect, forced in ((1, 3, 1, False), (3, 3, 3, False), (0, 3, 3, True), (2, 3, 3, True),
+                                            (0, 1, 1, True)):
+        pm = lane_machine([T, L, C, LC])
+        for _ in range(4):
+            decide(pm, 0, [False, True, False], still)
+        pm.unserved[longest] += 5  # which of L and LC was shown longest ago, for an action serving neither
+        pm.request(action, [True] * 4, halting=[False, True, False], moved=still)
+        assert (pm.green, pm.forced) == (expect, forced), (action, longest)
+
+
+def test_by_lane_every_waiting_lane_gets_its_best_green_within_the_documented_bound():
+    # the heavy-left junction's program: lanes of each approach as in configs/nets/four_phase_heavy_left
+    greens = ["GGgrrrGGgrrr", "rrGrrrrrGrrr", "rrrGGgrrrGGg", "rrrrrGrrrrrG"]
+    links = ["N_0", "N_0", "N_1", "E_0", "E_0", "E_1", "S_0", "S_0", "S_1", "W_0", "W_0", "W_1"]
+    delta_t, yellow, all_red, min_green = 5, 3, 2, 5
+    service = delta_t * -(-(min_green + yellow + all_red) // delta_t)
+    rng = np.random.default_rng(0)
+
+    def worst_gap(rule: int) -> int:
+        pm = PhaseMachine(greens, yellow, min_green, max_red=rule, all_red=all_red, max_red_by="lane",
+                          link_lanes=links)
+        lanes = sorted(set(links))
+        n, end = len(lanes), 3000
+        last_best = {lane: -1 for lane in lanes}
+        worst = 0
+        for t in range(0, end, delta_t):  # worst case: every lane always halting, nothing ever leaves
+            pm.request(int(rng.integers(len(greens))), [True] * 4, halting=[True] * n, moved=[False] * n)
+            for s in range(delta_t):
+                state = pm.state()
+                for lane in lanes:  # every lane here has a 'G' somewhere: its best is a 'G'
+                    if any(state[j] == "G" for j, l in enumerate(links) if l == lane):
+                        worst = max(worst, t + s - last_best[lane] - 1)
+                        last_best[lane] = t + s
+                pm.advance(1)
+        return max(worst, *(end - 1 - t for t in last_best.values()))  # seconds a lane went without it
+
+    # 20 s: shorter than the three other services, so the oldest lane must come first (most lanes
+    # first alone let a lane wait 75-105 s here)
+    for max_red in (20, 30, 60):
+        bound = delta_t * -(-max_red // delta_t) + delta_t + (len(greens) - 1) * service + yellow + all_red
+        worst = worst_gap(max_red)
+        assert max_red < worst <= bound, (max_red, worst, bound)
+    assert worst_gap(0) > bound  # without the rule a random policy leaves some lane longer
+
+
+def test_by_lane_the_longest_starved_lane_comes_first():
+    AC = "GrG"  # gives lanes a and c their 'G' at once
+    for clocks, action, expect in (([25, 40, 30], 3, 1),  # b waited longest: L, though AC serves two
+                                   ([40, 25, 40], 0, 3)):  # a and c longest: AC gives both their 'G'
+        pm = lane_machine([T, L, C, AC])
+        pm.advance(5)
+        pm.lane_starving = list(clocks)
+        pm.request(action, [True] * 4, halting=[True] * 3, moved=[False] * 3)
+        assert (pm.green, pm.forced) == (expect, True), clocks
+
+
+def test_by_lane_needs_the_links_lanes_and_each_lanes_state():
+    with pytest.raises(ValueError, match="max_red_by"):
+        PhaseMachine([T, L], 3, 5, max_red=20, max_red_by="movement")
+    with pytest.raises(ValueError, match="link_lanes"):
+        PhaseMachine([T, L], 3, 5, max_red=20, max_red_by="lane")
+    pm = lane_machine([T, L])
+    with pytest.raises(ValueError, match="halting and moved"):
+        pm.request(0, [True, True])
+    # off (max_red 0), or by phase: the lanes are not read
+    assert PhaseMachine([T, L], 3, 5, max_red_by="lane").lanes == []

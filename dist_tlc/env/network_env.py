@@ -217,7 +217,7 @@ class NetworkEnv:
             sig = Signal(tls, greens, junctions, tuple(pos.mean(axis=0)), link_in, link_out,
                          sorted({l for l in link_in if l}), sorted({l for l in link_out if l}),
                          PhaseMachine(greens, self.cfg.yellow_time, self.cfg.min_green, self.cfg.max_green,
-                                      self.cfg.max_red, self.cfg.all_red))
+                                      self.cfg.max_red, self.cfg.all_red, self.cfg.max_red_by, link_in))
             sig.green_in = np.array([[any(link_in[i] == lane and g[i] in "Gg" for i in range(len(g)))
                                       for lane in sig.incoming] for g in greens], bool).reshape(len(greens), -1)
             if observation_class(self.cfg.observation).uses_camera:  # else built on a first render()
@@ -245,6 +245,13 @@ class NetworkEnv:
                     self._lane_owner[index[lane]] = k
         self._units()
         self._in_idx = [np.array([index[l] for l in s.incoming], np.int64) for s in self.signals]
+        # max_red by lane needs, per decision, which incoming lanes a vehicle has left (PhaseMachine)
+        self._lane_rule = self.program == "agent" and bool(self.cfg.max_red) and self.cfg.max_red_by == "lane"
+        edge_ids: dict[str, int] = {}
+        self._lane_edge = np.array([edge_ids.setdefault(l.rsplit("_", 1)[0], len(edge_ids)) for l in self.lanes],
+                                   np.int64)
+        self._on_incoming: dict[str, int] = {}  # vehicle -> the incoming lane it was on at the last read
+        self._lane_moved = np.zeros(len(self.lanes), bool)
         self._pressure = [self._pressure_matrix(s, index) for s in self.signals]
         # one vehicle context subscription covers the whole network: centred on the junction nearest
         # the middle of the lanes' bounding box, reaching every lane end
@@ -395,6 +402,7 @@ class NetworkEnv:
         self._read_shown_states()
         self._halting = np.zeros(len(self.lanes))
         self._counts = np.zeros(len(self.lanes))
+        self._on_incoming = {}
         self._read_lanes()
         self._read_vehicles()
         self._ep = {"queue_sum": np.zeros(K), "seconds": 0, "reward_sum": np.zeros(K), "decisions": 0,
@@ -414,7 +422,12 @@ class NetworkEnv:
             acts = self._check_actions(actions)
             demand = self._last_demand  # the state at the end of the last step (what its info showed)
             for k, s in enumerate(self.signals):
-                switched[k] = s.phase.request(int(acts[k]), demand[k])
+                if self._lane_rule:  # each lane's halting and progress, read with the vehicles
+                    idx = self._in_idx[k]
+                    switched[k] = s.phase.request(int(acts[k]), demand[k], self._halting[idx] > 0,
+                                                  self._lane_moved[idx])
+                else:
+                    switched[k] = s.phase.request(int(acts[k]), demand[k])
                 forced[k] = s.phase.forced
         elif actions is not None:
             raise ValueError(f"step(actions) under program {self.program!r}: SUMO drives the signals, pass None")
@@ -547,13 +560,33 @@ class NetworkEnv:
             waiting = np.array([v[tc.VAR_ACCUMULATED_WAITING_TIME] for v in vs], np.float64)
             # bincount adds in the vehicles' order (SUMO's), so a sum is the same float however many agents
             self._delay = np.bincount(owner[mine], weights=waiting[mine], minlength=self.n_agents)
+            if self._lane_rule:
+                self._track_progress(lane, mine)
         else:
             self._counts = np.zeros(len(self.lanes))
             self._halting = np.zeros(len(self.lanes))
             self._delay = np.zeros(self.n_agents)
+            if self._lane_rule:
+                self._track_progress(np.zeros(0, np.int64), np.zeros(0, bool))
         if not vs or not self._picture:
             z = np.zeros(0, np.float64)
             self._veh_x = self._veh_y = self._veh_angle = self._veh_len = self._veh_wid = z
+
+    def _track_progress(self, lane: np.ndarray, on_incoming: np.ndarray) -> None:
+        """Which incoming lanes a vehicle has left across the stop line since the last read (max_red
+        by lane): one that was on the lane then and is now on another road, inside the junction
+        (an internal lane) or gone. A lane change to a lane of the same road is no progress."""
+        moved = np.zeros(len(self.lanes), bool)
+        if self._on_incoming:
+            now = dict(zip(self._veh_ids, lane.tolist()))
+            edge = self._lane_edge
+            for vid, was in self._on_incoming.items():
+                at = now.get(vid, -1)
+                if at < 0 or edge[at] != edge[was]:
+                    moved[was] = True
+        ids = self._veh_ids
+        self._on_incoming = {ids[i]: int(lane[i]) for i in np.flatnonzero(on_incoming)}
+        self._lane_moved = moved
 
     def _read_geometry_now(self) -> None:
         """Positions, headings and sizes of the vehicles of the last read, one call each (render() of
