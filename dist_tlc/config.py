@@ -71,7 +71,6 @@ class EnvConfig:
                        "still inside the junction leave it); SUMO's actuated baseline gets the same (0: none)", 0)
     max_red: int = doc("a green with a halting vehicle on its lanes is shown at the latest this many seconds after it was last shown, overriding the action (0: no limit)", 0)
     max_red_by: str = doc("what max_red protects: 'phase' (a green with a halting vehicle on its lanes, not shown for max_red s, is switched to) or 'lane' (an incoming lane with a halting vehicle, from which no vehicle has crossed the stop line for max_red s and which was not shown its best green then, gets the green serving it best: a 'G' before a 'g'; a lane moving under a permissive green does not count); bounds in PhaseMachine", "phase")
-    max_red_by: str = doc("what max_red protects: 'phase' (a green with a halting vehicle on its lanes, not shown for max_red s, is switched to) or 'lane' (an incoming lane with a halting vehicle, from which no vehicle has crossed the stop line for max_red s and which was not shown its best green then, gets the green serving it best: a 'G' before a 'g'; a lane moving under a permissive green does not count); bounds in PhaseMachine", "phase")
     neighbour_reward_weight: float = doc("each signal's reward adds this weight x the sum of its neighbours' rewards (signals one edge away)", 0.0)
     pending_weight: float = doc("each signal's reward loses this weight x the vehicles waiting to enter the network on its incoming roads (spill-back the reward cannot otherwise see), before reward_scale", 0.0)
 
@@ -92,8 +91,6 @@ class EnvConfig:
         _positive("env.fov_m", self.fov_m)
         _range("env.max_green", self.max_green, 0, 3600)
         _range("env.max_red", self.max_red, 0, 3600)
-        from .env.phases import MAX_RED_BY
-        _choice("env.max_red_by", self.max_red_by, MAX_RED_BY)
         from .env.phases import MAX_RED_BY
         _choice("env.max_red_by", self.max_red_by, MAX_RED_BY)
         _range("env.all_red", self.all_red, 0, 60)
