@@ -3,12 +3,15 @@
 
     python launch/soak.py --config configs/a3c_tuned.toml --minutes 30 --workers 2 \
         --kill-every 60:180 --seed 0 --out runs/soak-a3c [--set section.key=value ...]
+    python launch/soak.py --config configs/apex_tuned.toml --minutes 30 --kill-evaluator \
+        --kill-learner-at 10,20 --out runs/soak-apex      # + evaluator kills, learner kills + --resume
     python launch/soak.py --out runs/soak-a3c --reanalyze     # redo the report from soak.json
 
 Starts launch/train.py (its own process group) with --max-minutes, samples the RSS of the learner
 and each child and the learner's metrics.csv every --sample-every s, SIGKILLs one random actor
-(never the learner; the evaluator too with --kill-evaluator) at gaps drawn uniformly from
---kill-every (seeded), none in the last --quiet-tail s. Afterwards it reads events.jsonl, metrics.csv
+(the evaluator too with --kill-evaluator) at gaps drawn uniformly from --kill-every (seeded), none
+in the last --quiet-tail s; with --kill-learner-at, SIGKILLs the learner itself at those minutes
+and starts train.py --resume RUN_DIR (same workers, budget and --set). Afterwards it reads events.jsonl, metrics.csv
 and the final checkpoint and writes soak.json, soak.md and soak.png into --report-dir (default
 RUN_DIR/soak). transport.max_restarts is raised to what the schedule needs unless --set gives it.
 
@@ -24,7 +27,8 @@ from pathlib import Path
 import _path  # noqa: F401  (launch/_path.py: lets `python launch/...` run from a checkout without installing)
 
 from dist_tlc.config import ConfigError, load_config, parse_overrides
-from dist_tlc.tools.soak import (Soak, SoakError, analyze, kill_schedule, parse_range, restarts_needed,
+from dist_tlc.tools.soak import (Soak, SoakError, analyze, kill_schedule, parse_minutes, parse_range,
+                                 restarts_needed,
                                  write_outputs)
 
 TRAIN = Path(__file__).resolve().parent / "train.py"
@@ -39,6 +43,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--kill-every", default="60:180", metavar="LO:HI", help="seconds between kills (default 60:180)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the kill schedule and victims (not of training)")
     ap.add_argument("--kill-evaluator", action="store_true", help="the evaluator may be a victim too")
+    ap.add_argument("--kill-learner-at", default="", metavar="MIN[,MIN...]",
+                    help="also SIGKILL the learner at these soak minutes and resume it with train.py --resume")
     ap.add_argument("--quiet-tail", type=float, default=120.0, help="no kills in the last this many s (default 120)")
     ap.add_argument("--sample-every", type=float, default=5.0, help="seconds between RSS samples (default 5)")
     ap.add_argument("--warmup", type=float, help="memory growth counts from this many s on (default 120)")
@@ -68,6 +74,7 @@ def main(argv: list[str] | None = None) -> int:
                                         "train.max_minutes": args.minutes})
         duration = 60.0 * args.minutes
         schedule = kill_schedule(lo, hi, duration, args.quiet_tail, args.seed)
+        learner_schedule = parse_minutes(args.kill_learner_at, duration - args.quiet_tail)
         if not schedule:
             raise SoakError(f"no kill fits: first gap >= {lo:g} s but killing stops at "
                             f"{duration - args.quiet_tail:g} s; raise --minutes or lower --quiet-tail")
@@ -80,20 +87,27 @@ def main(argv: list[str] | None = None) -> int:
         sets.append(f"transport.max_restarts={needed}")  # a soak tests restarts, not the give-up bound
     cmd = [sys.executable, str(TRAIN), "--config", args.config, "--workers", str(args.workers),
            "--max-minutes", f"{args.minutes:g}", "--run-dir", str(args.out)]
+    # the same budget and settings: --max-minutes counts the run's time across resumes
+    resume_cmd = [sys.executable, str(TRAIN), "--resume", str(args.out), "--workers", str(args.workers),
+                  "--max-minutes", f"{args.minutes:g}"]
     for s in sets:
         cmd += ["--set", s]
+        resume_cmd += ["--set", s]
     settings = {"kill_every": args.kill_every, "minutes": args.minutes, "workers": args.workers,
                 "quiet_tail_s": args.quiet_tail, "sample_s": args.sample_every, "warmup_s": args.warmup,
                 "window_s": args.window, "mem_tolerance_mib": args.mem_tolerance_mib,
-                "kill_evaluator": args.kill_evaluator, "sets": sets,
+                "kill_evaluator": args.kill_evaluator, "sets": sets, "kill_learner_at_s": learner_schedule,
                 "max_restarts": cfg.transport.max_restarts if "transport.max_restarts" in overrides
                 else max(needed, cfg.transport.max_restarts)}
+    if learner_schedule:
+        print(f"soak: the learner is SIGKILLed at {', '.join(f'{t:.0f}' for t in learner_schedule)} s and resumed")
     print(f"soak: {len(schedule)} kills at {', '.join(f'{t:.0f}' for t in schedule)} s; "
           f"transport.max_restarts = {settings['max_restarts']}")
     print("train.py:", " ".join(cmd), flush=True)
     soak = Soak(cmd, args.out, report_dir, schedule, args.seed, duration, args.quiet_tail,
                 kill_evaluator=args.kill_evaluator, sample_s=args.sample_every, grace_s=args.grace,
-                settings=settings, echo=lambda line: print(line, flush=True))
+                settings=settings, echo=lambda line: print(line, flush=True),
+                learner_schedule=learner_schedule, resume_cmd=resume_cmd)
     raw = soak.run()
     return report(raw, args.out, report_dir, args.window)
 

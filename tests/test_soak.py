@@ -7,9 +7,10 @@ import math
 import pytest
 
 from dist_tlc.tools.soak import (MIB, ProcInfo, SoakError, clock_lag, descendants, kill_schedule, killable,
-                                 match_comebacks, match_restart_lines, memory_summary, parse_range, parse_stat,
-                                 rate_between, render_md, restarts_needed, role_of, role_totals, run_events,
-                                 throughput_around, update_accounting, verdict)
+                                 learner_kill_costs, match_comebacks, match_restart_lines, memory_summary,
+                                 parse_minutes, parse_range, parse_stat, rate_between, rate_series, render_md, restarts_needed,
+                                 role_of, role_totals, run_events, segment_times, throughput_around,
+                                 update_accounting, verdict)
 
 # metrics.csv rows every 10 s: 20 decisions/s, a kill at t = 100 s, 5/s for the 10 s the victim
 # restarts, then 20/s again.  S(t): 0 at 0, 2000 at 100, 2050 at 110, 3050 at 160, 3850 at 200.
@@ -278,3 +279,90 @@ def test_render_md_reports_the_books():
     assert "| learner | 500 | 600 | 650 | 640 |" in md
     assert "| 20.0 | 18.0 (45 s) | 0.90 |" in md  # a clipped window shows its length
     assert not math.isnan(s["throughput"]["mean_ratio_after_before"])
+
+
+# ---- learner kills (issue 15): SIGKILL the learner, resume from its checkpoint
+# Segment 0: rows every 10 s from time_s 10 to 60 (20 decisions/s, 1 update per 10 decisions), the
+# file written 2 s after each row's time_s (lag 2). The learner is killed at soak time 65; the
+# checkpoint it resumes from has 800 decisions / 80 updates (time_s 40). Segment 1 starts at soak
+# time 70 and counts time_s on from 40: rows at time_s 50, 60, 70, ... written at soak time
+# 50 + 35 = 85, ... (lag 35), 20 decisions/s again from the checkpoint's 800.
+SEG0 = [{"time_s": float(t), "train/steps": 20.0 * t, "train/updates": 2.0 * t, "train/replay_size": 20.0 * t}
+        for t in range(10, 70, 10)]
+SEG1 = [{"time_s": float(t), "train/steps": 800 + 20.0 * (t - 40), "train/updates": 80 + 2.0 * (t - 40),
+         "train/replay_size": 20.0 * (t - 40)} for t in range(50, 130, 10)]
+OBS = [(r["time_s"] + 2.0, r["time_s"], 0) for r in SEG0] + [(r["time_s"] + 35.0, r["time_s"], 1) for r in SEG1]
+
+
+def test_segment_times_give_each_segment_its_own_lag():
+    times = segment_times(SEG0 + SEG1, [0, len(SEG0)], OBS)
+    assert times[:6] == [12.0, 22.0, 32.0, 42.0, 52.0, 62.0]
+    assert times[6:9] == [85.0, 95.0, 105.0]  # time_s 50, 60, 70 + lag 35, after the kill at 65
+    # old soak.json files: 2-tuples, one segment
+    assert segment_times(SEG0, [0], [(o[0], o[1]) for o in OBS[:6]]) == times[:6]
+    # a segment with no observation yet borrows the previous lag (a wrong but finite guess, not a crash)
+    assert segment_times(SEG0 + SEG1, [0, len(SEG0)], OBS[:6])[6] == 52.0
+
+
+def test_learner_kill_costs():
+    rows = SEG0 + SEG1
+    times = segment_times(rows, [0, len(SEG0)], OBS)
+    resume = {"t": 70.0, "checkpoint": "ckpt_000000080.pt", "steps": 800, "updates": 80}
+    k = learner_kill_costs({"t": 65.0, "pid": 7, "rss": 300 * MIB, "children_exit_s": 1.5, "orphans": [],
+                            "resumed_t": 70.0}, resume, times, rows)
+    # last row before the kill: time_s 60 -> 1200 decisions, 120 updates; the checkpoint had 800 / 80
+    assert (k["rolled_back_updates"], k["rolled_back_steps"]) == (40, 400)
+    assert k["downtime_s"] == 20.0  # first row past the checkpoint's 800 decisions: soak time 85
+    assert k["before"] == pytest.approx(20.0)  # [5, 65]: interpolated on segment 0's rows
+    # replay had 1200 before the kill; segment 1's replay 20 * (time_s - 40) reaches 1200 at time_s 100
+    assert k["replay_before"] == 1200 and k["replay_refill_s"] == pytest.approx(100 + 35 - 65)
+    assert k["resumed"] and k["checkpoint"] == "ckpt_000000080.pt"
+    never = learner_kill_costs({"t": 65.0, "children_exit_s": 1.0, "orphans": []}, None, times[:6], SEG0)
+    assert not never["resumed"] and never["downtime_s"] is None and "rolled_back_updates" not in never
+
+
+def test_rate_series_skips_the_rollback_across_a_resume():
+    rows = SEG0 + SEG1
+    times = segment_times(rows, [0, len(SEG0)], OBS)
+    series = rate_series(times, [r["train/steps"] for r in rows])
+    assert len(series) == len(rows) - 2  # the pair across the kill (1200 -> 1000 decisions) is left out
+    assert all(v >= 0 for _, v in series)
+
+
+def test_verdict_fails_on_a_learner_that_never_resumed_or_left_orphans():
+    ok = {"t": 600.0, "resumed": True, "orphans": []}
+    assert verdict(_summary(learner_kills=[ok], learner_kills_planned=1)) == ([], [])
+    fails, _ = verdict(_summary(learner_kills=[{**ok, "resumed": False}], learner_kills_planned=1))
+    assert fails == ["the learner killed at 600 s was never resumed (no resume event after it)"]
+    fails, _ = verdict(_summary(learner_kills=[{**ok, "orphans": ["dtlc-actor-1 (pid 9)"]}]))
+    assert len(fails) == 1 and "dtlc-actor-1 (pid 9)" in fails[0]
+    _, warns = verdict(_summary(learner_kills=[], learner_kills_planned=2))
+    assert warns == ["2 planned learner kill(s) not done"]
+
+
+def test_render_md_reports_learner_kills():
+    s = _summary()
+    s.update(algo="apex", minutes=30.0, came_back=2, restart_lines=[], rollout_steps=None,
+             throughput={"window_s": 60.0, "mean_ratio_after_before": 1.0, "overall": 300.0},
+             memory=memory_summary(SAMPLES, 60.0, 0, 64 * MIB))
+    for k in s["kills"]:
+        k.update(n=1, rss=400 * MIB, back_after_s=4.0, overlaps_other_kill=False,
+                 throughput={"before": 20.0, "after": 18.0, "ratio": 0.9, "before_s": 60.0, "after_s": 60.0})
+    s["learner_kills"] = [{"t": 600.0, "rss": 900 * MIB, "children_exit_s": 1.5, "orphans": [], "resumed": True,
+                           "checkpoint": "ckpt_000004000.pt", "downtime_s": 41.0, "rolled_back_updates": 35,
+                           "rolled_back_steps": 700, "replay_before": 100000, "replay_refill_s": 380.0,
+                           "before": 310.0, "after": 295.5}]
+    s["failures"], s["warnings"] = verdict(s)
+    md = render_md({"command": ["python", "launch/train.py"], "settings": {"kill_every": "60:180"},
+                    "learner_kills": [{}], "resume_command": ["python", "launch/train.py", "--resume", "R"]}, s)
+    assert "the learner 1 time(s)" in md.splitlines()[0]
+    assert "`python launch/train.py --resume R`" in md
+    assert ("| 1 | 10.00 | 900 | 1.5 | none | ckpt_000004000.pt | 41 | 35 / 700 | 100000 / 380 | "
+            "310.0 / 295.5 |") in md
+
+
+def test_parse_learner_minutes():
+    assert parse_minutes("20, 10", 1680.0) == [600.0, 1200.0] and parse_minutes("", 1680.0) == []
+    for bad in ("x", "0", "29"):  # 29 min is in the quiet tail of a 30-minute soak
+        with pytest.raises(SoakError):
+            parse_minutes(bad, 1680.0)

@@ -1,4 +1,5 @@
-"""Soak benchmark: one long training run with actors SIGKILLed at random times (issue 6, item 7).
+"""Soak benchmark: one long training run with actors SIGKILLed at random times (issue 6, item 7),
+and the learner itself SIGKILLed at set times and resumed from its last checkpoint (issue 15).
 
     raw = Soak(cmd, run_dir, out, schedule, seed=0).run()   # sample, kill, wait for train.py
     summary = analyze(raw, run_dir)                         # restarts, updates, memory, throughput
@@ -21,6 +22,18 @@ What is measured, and why:
   The memory verdict is reported, not part of the exit code (RSS depends on the allocator).
 - Throughput. Decisions/s from metrics.csv's cumulative train/steps, interpolated, over the 60 s
   before and after each kill; the "after" window includes the restart, which is the point.
+- Learner kills (`learner_kills`, soak times). SIGKILL to the learner process alone (train.py:
+  a crash, no final checkpoint). Its actors and evaluators must notice (they poll their parent)
+  and exit on their own; one still alive after `orphan_wait_s` is a failure (it is SIGKILLed).
+  Then `resume_cmd` (train.py --resume RUN_DIR) starts the next segment. A kill waits until the
+  running segment has written a checkpoint (without one a resume has nothing to start from). What a learner kill
+  costs by design is what was done since the last checkpoint: "rolled back" = the updates and
+  decisions of the last metrics.csv row before the kill less those of the checkpoint the resume
+  event names (a lower bound: the row is up to log_every_seconds old). Under Ape-X without
+  apex.save_replay the replay starts empty again; its refill time is reported. The books check
+  above then runs on the final checkpoint of the last segment, which carries the counters on.
+  metrics.csv rows are split into segments at the row count seen when each segment started
+  (time_s restarts from the checkpoint's), and each segment gets its own clock lag.
 
 metrics.csv times are seconds since the learner started; they are put on the soak's clock with
 the file's modification time at the moment a new row appeared (the row was written then).
@@ -82,6 +95,21 @@ def kill_schedule(lo: float, hi: float, duration_s: float, quiet_tail_s: float, 
         if t > duration_s - quiet_tail_s:
             return out
         out.append(round(t, 3))
+
+
+def parse_minutes(text: str, last_s: float) -> list[float]:
+    """'10,20' -> [600.0, 1200.0] (soak seconds); each must fall after 0 and before the quiet tail."""
+    out = []
+    for part in filter(None, (x.strip() for x in text.split(","))):
+        try:
+            v = 60.0 * float(part)
+        except ValueError:
+            raise SoakError(f"--kill-learner-at {text!r}: expected minutes, e.g. 10,20") from None
+        if not 0 < v <= last_s:
+            raise SoakError(f"--kill-learner-at {part}: must be after 0 and at most {last_s / 60:g} min "
+                            "(the run's minutes less --quiet-tail)")
+        out.append(v)
+    return sorted(out)
 
 
 def restarts_needed(lo: float, duration_s: float, quiet_tail_s: float, window_s: float) -> int:
@@ -189,6 +217,8 @@ def run_events(events: Sequence[dict[str, Any]]) -> dict[str, Any]:
                 "exit_code": e.get("exit_code")}
     done = next((e for e in reversed(events) if e.get("event") == "done"), None)
     return {"restarts": [entry(e) for e in events if e.get("event") == "restart"],
+            "resumes": [{"wall": float(e["wall"]), "checkpoint": e.get("checkpoint"), "steps": int(e["steps"]),
+                         "updates": int(e["updates"])} for e in events if e.get("event") == "resume"],
             "left_down": [entry(e) for e in events if e.get("event") == "gave_up"],
             "done": None if done is None else {
                 "steps": int(done["steps"]), "episodes": int(done["episodes"]), "updates": int(done["updates"]),
@@ -203,6 +233,56 @@ def clock_lag(observations: Sequence[tuple[float, float]]) -> float | None:
     if not observations:
         return None
     return float(statistics.median(t - ts for t, ts in observations))
+
+
+def segment_times(rows: Sequence[dict[str, float]], starts: Sequence[int],
+                  clock_obs: Sequence[Sequence[float]]) -> list[float]:
+    """Soak time of every metrics.csv row. Rows from index starts[k] on belong to segment k (one
+    train.py process; a resumed learner counts time_s on from its checkpoint, so each segment has
+    its own lag). An observation is (soak time the file was written, time_s of its last row[,
+    segment]); a segment without observations uses the previous segment's lag (else 0)."""
+    bounds = list(starts) or [0]
+    lags: list[float] = []
+    for k in range(len(bounds)):
+        obs = [(o[0], o[1]) for o in clock_obs if (o[2] if len(o) > 2 else 0) == k]
+        lag = clock_lag(obs)
+        lags.append(lag if lag is not None else (lags[-1] if lags else 0.0))
+    out = []
+    for i, r in enumerate(rows):
+        k = max(j for j, b in enumerate(bounds) if b <= i) if i >= bounds[0] else 0
+        out.append(r["time_s"] + lags[k])
+    return out
+
+
+def learner_kill_costs(kill: dict[str, Any], resume: dict[str, Any] | None, times: Sequence[float],
+                       rows: Sequence[dict[str, float]], window_s: float = 60.0) -> dict[str, Any]:
+    """What one learner kill cost: the work rolled back to the checkpoint the resume started from
+    (last row before the kill less the checkpoint's counters: a lower bound), the time until the
+    resumed learner wrote a row with more decisions than its checkpoint (downtime), the replay's
+    refill (Ape-X), and decisions/s before the kill and after the downtime."""
+    before = [i for i, t in enumerate(times) if t <= kill["t"]]
+    after = [i for i, t in enumerate(times) if t > kill["t"]]
+    last = rows[before[-1]] if before else None
+    out: dict[str, Any] = {"t": kill["t"], "pid": kill.get("pid"), "rss": kill.get("rss"),
+                           "children_exit_s": kill.get("children_exit_s"), "orphans": kill.get("orphans", []),
+                           "resumed_at": kill.get("resumed_t"), "resumed": resume is not None,
+                           "checkpoint": resume.get("checkpoint") if resume else None}
+    if last is not None and resume is not None:
+        out["rolled_back_updates"] = int(last.get("train/updates", 0)) - resume["updates"]
+        out["rolled_back_steps"] = int(last["train/steps"]) - resume["steps"]
+    steps = [r["train/steps"] for r in rows]
+    first = next((i for i in after if resume is None or rows[i]["train/steps"] > resume["steps"]), None)
+    out["downtime_s"] = round(times[first] - kill["t"], 1) if first is not None else None
+    n = len(before)  # rows after the kill belong to the next segment: not interpolated into "before"
+    out["before"] = rate_between(times[:n], steps[:n], kill["t"] - window_s, kill["t"])[0]
+    out["after"] = (rate_between(times, steps, times[first], times[first] + window_s)[0]
+                    if first is not None else None)
+    size = last.get("train/replay_size") if last is not None else None
+    if size is not None:
+        out["replay_before"] = int(size)
+        refill = next((i for i in after if rows[i].get("train/replay_size", 0) >= size), None)
+        out["replay_refill_s"] = round(times[refill] - kill["t"], 1) if refill is not None else None
+    return out
 
 
 def rate_between(times: Sequence[float], counts: Sequence[float], a: float, b: float,
@@ -237,9 +317,10 @@ def throughput_around(times: Sequence[float], steps: Sequence[float], t: float,
 
 
 def rate_series(times: Sequence[float], counts: Sequence[float]) -> list[tuple[float, float]]:
-    """(midpoint time, rate) between consecutive rows, for a plot."""
+    """(midpoint time, rate) between consecutive rows, for a plot; none across a learner kill (the
+    resumed learner's count starts again from its checkpoint's, lower than the last row's)."""
     return [((times[i - 1] + times[i]) / 2, (counts[i] - counts[i - 1]) / (times[i] - times[i - 1]))
-            for i in range(1, len(times)) if times[i] > times[i - 1]]
+            for i in range(1, len(times)) if times[i] > times[i - 1] and counts[i] >= counts[i - 1]]
 
 
 def role_totals(sample: dict[str, Any]) -> dict[str, int]:
@@ -366,11 +447,15 @@ def analyze(raw: dict[str, Any], run_dir: Path, window_s: float = 60.0, warmup_s
     for r in (*log["restarts"], *log["left_down"]):
         r["t"] = r["wall"] - raw["wall0"]
     rows = read_metrics(run_dir / "metrics.csv")
-    lag = clock_lag(raw["clock_obs"])
-    if lag is None:
-        lag = 0.0
-    times = [r["time_s"] + lag for r in rows]
+    segments = raw.get("segments") or [{"t": 0.0, "metrics_rows": 0}]
+    times = segment_times(rows, [g["metrics_rows"] for g in segments], raw["clock_obs"])
+    lag = clock_lag([(o[0], o[1]) for o in raw["clock_obs"] if (o[2] if len(o) > 2 else 0) == 0]) or 0.0
     steps = [r["train/steps"] for r in rows]
+    resumes = [{**r, "t": r["wall"] - raw["wall0"]} for r in log["resumes"]]
+    learner_kills = []
+    for k in raw.get("learner_kills", []):
+        resume = next((r for r in resumes if r["t"] >= k["t"]), None)
+        learner_kills.append(learner_kill_costs(k, resume, times, rows, window_s))
     counters, inserted, algo, allowance, rollout = _final_state(run_dir)
     comeback = match_comebacks(raw["kills"], raw["sightings"])
     logged = match_restart_lines(raw["kills"], log["restarts"])
@@ -401,6 +486,8 @@ def analyze(raw: dict[str, Any], run_dir: Path, window_s: float = 60.0, warmup_s
         "throughput": {"window_s": window_s, "mean_ratio_after_before": statistics.fmean(ratios) if ratios else None,
                        "overall": rate_between(times, steps, times[0], times[-1])[0] if len(times) > 1 else None},
         "memory": memory, "updates": updates, "done": log["done"], "rollout_steps": rollout,
+        "learner_kills": learner_kills, "learner_kills_planned": len(raw.get("learner_schedule", [])),
+        "segments": len(segments),
         "orphans": raw.get("orphans", []), "metrics_rows": len(rows),
         "series": {"throughput": rate_series(times, steps),
                    "rss": [(s["t"], role_totals(s)) for s in raw["samples"]]},
@@ -458,6 +545,14 @@ def verdict(s: dict[str, Any]) -> tuple[list[str], list[str]]:
                         "sequence numbers)")
         if s["done"] is not None and not u["final_matches_done"]:
             fail.append("the newest checkpoint is not the final one (its counters differ from the 'done' event)")
+    for k in s.get("learner_kills", []):
+        if not k["resumed"]:
+            fail.append(f"the learner killed at {k['t']:.0f} s was never resumed (no resume event after it)")
+        if k["orphans"]:
+            fail.append(f"after the learner kill at {k['t']:.0f} s these outlived it and were SIGKILLed: "
+                        f"{', '.join(k['orphans'])}")
+    if len(s.get("learner_kills", [])) < s.get("learner_kills_planned", 0):
+        warn.append(f"{s['learner_kills_planned'] - len(s['learner_kills'])} planned learner kill(s) not done")
     for k in s["kills"]:
         if k["back_pid"] is None:
             fail.append(f"{k['name']} (pid {k['pid']}, killed at {k['t']:.0f} s) never came back")
@@ -490,14 +585,20 @@ class Soak:
     def __init__(self, cmd: list[str], run_dir: Path, out: Path, schedule: list[float], seed: int,
                  duration_s: float, quiet_tail_s: float, kill_evaluator: bool = False, sample_s: float = 5.0,
                  tick_s: float = 0.5, grace_s: float = 300.0, settings: dict[str, Any] | None = None,
-                 echo: Callable[[str], None] = print):
+                 echo: Callable[[str], None] = print, learner_schedule: Sequence[float] = (),
+                 resume_cmd: list[str] | None = None, orphan_wait_s: float = 30.0):
+        if learner_schedule and not resume_cmd:
+            raise SoakError("learner kills need the command that resumes the run (resume_cmd)")
         self.cmd, self.run_dir, self.out, self.schedule = cmd, Path(run_dir), Path(out), schedule
+        self.learner_schedule, self.resume_cmd, self.orphan_wait_s = sorted(learner_schedule), resume_cmd, orphan_wait_s
         self.rng = random.Random(seed + 1)  # victims: a stream apart from the schedule's
         self.duration_s, self.quiet_tail_s, self.kill_evaluator = duration_s, quiet_tail_s, kill_evaluator
         self.sample_s, self.tick_s, self.grace_s = sample_s, tick_s, grace_s
         self.echo = echo
         self.raw: dict[str, Any] = {"format": FORMAT, "command": cmd, "cwd": os.getcwd(), "run_dir": str(run_dir),
                                     "seed": seed, "schedule": schedule, "settings": settings or {},
+                                    "learner_schedule": sorted(learner_schedule), "resume_command": resume_cmd,
+                                    "learner_kills": [], "segments": [],
                                     "kills": [], "sightings": [], "samples": [], "clock_obs": [],
                                     "exit_code": None, "timed_out": False, "interrupted": False, "orphans": []}
         self._seen: set[tuple[str, int]] = set()
@@ -538,7 +639,8 @@ class Soak:
             if rows and (st2.st_mtime, st2.st_size) == (st.st_mtime, st.st_size):  # no row added while reading
                 self._metrics_stamp = (st.st_mtime, st.st_size)
                 self._last_metrics = rows[-1]
-                self.raw["clock_obs"].append((round(st.st_mtime - self.raw["wall0"], 4), rows[-1]["time_s"]))
+                self.raw["clock_obs"].append((round(st.st_mtime - self.raw["wall0"], 4), rows[-1]["time_s"],
+                                              len(self.raw["segments"]) - 1))
         m = self._last_metrics
         self.raw["samples"].append({"t": round(t, 2), "procs": procs, "load1": round(os.getloadavg()[0], 2),
                                     "metrics": None if m is None else {
@@ -567,6 +669,46 @@ class Soak:
                      f"{(rss or 0) / MIB:.0f} MiB)")
         return True
 
+    def _start(self, cmd: list[str], t: float, log: Any) -> subprocess.Popen:
+        """One train.py process (a segment), in its own process group."""
+        rows = len(read_metrics(self.run_dir / "metrics.csv"))
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, process_group=0)
+        self.raw["segments"].append({"t": round(t, 2), "pid": proc.pid, "metrics_rows": rows, "command": cmd})
+        self._metrics_stamp = None
+        return proc
+
+    def _kill_learner(self, proc: subprocess.Popen, tree: list[ProcInfo], t: float, planned: float) -> dict:
+        """SIGKILL the learner alone (a crash: no final checkpoint), then wait for its children to
+        notice and exit on their own; the ones still alive after orphan_wait_s are SIGKILLed and named."""
+        rss = rss_of(proc.pid)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        k = {"n": len(self.raw["learner_kills"]) + 1, "t": round(t, 2), "planned_t": planned, "pid": proc.pid,
+             "rss": rss, "exit_code": proc.returncode, "last_metrics": self._last_metrics}
+        self._say(t, f"learner kill #{k['n']}: SIGKILL the learner (pid {proc.pid}, {(rss or 0) / MIB:.0f} MiB)")
+        children = [p for p in tree if p.pid != proc.pid and p.state != "Z"]
+        t0 = time.monotonic()
+        while True:
+            table = process_table()
+            alive = [p for p in children if p.pid in table and table[p.pid].name == p.name
+                     and table[p.pid].state != "Z"]
+            if not alive or time.monotonic() - t0 > self.orphan_wait_s:
+                break
+            time.sleep(0.2)
+        k["children"] = [f"{p.name} (pid {p.pid})" for p in children]
+        k["children_exit_s"] = round(time.monotonic() - t0, 2)
+        k["orphans"] = [f"{p.name} (pid {p.pid})" for p in alive]
+        for p in alive:
+            try:
+                os.kill(p.pid, signal.SIGKILL)
+            except OSError:
+                pass
+        self._say(t + k["children_exit_s"], f"  {len(children) - len(alive)} of {len(children)} children exited "
+                  f"on their own in {k['children_exit_s']:.1f} s" + (f"; SIGKILLed {k['orphans']}" if alive else ""))
+        self._awaiting = [a for a in self._awaiting if a["t"] > t]  # their replacements died with the learner
+        self.raw["learner_kills"].append(k)
+        return k
+
     def _progress(self, t: float) -> None:
         s = self.raw["samples"][-1] if self.raw["samples"] else None
         if s is None:
@@ -580,6 +722,14 @@ class Soak:
                      f"{tot.get('actors', 0) / MIB:.0f} MiB | {perf} | kills {len(self.raw['kills'])}, "
                      f"back {len(self.raw['kills']) - len(self._awaiting)} | load {s['load1']}")
 
+    def _checkpointed_this_segment(self) -> bool:
+        """Has the running segment written a checkpoint (latest.json is rewritten with each)?"""
+        try:
+            mtime = (self.run_dir / "checkpoints" / "latest.json").stat().st_mtime
+        except OSError:
+            return False
+        return mtime - self.raw["wall0"] > self.raw["segments"][-1]["t"]
+
     def _save(self) -> None:
         write_json(self.out / "soak.json", {"raw": self.raw, "summary": None})
 
@@ -592,17 +742,31 @@ class Soak:
         t_start = time.monotonic()
         self.raw["wall0"] = time.time()
         self.raw["started_at"] = time.strftime("%Y-%m-%d %H:%M:%S %Z")
-        proc = subprocess.Popen(self.cmd, stdout=log, stderr=subprocess.STDOUT, process_group=0)
+        proc = self._start(self.cmd, 0.0, log)
         self.raw["train_pid"] = proc.pid
-        self._say(0.0, f"started train.py (pid {proc.pid}); {len(self.schedule)} kills planned; "
-                       f"its output goes to {self.out / 'train_output.txt'}")
+        self._say(0.0, f"started train.py (pid {proc.pid}); {len(self.schedule)} kills planned"
+                       + (f", learner kills at {', '.join(f'{x:.0f}' for x in self.learner_schedule)} s"
+                          if self.learner_schedule else "")
+                       + f"; its output goes to {self.out / 'train_output.txt'}")
         pending = list(self.schedule)
+        learner_pending = list(self.learner_schedule)
         next_sample, next_minute = 0.0, 60.0
+        extra_s = 0.0  # a resumed learner redoes the work since its checkpoint: the budget moves out
         tree: list[ProcInfo] = []
         try:
             while proc.poll() is None:
                 t = time.monotonic() - t_start
                 tree = self._tree(proc.pid, t)
+                if learner_pending and t >= learner_pending[0]:
+                    if self._checkpointed_this_segment():  # else a resume would start nowhere: wait
+                        k = self._kill_learner(proc, tree, t, learner_pending.pop(0))
+                        t = time.monotonic() - t_start
+                        log.flush()
+                        proc = self._start(self.resume_cmd, t, log)
+                        k["resumed_t"] = round(t, 2)
+                        extra_s += t - k["t"] + self.grace_s  # downtime + redoing what the checkpoint lacked
+                        self._say(t, f"  resumed: train.py --resume (pid {proc.pid})")
+                        continue
                 if pending and t >= pending[0]:
                     if t > self.duration_s - self.quiet_tail_s:
                         pending.clear()  # postponed into the quiet tail: skip
@@ -615,7 +779,7 @@ class Soak:
                     self._progress(t)
                     self._save()
                     next_minute += 60.0
-                if t > self.duration_s + self.grace_s:
+                if t > self.duration_s + self.grace_s + extra_s:
                     self._say(t, "train.py is past its budget + grace; stopping it")
                     self.raw["timed_out"] = True
                     _stop_group(proc)
@@ -694,13 +858,16 @@ def render_md(raw: dict[str, Any], s: dict[str, Any]) -> str:
     for r in s.get("restart_lines", []):
         key = f"{r['name']} ({r['why']})"
         by_who[key] = by_who.get(key, 0) + 1
+    nl = len(s.get("learner_kills", []))
     lines = [f"# Soak: {s['minutes']:.1f} min of {s['algo']}, actors SIGKILLed every "
-             f"{st.get('kill_every', '?')} s", "",
+             f"{st.get('kill_every', '?')} s" + (f", the learner {nl} time(s)" if nl else ""), "",
              f"Started {raw.get('started_at', '?')}; code {code.get('commit', '?')}"
              f"{f' + uncommitted {changed}' if changed else ''}; {mach.get('nproc', '?')} CPUs "
              f"({mach.get('cpu', '?')}), load at start {mach.get('load_average_start', '?')}; "
              f"transport.max_restarts = {st.get('max_restarts', '?')}.", "",
              "```", " ".join(raw["command"]), "```", "",
+             *([f"Resumed after each learner kill with `{' '.join(raw['resume_command'])}`.", ""]
+               if raw.get("learner_kills") and raw.get("resume_command") else []),
              f"**Verdict: {'FAIL' if s['failures'] else 'PASS'}**"]
     lines += [f"- failure: {f}" for f in s["failures"]] + [f"- warning: {w}" for w in s["warnings"]]
     lines += ["", "| | |", "|---|---|",
@@ -762,8 +929,26 @@ def render_md(raw: dict[str, Any], s: dict[str, Any]) -> str:
     if s.get("other_restarts"):
         lines += ["Restarts that were not our kills: " + "; ".join(
             f"{r['name']} at {r['t'] / 60:.2f} min ({r['why']})" for r in s["other_restarts"]) + ".", ""]
+    if s.get("learner_kills"):
+        lines += ["## Learner kills (SIGKILL, then train.py --resume)", "",
+                  "| # | at (min) | learner RSS MiB | children exited on their own (s) | left alive | resumed from | "
+                  "down (s) | rolled back: updates / decisions | replay before / refilled after (s) | "
+                  "decisions/s before / after |", "|---:|---:|---:|---:|---|---|---:|---|---|---|"]
+        for i, k in enumerate(s["learner_kills"], 1):
+            rb = (f"{k['rolled_back_updates']} / {k['rolled_back_steps']}" if "rolled_back_updates" in k else "-")
+            rep = (f"{k['replay_before']} / {_num(k.get('replay_refill_s'), '.0f')}" if "replay_before" in k else "-")
+            lines.append(f"| {i} | {k['t'] / 60:.2f} | {_mib(k.get('rss'))} | {_num(k['children_exit_s'])} | "
+                         f"{', '.join(k['orphans']) or 'none'} | {k['checkpoint'] or 'never resumed'} | "
+                         f"{_num(k['downtime_s'], '.0f')} | {rb} | {rep} | {_num(k['before'])} / {_num(k['after'])} |")
+        lines += ["", "Rolled back: the last metrics.csv row before the kill less the counters of the checkpoint the "
+                      "resume started from, so a lower bound; that work is lost by design (the learner keeps no "
+                      "state between checkpoints) and redone. Down: from the kill to the first row with more "
+                      "decisions than the checkpoint. Replay (Ape-X without apex.save_replay): its size before the "
+                      "kill, and when it was that full again. The books above are those of the last segment's "
+                      "final checkpoint, which carries the counters across resumes.", ""]
     lines += ["Figure: soak.png (top: RSS per role; bottom: decisions/s; red dashed: our kills; grey dotted: "
-              "other restarts in the log).", ""]
+              "other restarts in the log" + ("; black dash-dot: learner kills" if s.get("learner_kills") else "")
+              + ").", ""]
     return "\n".join(lines)
 
 
@@ -797,6 +982,11 @@ def plot(s: dict[str, Any], path: Path) -> None:
             ax.axvline(k["t"] / 60, color="tab:red", ls="--", lw=0.8)
         bottom.annotate(k["name"].removeprefix("dtlc-"), (k["t"] / 60, 1), xycoords=("data", "axes fraction"),
                         rotation=90, va="top", ha="right", fontsize=7, color="tab:red")
+    for k in s.get("learner_kills", []):
+        for ax in (top, bottom):
+            ax.axvline(k["t"] / 60, color="black", ls="-.", lw=1.0)
+        bottom.annotate("learner", (k["t"] / 60, 1), xycoords=("data", "axes fraction"),
+                        rotation=90, va="top", ha="right", fontsize=7, color="black")
     for r in s.get("other_restarts", []):
         for ax in (top, bottom):
             ax.axvline(r["t"] / 60, color="grey", ls=":", lw=0.8)
