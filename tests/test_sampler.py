@@ -396,3 +396,16 @@ def test_a3c_pinned_gradient_copy_assigns_the_gradients(no_pinning):
     assert torch.equal(net.bias.grad, torch.tensor([1.0, -1.0]))
     with pytest.raises(ValueError, match="bias"):
         assign_grads_pinned(net, {**arrays, "bias": np.zeros(3, np.float32)})
+
+
+def test_bench_prefetch_command_measures_both_modes(tmp_path):
+    """`dist-tlc bench prefetch`: both modes ran updates, and the gain is their paired ratio."""
+    import json
+
+    from dist_tlc.commands.bench import main
+    out = tmp_path / "prefetch.json"
+    assert main(["prefetch", "--batch-sizes", "8", "--seconds", "0.3", "--rounds", "1", "--capacity", "64",
+                 "--json", str(out)]) == 0
+    r = json.loads(out.read_text())["by_batch"]["8"]
+    assert r["inline_updates_per_s"] > 0 and r["prefetch_updates_per_s"] > 0
+    assert r["gain"] == pytest.approx(r["prefetch_updates_per_s"] / r["inline_updates_per_s"] - 1, rel=1e-6)

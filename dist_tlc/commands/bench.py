@@ -6,6 +6,7 @@
     dist-tlc bench apex --seconds 45 --repeats 2 [--learner-rounds 5 --learner-seconds 8]
     dist-tlc bench scale --actors 1,2,4,8,16,32,64 --seconds 12 [--algo a3c|apex|both --rate R --json OUT --plot OUT.png]
                          [--processes P --forwarder --bare-seconds S]
+    dist-tlc bench prefetch --batch-sizes 32,256 --seconds 5 --rounds 3 [--json OUT]
 
 `env`: decisions per second of SignalEnv on the paper scenario with random actions in one
 process, with camera and with vector observations; and, when sumo-rl is importable by the
@@ -30,6 +31,12 @@ parameter peers, the bare loop's updates/s (the learner core's arithmetic alone)
 efficiency against it, and the knee (the first count ingesting under 90% of what was offered).
 --forwarder gives each actor process one ParamForwarder, as a --connect host has; --processes 1
 puts every actor on one host. The logic is in dist_tlc/tools/bench_scale.py.
+
+`prefetch`: Ape-X learner updates/s with the minibatch drawn inline vs by the sampler thread
+(`apex.prefetch`), per batch size, on this machine's CPU: the paper's camera observation (128x128,
+stack 4) on a full replay of synthetic transitions, rounds alternating inline, prefetch, ...;
+figures are medians and the gain is the median of the paired rounds' ratio. Updates only (no
+ingest, no publish: `apex` times those). The logic is bench_util.apex_prefetch_rates.
 """
 from __future__ import annotations
 
@@ -752,6 +759,26 @@ def apex_capacity(args: argparse.Namespace, cfg: Config, baseline: float) -> dic
 
 
 # ----------------------------------------------------------------- scale: synthetic actors, real learner
+def cmd_prefetch(args: argparse.Namespace) -> int:
+    from dist_tlc.config import load_config
+    from dist_tlc.tools import bench_util
+    cfg = load_config(args.config, {"train.algo": "apex", "scenario.kind": "paper", "env.observation": "camera",
+                                    "apex.capacity": args.capacity, "apex.min_replay": 1, "train.seed": args.seed,
+                                    "train.device": "cpu"})
+    res = {"command": " ".join(sys.argv), "machine": bench_util.machine(),
+           **bench_util.apex_prefetch_rates(cfg, args.batch_sizes, args.seconds, args.rounds, args.seed)}
+    print(f"Ape-X learner updates/s, inline vs prefetch ({args.rounds} x {args.seconds:g} s rounds each, "
+          f"alternating; frames {res['frame_shape']} x {res['stack']}, 1 torch thread):")
+    for bs, r in res["by_batch"].items():
+        print(f"  batch {bs:>4}: inline {r['inline_updates_per_s']:.2f}/s, prefetch {r['prefetch_updates_per_s']:.2f}/s "
+              f"(paired gain {100 * r['gain']:+.1f}%); CPU ms/update inline {r['inline_cpu_ms_per_update']:.1f}, "
+              f"prefetch {r['prefetch_cpu_ms_per_update']:.1f}")
+    print(f"  load average at the end: {bench_util.load_average()}")
+    if args.json:
+        args.json.write_text(json.dumps(res, indent=1))
+    return 0
+
+
 def cmd_scale(args: argparse.Namespace) -> int:
     from dist_tlc.config import ConfigError
     from dist_tlc.tools import bench_scale, bench_util
@@ -906,6 +933,17 @@ def main(argv: list[str] | None = None) -> int:
     scale.add_argument("--json", type=Path, help="also write every figure to this file")
     scale.add_argument("--plot", type=Path, help="messages/s and updates/s against actor count (needs matplotlib)")
     scale.set_defaults(run=cmd_scale)
+    pre = sub.add_parser("prefetch", help="Ape-X learner updates/s, minibatch drawn inline vs by the sampler thread")
+    pre.add_argument("--batch-sizes", type=positive_int_list, default=[32, 256],
+                     help="apex.batch_size values, comma-separated (default 32,256)")
+    pre.add_argument("--seconds", type=positive_float, default=5.0, help="seconds per round (default 5)")
+    pre.add_argument("--rounds", type=positive_int, default=3, help="inline, prefetch pairs of rounds (default 3)")
+    pre.add_argument("--capacity", type=positive_int, default=4000,
+                     help="replay capacity, filled before timing (default 4000)")
+    pre.add_argument("--config", default=str(CONFIGS / "apex_paper.toml"), help="TOML config (default apex_paper)")
+    pre.add_argument("--seed", type=int, default=0)
+    pre.add_argument("--json", type=Path, help="also write the figures to this file")
+    pre.set_defaults(run=cmd_prefetch)
     args = ap.parse_args(argv)
     return args.run(args)
 
