@@ -47,16 +47,19 @@ def test_a_checkpoint_evaluates_on_its_own_config_and_keeps_its_safety_limits(tm
     root = Path(__file__).resolve().parent.parent
     cfg = load_config("smoke", {"train.algo": "a3c", "train.runs_dir": str(tmp_path), "train.eval_every_episodes": 0,
                                 "train.max_steps": 16, "a3c.rollout_steps": 8, "env.max_red": 40,
+                                "env.max_red_by": "lane",
                                 "scenario.episode_seconds": 100, "train.tensorboard": False})
     rundir = RunDir(tmp_path / "run")
     rundir.write_config(cfg)
     run_debug(cfg, rundir, echo=False)
     # under the defaults (no max_red), the trained guard still applies to the trained controller
     controller = CheckpointController(str(rundir.path), load_config(None))
-    assert controller.env_config.max_red == 40
+    assert (controller.env_config.max_red, controller.env_config.max_red_by) == (40, "lane")
     # a limit the evaluation config sets explicitly is tried on it instead (and the rest stay its own)
     tried = CheckpointController(str(rundir.path), load_config(None, {"env.all_red": 2, "env.max_red": 30}))
-    assert (tried.env_config.all_red, tried.env_config.max_red) == (2, 30)
+    assert (tried.env_config.all_red, tried.env_config.max_red, tried.env_config.max_red_by) == (2, 30, "lane")
+    by_phase = CheckpointController(str(rundir.path), load_config(None, {"env.max_red_by": "phase"}))
+    assert by_phase.env_config.max_red_by == "lane"  # "phase" is the default: not an explicit choice
     own = subprocess.run([sys.executable, "-m", "dist_tlc", "evaluate", "--controller", f"checkpoint:{rundir.path}",
                           "--episodes", "1"], cwd=root, capture_output=True, text=True, timeout=300)
     assert own.returncode == 0, own.stderr[-2000:]
