@@ -49,12 +49,12 @@ def within(seconds: float, fn, *args):
     return out.get("value")
 
 
-def make_core(prefetch: str = "false", seed: int = 0, **overrides) -> ApexLearnerCore:
+def make_core(prefetch: str = "false", seed: int = 0, device: str = "cpu", **overrides) -> ApexLearnerCore:
     torch.manual_seed(seed)
     cfg = load_config(SMOKE, {**APEX, "apex.prefetch": prefetch, "train.seed": seed, **overrides})
     observation = make_observation(cfg.env, 4, 2)  # 4 lanes + 2 phases: a (6,) vector, stack 1
     signals = Signals(observation, np.ones((1, 2), bool))
-    return ApexLearnerCore(cfg, build_policy(cfg, observation.shape, 2, 1), signals, torch.device("cpu"))
+    return ApexLearnerCore(cfg, build_policy(cfg, observation.shape, 2, 1), signals, torch.device(device))
 
 
 def bandit_message(n: int, seed: int, first_serial: int = 0, actor_id: int = 0) -> Message:
@@ -409,3 +409,43 @@ def test_bench_prefetch_command_measures_both_modes(tmp_path):
     r = json.loads(out.read_text())["by_batch"]["8"]
     assert r["inline_updates_per_s"] > 0 and r["prefetch_updates_per_s"] > 0
     assert r["gain"] == pytest.approx(r["prefetch_updates_per_s"] / r["inline_updates_per_s"] - 1, rel=1e-6)
+    assert r["samples_per_s"]["inline"] == pytest.approx(8 * r["inline_updates_per_s"])
+
+
+@pytest.mark.skipif(__import__("torch").cuda.is_available(), reason="checks the error on a machine without CUDA")
+def test_bench_prefetch_on_cuda_without_a_gpu_is_one_error(capsys):
+    from dist_tlc.commands.bench import main
+    assert main(["prefetch", "--device", "cuda", "--batch-sizes", "8", "--seconds", "0.1", "--rounds", "1",
+                 "--capacity", "64"]) == 2
+    assert "torch sees no CUDA device" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ on a real GPU (skipped here)
+# These run only where torch sees CUDA (launch/gpu_check.sh on a lent device machine): the same
+# updates on cuda (pinned batches, non-blocking copies, prefetch on by "auto") as on the CPU.
+cuda = pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+
+
+@cuda
+def test_cuda_learner_prefetches_by_default_and_matches_the_cpu_update():
+    cpu = filled("false")
+    gpu = make_core("auto", device="cuda")  # same seed: same initial weights, same replay stream
+    assert gpu.prefetch and gpu.pinned
+    assert gpu.on_message(bandit_message(200, 0)) is None
+    assert cpu.update() and gpu.update()  # the first batch: drawn before any priority changed
+    for x, y in zip(cpu.model.parameters(), gpu.model.parameters()):
+        torch.testing.assert_close(x, y.cpu(), rtol=1e-4, atol=1e-5)
+    losses = train(gpu, 300)
+    assert np.mean(losses[-20:]) < 0.3 * losses[0]  # it learns the bandit on the GPU too
+    within(10, gpu.close)
+    assert not sampler_threads()
+
+
+@cuda
+def test_a3c_gradient_copy_to_cuda():
+    from dist_tlc.algos.a3c import assign_grads_pinned
+    net = torch.nn.Linear(3, 2).cuda()
+    arrays = {"weight": np.arange(6, dtype=np.float32).reshape(2, 3), "bias": np.array([1.0, -1.0], np.float32)}
+    assign_grads_pinned(net, arrays)
+    torch.cuda.synchronize()
+    assert net.weight.grad.is_cuda and torch.equal(net.weight.grad.cpu(), torch.from_numpy(arrays["weight"]))

@@ -6,7 +6,7 @@
     dist-tlc bench apex --seconds 45 --repeats 2 [--learner-rounds 5 --learner-seconds 8]
     dist-tlc bench scale --actors 1,2,4,8,16,32,64 --seconds 12 [--algo a3c|apex|both --rate R --json OUT --plot OUT.png]
                          [--processes P --forwarder --bare-seconds S]
-    dist-tlc bench prefetch --batch-sizes 32,256 --seconds 5 --rounds 3 [--json OUT]
+    dist-tlc bench prefetch --batch-sizes 32,256 --seconds 5 --rounds 3 [--device cuda --json OUT]
 
 `env`: decisions per second of SignalEnv on the paper scenario with random actions in one
 process, with camera and with vector observations; and, when sumo-rl is importable by the
@@ -764,11 +764,15 @@ def cmd_prefetch(args: argparse.Namespace) -> int:
     from dist_tlc.tools import bench_util
     cfg = load_config(args.config, {"train.algo": "apex", "scenario.kind": "paper", "env.observation": "camera",
                                     "apex.capacity": args.capacity, "apex.min_replay": 1, "train.seed": args.seed,
-                                    "train.device": "cpu"})
-    res = {"command": " ".join(sys.argv), "machine": bench_util.machine(),
-           **bench_util.apex_prefetch_rates(cfg, args.batch_sizes, args.seconds, args.rounds, args.seed)}
-    print(f"Ape-X learner updates/s, inline vs prefetch ({args.rounds} x {args.seconds:g} s rounds each, "
-          f"alternating; frames {res['frame_shape']} x {res['stack']}, 1 torch thread):")
+                                    "train.device": args.device})
+    try:
+        rates = bench_util.apex_prefetch_rates(cfg, args.batch_sizes, args.seconds, args.rounds, args.seed, args.device)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    res = {"command": " ".join(sys.argv), "machine": bench_util.machine(), **rates}
+    print(f"Ape-X learner updates/s on {res['device_name']}, inline vs prefetch ({args.rounds} x {args.seconds:g} s "
+          f"rounds each, alternating; frames {res['frame_shape']} x {res['stack']}, 1 torch thread):")
     for bs, r in res["by_batch"].items():
         print(f"  batch {bs:>4}: inline {r['inline_updates_per_s']:.2f}/s, prefetch {r['prefetch_updates_per_s']:.2f}/s "
               f"(paired gain {100 * r['gain']:+.1f}%); CPU ms/update inline {r['inline_cpu_ms_per_update']:.1f}, "
@@ -942,6 +946,7 @@ def main(argv: list[str] | None = None) -> int:
                      help="replay capacity, filled before timing (default 4000)")
     pre.add_argument("--config", default=str(CONFIGS / "apex_paper.toml"), help="TOML config (default apex_paper)")
     pre.add_argument("--seed", type=int, default=0)
+    pre.add_argument("--device", choices=("cpu", "cuda"), default="cpu", help="where the learner runs (default cpu)")
     pre.add_argument("--json", type=Path, help="also write the figures to this file")
     pre.set_defaults(run=cmd_prefetch)
     args = ap.parse_args(argv)

@@ -222,11 +222,14 @@ def build_grid(out_dir: Any, side: int, lanes: int = 2, entry_rate: float = 0.08
 
 
 # ----------------------------------------------------------------- Ape-X learner: inline vs prefetch
-def apex_prefetch_rates(cfg: Any, batch_sizes: list[int], seconds: float, rounds: int, seed: int = 0) -> dict:
+def apex_prefetch_rates(cfg: Any, batch_sizes: list[int], seconds: float, rounds: int, seed: int = 0,
+                        device: str = "cpu") -> dict:
     """Updates/s of ApexLearnerCore.update on a full replay of synthetic camera transitions, with the
     minibatch drawn inline and by the sampler thread (apex.prefetch), in alternating rounds of
     `seconds` each (after one warm-up round of each), per batch size. Updates only: no ingest, no
-    publish (launch/bench.py apex times those). One torch thread, as the learner process runs."""
+    publish (launch/bench.py apex times those). One torch thread, as the learner process runs.
+    `device` "cuda" puts the learner on the GPU (pinned batches, non-blocking copies); every
+    update reads its TD errors back to the host, so the timing needs no extra synchronisation."""
     import copy
     import statistics
 
@@ -241,14 +244,18 @@ def apex_prefetch_rates(cfg: Any, batch_sizes: list[int], seconds: float, rounds
     a = cfg.apex
     observation = make_observation(cfg.env, 4, 2)  # the paper junction's shapes: 4 lanes, 2 greens
     s, stack = cfg.env.frame_size, observation.stack
+    if device == "cuda" and not torch.cuda.is_available():
+        raise ValueError("--device cuda: torch sees no CUDA device")
+    dev = torch.device(device)
     out: dict[str, Any] = {"frame_shape": list(observation.frame_shape), "stack": stack, "capacity": a.capacity,
-                           "seconds": seconds, "rounds": rounds, "torch_threads": 1, "by_batch": {}}
+                           "seconds": seconds, "rounds": rounds, "torch_threads": 1, "device": device,
+                           "device_name": torch.cuda.get_device_name() if device == "cuda" else "cpu", "by_batch": {}}
     for bs in batch_sizes:
         torch.manual_seed(seed)
         cfg = copy.deepcopy(cfg)
         cfg.apex.batch_size, cfg.apex.max_replay_ratio, cfg.apex.min_replay = bs, 0.0, 1  # every call updates
-        core = ApexLearnerCore(cfg, build_policy(cfg, observation.shape, 2, 1), Signals(observation, np.ones((1, 2), bool)),
-                               torch.device("cpu"))
+        core = ApexLearnerCore(cfg, build_policy(cfg, observation.shape, 2, 1),
+                               Signals(observation, np.ones((1, 2), bool)), dev)
         actors = [SyntheticApexActor(i, (s, s), stack, a.send_every, cfg.scenario.episode_seconds // cfg.env.delta_t,
                                      seed=seed) for i in range(2)]
         fill_replay(core.replay, actors, a.capacity)
@@ -260,7 +267,8 @@ def apex_prefetch_rates(cfg: Any, batch_sizes: list[int], seconds: float, rounds
         med = {f"{mode}_{key}": statistics.median(r[mode][key] for r in rows)
                for mode in ("inline", "prefetch") for key in ("updates_per_s", "cpu_ms_per_update")}
         gain = statistics.median(r["prefetch"]["updates_per_s"] / r["inline"]["updates_per_s"] - 1 for r in rows)
-        out["by_batch"][str(bs)] = {"rounds": rows, **med, "gain": gain}
+        out["by_batch"][str(bs)] = {"rounds": rows, **med, "gain": gain,
+                                    "samples_per_s": {m: bs * med[f"{m}_updates_per_s"] for m in ("inline", "prefetch")}}
     return out
 
 
