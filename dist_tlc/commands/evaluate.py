@@ -94,6 +94,16 @@ def _value(cfg, key: str):
     return getattr(getattr(cfg, section), name)
 
 
+def one_torch_thread() -> None:
+    """A checkpoint's forward passes on one torch thread, as the in-training evaluator runs them.
+    With torch's default (a thread per core) beside a training run, each forward waits for a
+    worker thread the scheduler has put off: on 2 busy cores a grid episode took 320-440 s instead
+    of about 30 s (2026-12-16). Same results: the grid A3C checkpoint's episode on seed 1001000
+    matched the 2-thread run field for field."""
+    import torch
+    torch.set_num_threads(1)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--config", help="TOML config, a path or a shipped config's name (default: the first "
@@ -131,6 +141,8 @@ def main(argv: list[str] | None = None) -> int:
             use_traci("sumo-gui")
         cfg = load_config(args.config or trained_config(specs), parse_overrides(args.set))
         load_scenario(cfg.scenario)  # a user's broken files fail here, before any episode
+        if any(spec.startswith("checkpoint:") for spec in specs):
+            one_torch_thread()
         controllers = [make_controller(spec, cfg) for spec in specs]
     except (ConfigError, ScenarioError, SimulationError, ValueError, NotImplementedError, FileNotFoundError) as e:
         return fail(e)
