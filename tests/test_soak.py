@@ -366,3 +366,35 @@ def test_parse_learner_minutes():
     for bad in ("x", "0", "29"):  # 29 min is in the quiet tail of a 30-minute soak
         with pytest.raises(SoakError):
             parse_minutes(bad, 1680.0)
+
+
+def test_analyze_keeps_actor_kill_windows_inside_their_segment(tmp_path):
+    """20 s windows. An actor killed 15 s after a learner kill (10 s after the resume at soak time
+    70; the next segment's first row is at 85) has no 'before' window of its own: it must not be
+    read across the learner's downtime (which once gave after/before = 18) nor enter the mean."""
+    import csv
+    import json
+
+    from dist_tlc.tools.soak import analyze
+    rows = SEG0 + SEG1
+    with open(tmp_path / "metrics.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    wall0 = 1_000_000.0
+    (tmp_path / "events.jsonl").write_text(json.dumps({"event": "resume", "wall": wall0 + 70.0, "checkpoint": "c.pt",
+                                                       "steps": 800, "updates": 80}) + "\n")
+    raw = {"settings": {"warmup_s": 10.0, "mem_tolerance_mib": 64.0, "window_s": 60.0}, "wall0": wall0,
+           "segments": [{"t": 0.0, "metrics_rows": 0}, {"t": 70.0, "metrics_rows": len(SEG0)}], "clock_obs": OBS,
+           "kills": [{"n": 1, "t": 30.0, "name": "dtlc-actor-0", "pid": 11},
+                     {"n": 2, "t": 80.0, "name": "dtlc-actor-1", "pid": 12}],
+           "sightings": [], "samples": [], "schedule": [30.0, 80.0], "learner_schedule": [65.0],
+           "learner_kills": [{"t": 65.0, "pid": 7, "children_exit_s": 1.0, "orphans": [], "resumed_t": 70.0}],
+           "exit_code": 0, "timed_out": False, "interrupted": False, "wall_s": 200.0}
+    s = analyze(raw, tmp_path, window_s=20.0)
+    first, second = s["kills"]
+    assert not first["overlaps_learner_kill"] and second["overlaps_learner_kill"]
+    assert second["throughput"]["before"] is None  # segment 1's rows start at 85: none before the kill
+    assert first["throughput"]["before"] == pytest.approx(20.0) and first["throughput"]["after"] == pytest.approx(20.0)
+    assert s["throughput"]["mean_ratio_after_before"] == pytest.approx(first["throughput"]["ratio"])
+    assert s["learner_kills"][0]["rolled_back_updates"] == 40 and s["segments"] == 2

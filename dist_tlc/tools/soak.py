@@ -460,18 +460,25 @@ def analyze(raw: dict[str, Any], run_dir: Path, window_s: float = 60.0, warmup_s
     comeback = match_comebacks(raw["kills"], raw["sightings"])
     logged = match_restart_lines(raw["kills"], log["restarts"])
     kills = []
+    starts = [g["metrics_rows"] for g in segments] + [len(rows)]
     for k, back, line in zip(raw["kills"], comeback, logged):
-        tp = throughput_around(times, steps, k["t"], window_s)
+        # the rows of the segment the kill fell in: a window never reaches across a learner kill
+        seg = max([i for i, g in enumerate(segments) if g["t"] <= k["t"]], default=0)
+        lo, hi = starts[seg], starts[seg + 1]
+        tp = throughput_around(times[lo:hi], steps[lo:hi], k["t"], window_s)
         others = [o["t"] for o in raw["kills"] if o is not k and abs(o["t"] - k["t"]) < window_s]
+        near_learner = [lk["t"] for lk in raw.get("learner_kills", []) if abs(lk["t"] - k["t"]) < window_s]
         kills.append({**k, "back_pid": back["pid"] if back else None,
                       "back_after_s": round(back["t"] - k["t"], 2) if back else None,
                       "logged_after_s": round(line["t"] - k["t"], 1) if line else None,
                       "logged_why": line["why"] if line else None,
-                      "throughput": tp, "overlaps_other_kill": bool(others)})
+                      "throughput": tp, "overlaps_other_kill": bool(others),
+                      "overlaps_learner_kill": bool(near_learner)})
     ours = {id(line) for line in logged if line is not None}
     other_restarts = [{"t": round(r["t"], 1), "name": r["name"], "why": r["why"]}
                       for r in log["restarts"] if id(r) not in ours]
-    ratios = [k["throughput"]["ratio"] for k in kills if k["throughput"]["ratio"] is not None]
+    ratios = [k["throughput"]["ratio"] for k in kills  # a learner kill's downtime is not the actor's
+              if k["throughput"]["ratio"] is not None and not k["overlaps_learner_kill"]]
     memory = memory_summary(raw["samples"], warmup_s, allowance, int(tolerance_mib * MIB))
     updates = update_accounting(counters, algo, log["done"], inserted)
     last_t = raw["samples"][-1]["t"] if raw["samples"] else 0.0
@@ -887,10 +894,10 @@ def render_md(raw: dict[str, Any], s: dict[str, Any]) -> str:
               f"{'-' if u.get('seq_gaps') is None else u['seq_gaps']} |",
               f"| decisions / episodes | {u.get('steps', '-')} / {u.get('episodes', '-')} |"]
     if u.get("transitions") is not None:
-        lines.append(f"| transitions in replay (Ape-X) | {u['transitions']} |")
+        lines.append(f"| transitions accepted into replay, cumulative (Ape-X) | {u['transitions']} |")
     tp = s["throughput"]
     lines += [f"| decisions/s over the whole run | {_num(tp['overall'])} |",
-              f"| mean decisions/s after / before a kill ({tp['window_s']:.0f} s windows) | "
+              f"| mean decisions/s after / before an actor kill ({tp['window_s']:.0f} s windows; none near a learner kill) | "
               f"{_num(tp['mean_ratio_after_before'], '.3f')} |"]
     if s.get("rollout_steps"):
         lines += ["", f"A kill costs the victim's unsent work (a partial rollout or batch, < {s['rollout_steps']} "
@@ -919,7 +926,8 @@ def render_md(raw: dict[str, Any], s: dict[str, Any]) -> str:
     for k in s["kills"]:
         t = k["throughput"]
         back = f"{k['back_pid']} ({k['back_after_s']:.1f})" if k["back_pid"] else "never"
-        flag = " (overlaps another kill)" if k["overlaps_other_kill"] else ""
+        flag = (" (within a window of a learner kill: not in the mean)" if k.get("overlaps_learner_kill") else
+                " (overlaps another kill)" if k["overlaps_other_kill"] else "")
         before = _num(t["before"]) + (f" ({t['before_s']:.0f} s)" if t["before_s"] < tp["window_s"] - 0.5 else "")
         after = _num(t["after"]) + (f" ({t['after_s']:.0f} s)" if t["after_s"] < tp["window_s"] - 0.5 else "")
         lines.append(f"| {k['n']} | {k['t'] / 60:.2f} | {k['name']} | {k['pid']} | {_mib(k.get('rss'))} | "
