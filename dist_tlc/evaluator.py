@@ -31,6 +31,10 @@ def eval_seeds(cfg: Config) -> list[int]:
     return [cfg.train.eval_seed + j for j in range(cfg.train.eval_episodes)]
 
 
+class EvaluationAbandoned(Exception):
+    """Raised between two decisions of an evaluation when the evaluator is to stop."""
+
+
 class Evaluator:
     def __init__(self, cfg: Config, model: nn.Module, env: Any, transport: ActorTransport, run_id: str,
                  env_free: Callable[[], bool] = lambda: True, last_epoch: int = 0, evaluator_id: int = EVALUATOR_ID):
@@ -49,6 +53,7 @@ class Evaluator:
         self.seq = 0
         self.incarnation = int(time.time() * 1000) % (1 << 40)
         self._last_sent = 0.0
+        self._should_stop: Callable[[], bool] = lambda: False  # run()'s, also read between decisions
 
     def _send(self, kind: str, param_version: int, meta: dict) -> None:
         self.seq += 1
@@ -75,7 +80,7 @@ class Evaluator:
         msg, self.pending = self.pending, None
         load_arrays(self.model, msg.arrays)
         t0 = time.monotonic()
-        rows = run_episodes(self.env, self.policy, eval_seeds(self.cfg), on_step=self.heartbeat)
+        rows = run_episodes(self.env, self.policy, eval_seeds(self.cfg), on_step=self._between_decisions)
         epoch = int(msg.meta["eval_epoch"])
         for row in rows:
             row.update(epoch=epoch, param_version=msg.param_version, train_steps=msg.meta.get("steps", 0),
@@ -84,7 +89,18 @@ class Evaluator:
         self._send("eval", msg.param_version, {"rows": rows, "epoch": epoch, "seconds": time.monotonic() - t0})
         return True
 
+    def _between_decisions(self) -> None:
+        self.heartbeat()
+        if self._should_stop():  # e.g. the learner died: a network evaluation can take minutes
+            raise EvaluationAbandoned
+
     def run(self, should_stop: Callable[[], bool] = lambda: False) -> None:
-        while not self.stopped and not should_stop():
-            self.step(timeout_ms=200)
-            self.heartbeat()
+        """Evaluate what the learner asks until it says stop or `should_stop()`; that is also read
+        between the decisions of an evaluation, which is then abandoned unsent."""
+        self._should_stop = should_stop
+        try:
+            while not self.stopped and not should_stop():
+                self.step(timeout_ms=200)
+                self.heartbeat()
+        except EvaluationAbandoned:
+            return

@@ -67,3 +67,42 @@ def test_no_evaluation_no_requests(tmp_path):
         learner.handle(_episode(seq))
     learner.request_eval(now=time.monotonic() + 100)
     assert evaluator.poll_params() is None
+
+
+def test_an_evaluator_told_to_stop_abandons_its_evaluation_between_decisions(tmp_path):
+    """A distributed evaluator's should_stop is "the learner is gone". A network evaluation takes
+    minutes, so it is read between decisions too: the evaluator stops inside an episode and sends
+    no rows (the soak once had to SIGKILL an evaluator 30 s after its learner died)."""
+    from dist_tlc.env import make_env
+    from dist_tlc.evaluator import Evaluator
+    from dist_tlc.policy import build_policy
+    from dist_tlc.wiring import env_signals
+
+    cfg = load_config(SMOKE, {"train.eval_every_episodes": 1, "train.eval_episodes": 1})
+    hub = InProcHub("run-x")
+    learner_side = hub.learner_side()
+    learner = make_learner(cfg, learner_side, RunDir(tmp_path / "r"), "run-x", echo=False)
+    side = hub.actor_side(EVALUATOR_ID, channel="evaluator")
+    learner.handle(_episode(1))  # an epoch ends: the request goes out
+    env = make_env(cfg)
+    signals = env_signals(env)
+    model = build_policy(cfg, signals.observation.shape, signals.n_actions, signals.n_agents)
+    evaluator = Evaluator(cfg, model, env, side, "run-x")
+    calls, acts = [], []
+    net = getattr(env, "network", env)  # what run_episodes steps
+    step = net.step
+    net.step = lambda *a: acts.append(1) or step(*a)
+
+    def should_stop() -> bool:  # False for the loop's first look and after the first 5 decisions
+        calls.append(1)
+        return len(calls) > 6
+
+    try:
+        evaluator.run(should_stop=should_stop)
+    finally:
+        env.close()
+    assert len(calls) == 7 and len(acts) == 6  # stopped after the 6th of the episode's 40 decisions
+    kinds = []
+    while (msg := learner_side.recv(0)) is not None:
+        kinds.append(msg.kind)
+    assert "eval" not in kinds  # the abandoned evaluation sent nothing
