@@ -398,3 +398,17 @@ def test_analyze_keeps_actor_kill_windows_inside_their_segment(tmp_path):
     assert first["throughput"]["before"] == pytest.approx(20.0) and first["throughput"]["after"] == pytest.approx(20.0)
     assert s["throughput"]["mean_ratio_after_before"] == pytest.approx(first["throughput"]["ratio"])
     assert s["learner_kills"][0]["rolled_back_updates"] == 40 and s["segments"] == 2
+
+
+def test_rolled_back_is_zero_when_the_checkpoint_is_newer_than_the_last_row():
+    rows = SEG0 + SEG1
+    times = segment_times(rows, [0, len(SEG0)], OBS)
+    newer = {"t": 70.0, "checkpoint": "c.pt", "steps": 1300, "updates": 130}  # last row: 1200 / 120
+    k = learner_kill_costs({"t": 65.0, "children_exit_s": 1.0, "orphans": []}, newer, times, rows)
+    assert (k["rolled_back_updates"], k["rolled_back_steps"]) == (0, 0)
+
+
+def test_a_restart_line_long_after_a_kill_is_not_its_own():
+    kills = [{"name": "dtlc-actor-0", "t": 600.0}, {"name": "dtlc-actor-0", "t": 1300.0}]
+    restarts = [{"name": "dtlc-actor-0", "t": 1301.0}]  # the first victim died with its learner
+    assert match_restart_lines(kills, restarts) == [None, restarts[0]]

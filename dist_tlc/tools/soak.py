@@ -267,9 +267,10 @@ def learner_kill_costs(kill: dict[str, Any], resume: dict[str, Any] | None, time
                            "children_exit_s": kill.get("children_exit_s"), "orphans": kill.get("orphans", []),
                            "resumed_at": kill.get("resumed_t"), "resumed": resume is not None,
                            "checkpoint": resume.get("checkpoint") if resume else None}
-    if last is not None and resume is not None:
-        out["rolled_back_updates"] = int(last.get("train/updates", 0)) - resume["updates"]
-        out["rolled_back_steps"] = int(last["train/steps"]) - resume["steps"]
+    if last is not None and resume is not None:  # a checkpoint newer than the last row: 0 (a row is
+        # written every log_every_seconds, a checkpoint every checkpoint_every updates)
+        out["rolled_back_updates"] = max(0, int(last.get("train/updates", 0)) - resume["updates"])
+        out["rolled_back_steps"] = max(0, int(last["train/steps"]) - resume["steps"])
     steps = [r["train/steps"] for r in rows]
     first = next((i for i in after if resume is None or rows[i]["train/steps"] > resume["steps"]), None)
     out["downtime_s"] = round(times[first] - kill["t"], 1) if first is not None else None
@@ -392,15 +393,17 @@ def match_comebacks(kills: Sequence[dict[str, Any]], sightings: Sequence[dict[st
 
 
 def match_restart_lines(kills: Sequence[dict[str, Any]], restarts: Sequence[dict[str, Any]],
-                        slack_s: float = 1.0) -> list[dict[str, Any] | None]:
+                        slack_s: float = 1.0, within_s: float = 120.0) -> list[dict[str, Any] | None]:
     """For each kill, the first not-yet-used log restart of the same name at or after it (log
-    times are whole seconds: `slack_s` of rounding)."""
+    times are whole seconds: `slack_s` of rounding) and at most `within_s` after it. A victim
+    whose learner was killed before it could be restarted comes back as a fresh actor of the
+    resumed learner, with no restart event; without the bound it would take a later kill's."""
     used: set[int] = set()
     out: list[dict[str, Any] | None] = []
     for k in kills:
         hit = None
         for i, r in enumerate(restarts):
-            if i not in used and r["name"] == k["name"] and r["t"] >= k["t"] - slack_s:
+            if i not in used and r["name"] == k["name"] and k["t"] - slack_s <= r["t"] <= k["t"] + within_s:
                 hit = i
                 break
         if hit is not None:
@@ -563,7 +566,7 @@ def verdict(s: dict[str, Any]) -> tuple[list[str], list[str]]:
     for k in s["kills"]:
         if k["back_pid"] is None:
             fail.append(f"{k['name']} (pid {k['pid']}, killed at {k['t']:.0f} s) never came back")
-        elif k["logged_after_s"] is None:
+        elif k["logged_after_s"] is None and not k.get("overlaps_learner_kill"):
             warn.append(f"{k['name']} came back but no restart event for it is in events.jsonl")
     if s["left_down"]:
         warn.append(f"the supervisor left {len(s['left_down'])} process(es) down")
@@ -949,7 +952,8 @@ def render_md(raw: dict[str, Any], s: dict[str, Any]) -> str:
                          f"{', '.join(k['orphans']) or 'none'} | {k['checkpoint'] or 'never resumed'} | "
                          f"{_num(k['downtime_s'], '.0f')} | {rb} | {rep} | {_num(k['before'])} / {_num(k['after'])} |")
         lines += ["", "Rolled back: the last metrics.csv row before the kill less the counters of the checkpoint the "
-                      "resume started from, so a lower bound; that work is lost by design (the learner keeps no "
+                      "resume started from, so a lower bound (0 when the checkpoint was written after that row); "
+                      "that work is lost by design (the learner keeps no "
                       "state between checkpoints) and redone. Down: from the kill to the first row with more "
                       "decisions than the checkpoint. Replay (Ape-X without apex.save_replay): its size before the "
                       "kill, and when it was that full again. The books above are those of the last segment's "
