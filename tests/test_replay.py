@@ -310,3 +310,31 @@ def test_late_priority_update_for_overwritten_slot_is_ignored():
     add([4, 5], 2.0)  # overwrites the slot of transition `old`
     replay.update_priorities(old, np.array([100.0]))
     assert replay._tree.total == pytest.approx(2.0)
+
+
+def test_every_transition_of_a_16_signal_actor_is_kept():
+    """The real Ape-X actor core on the 16-signal grid (canned observations, no SUMO) numbers the
+    frames of all its signals with one counter; the learner's replay must still resolve every
+    transition's frames. With the old fixed 256-serial tables, 208 of these 1280 were skipped."""
+    import torch
+
+    from dist_tlc.algos.apex import ApexLearnerCore
+    from dist_tlc.algos.core import Signals
+    from dist_tlc.config import load_config
+    from dist_tlc.policy import build_policy, network_spec
+    from dist_tlc.tools.bench_scale import build_canned
+    from dist_tlc.transport import Message
+
+    cfg = load_config("apex_grid4x4", {"scenario.episode_seconds": 400, "env.observation": "vector",
+                                       "apex.capacity": 20000})
+    canned, _ = build_canned(cfg, 0)
+    observation, mask = network_spec(cfg)
+    signals = Signals(observation, mask)
+    core = ApexLearnerCore(cfg, build_policy(cfg, observation.shape, signals.n_actions, signals.n_agents), signals,
+                           torch.device("cpu"))
+    sent = 0
+    for arrays, meta in canned.messages:
+        sent += len(arrays["actions"])
+        assert core.on_message(Message("transitions", "r", 0, 0, arrays=arrays, meta=meta)) is None
+    assert signals.n_agents == 16 and sent == 16 * 80
+    assert core.replay.skipped == 0 and core.inserted == sent

@@ -152,11 +152,21 @@ class ApexActorCore:
                 "discounts": discounts, "dones": dones, "priorities": prios, "agents": agents}
 
 
+REF_WINDOW_PER_SIGNAL = 256  # serials a frame stream's table resolves, per signal of the actor
+
+
 def replay_for(cfg: "Config", signals: Signals) -> PrioritizedReplay:
-    """The prioritized replay an observation's frames fit in (frames stored once, stacks rebuilt)."""
+    """The prioritized replay an observation's frames fit in (frames stored once, stacks rebuilt).
+
+    An actor numbers the frames of all its K signals with one counter, so one signal's stream
+    advances ~K serials per decision: its table must span K times the serials for the same
+    frames (with a fixed 256, a 16-signal grid's batch of 16 decisions overran it and 16-37% of
+    the transitions were skipped as referencing forgotten frames). Tables cost 16 B per serial per
+    stream: 1 MB per actor at K = 16, 4 KB x K^2 in general."""
     a, o = cfg.apex, signals.observation
     return PrioritizedReplay(a.capacity, o.frame_shape, o.dtype, stack=o.stack, alpha=a.priority_alpha,
-                             beta=a.priority_beta, seed=cfg.train.seed)
+                             beta=a.priority_beta, seed=cfg.train.seed,
+                             ref_window=REF_WINDOW_PER_SIGNAL * max(1, signals.n_agents))
 
 
 def replay_bytes(cfg: "Config", signals: Signals) -> int:
