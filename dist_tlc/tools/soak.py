@@ -698,21 +698,10 @@ class Soak:
         self._say(t, f"learner kill #{k['n']}: SIGKILL the learner (pid {proc.pid}, {(rss or 0) / MIB:.0f} MiB)")
         children = [p for p in tree if p.pid != proc.pid and p.state != "Z"]
         t0 = time.monotonic()
-        while True:
-            table = process_table()
-            alive = [p for p in children if p.pid in table and table[p.pid].name == p.name
-                     and table[p.pid].state != "Z"]
-            if not alive or time.monotonic() - t0 > self.orphan_wait_s:
-                break
-            time.sleep(0.2)
+        k["orphans"] = _reap_orphans(children, proc.pid, self.orphan_wait_s, poll_s=0.2)
         k["children"] = [f"{p.name} (pid {p.pid})" for p in children]
         k["children_exit_s"] = round(time.monotonic() - t0, 2)
-        k["orphans"] = [f"{p.name} (pid {p.pid})" for p in alive]
-        for p in alive:
-            try:
-                os.kill(p.pid, signal.SIGKILL)
-            except OSError:
-                pass
+        alive = k["orphans"]
         self._say(t + k["children_exit_s"], f"  {len(children) - len(alive)} of {len(children)} children exited "
                   f"on their own in {k['children_exit_s']:.1f} s" + (f"; SIGKILLed {k['orphans']}" if alive else ""))
         self._awaiting = [a for a in self._awaiting if a["t"] > t]  # their replacements died with the learner
@@ -821,9 +810,10 @@ def _stop_group(proc: subprocess.Popen, wait_s: float = 60.0) -> None:
         pass
 
 
-def _reap_orphans(last_tree: Iterable[ProcInfo], root: int, wait_s: float = 15.0) -> list[str]:
+def _reap_orphans(last_tree: Iterable[ProcInfo], root: int, wait_s: float = 15.0, poll_s: float = 0.5) -> list[str]:
     """Children of train.py still alive after it exited (reparented, so found by pid + name):
-    given `wait_s` to exit on their own, then SIGKILLed. A non-empty list is a trainer bug."""
+    given `wait_s` to exit on their own (looked at every `poll_s`), then SIGKILLed. A non-empty
+    list is a trainer bug."""
     left = [p for p in last_tree if p.pid != root and p.state != "Z"]
     deadline = time.monotonic() + wait_s
     alive: list[ProcInfo] = []
@@ -832,7 +822,7 @@ def _reap_orphans(last_tree: Iterable[ProcInfo], root: int, wait_s: float = 15.0
         alive = [p for p in left if p.pid in table and table[p.pid].name == p.name and table[p.pid].state != "Z"]
         if not alive or time.monotonic() > deadline:
             break
-        time.sleep(0.5)
+        time.sleep(poll_s)
     for p in alive:
         try:
             os.kill(p.pid, signal.SIGKILL)
