@@ -157,3 +157,16 @@ def test_agent_program_rejects_none_and_a_second_env_in_the_process():
             make(cfg_with())
     with make(cfg_with()):  # closing the first frees the simulator
         pass
+
+
+def test_teleports_split_into_blocked_vehicles_and_collisions():
+    """Holding one green of the heavy-left junction with a 30 s teleport time: the vehicles held red
+    are teleported as blocked (SUMO's jam/yield/wrong-lane kinds), none as a collision, and the
+    split adds up to SUMO's total."""
+    cfg = load_config("a3c_four_phase_heavy_left", {"env.time_to_teleport": 30, "scenario.episode_seconds": 300,
+                                                    "env.max_red": 0, "env.observation": "vector"})
+    with make(cfg) as env:
+        _, infos = run_episode(env, [0] * 1000, seed=0)
+    ep = infos[-1]["episode_metrics"]
+    assert ep["teleports_blocked"] > 0 and ep["collisions"] == 0
+    assert ep["teleports"] == ep["teleports_blocked"] + ep["collisions"]

@@ -6,8 +6,10 @@
 For each controller: median and worst mean waiting time over its episodes, on how many seeds it
 waited longer than the reference controller on the same seed, and how many episodes ended with
 more than one vehicle SUMO could not insert (`vehicles_pending`) or a teleport (gridlock signs,
-as `dist_tlc.tools.report.gridlock_signs` counts them). A mean with a
-large std can hide one gridlocked episode among many good ones; this shows it.
+as `dist_tlc.tools.report.gridlock_signs` counts them), and of those how many had a collision
+teleport of SUMO's car-following model as their only sign (no blocked vehicle, at most one
+pending: not a jam). A mean with a large std can hide one gridlocked episode among many good
+ones; this shows it.
 """
 from __future__ import annotations
 
@@ -33,11 +35,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {args.json}: {e}", file=sys.stderr)
         return 2
     print(f"| controller | episodes | median {args.metric} | worst | seeds worse than {args.against} | "
-          "episodes with >1 pending or a teleport |")
-    print("|---|---:|---:|---:|---:|---:|")
+          "episodes with >1 pending or a teleport | of them, a collision the only sign |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
     for t in table:
         print(f"| {t['controller']} | {t['episodes']} | {t['median']:.2f} | {t['worst']:.1f} | "
-              f"{t['worse_than_ref']}/{t['shared_seeds']} | {t['gridlock_signs']} |")
+              f"{t['worse_than_ref']}/{t['shared_seeds']} | {t['gridlock_signs']} | {t['collision_only']} |")
     return 0
 
 

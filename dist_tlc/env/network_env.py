@@ -680,10 +680,17 @@ class NetworkEnv:
         # (an episode cut short by a SUMO error has no final read: its rows are left out of every table)
         loss = stat("timeLoss") * finished + sum(v.get(tc.VAR_TIMELOSS, 0.0) for v in running)
         n = max(finished + len(running), 1)
-        try:
-            teleports = int(libsumo.simulation.getParameter("", "stats.teleports.total"))
-        except (libsumo.TraCIException, ValueError):
-            teleports = 0
+        def count(name: str) -> int:
+            try:
+                return int(libsumo.simulation.getParameter("", name))
+            except (libsumo.TraCIException, ValueError):
+                return 0
+        # A teleport is a vehicle SUMO moved on after it was blocked time_to_teleport s (a jam, a
+        # blocked turn it had to yield for, or a lane it could not change to: the signs of gridlock),
+        # or the rear vehicle of a collision of SUMO's car-following model (not a jam at all).
+        teleports = count("stats.teleports.total")
+        blocked = sum(count(f"stats.teleports.{why}") for why in ("jam", "yield", "wrongLane"))
+        collisions = count("stats.safety.collisions")
         # Vehicles due to depart that SUMO could not insert because their lane is full back to its
         # start: a spill-back the waiting time above cannot see (they are not in the network yet).
         pending = list(libsumo.simulation.getPendingVehicles())
@@ -708,7 +715,8 @@ class NetworkEnv:
                 "pending_delay_s": pending_delay,
                 "throughput_per_hour": finished * 3600.0 / max(now - self.begin, 1.0),
                 "mean_reward": float(ep["reward_sum"].mean() / decisions),
-                "teleports": teleports, "switches": int(ep["switches"].sum()),
+                "teleports": teleports, "teleports_blocked": blocked, "collisions": collisions,
+                "switches": int(ep["switches"].sum()),
                 "forced_switches": int(ep["forced"].sum()), "decisions": ep["decisions"],
                 "seed": self.seed, "signals": signals}
 

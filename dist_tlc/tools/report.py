@@ -178,7 +178,23 @@ def episode_tail(rows: list[dict], against: str, metric: str = "mean_waiting_tim
         out.append({"controller": name, "episodes": len(values), "median": statistics.median(values),
                     "worst": max(values), "worse_than_ref": sum(float(eps[s][metric]) > float(ref[s][metric])
                                                                  for s in shared),
-                    "shared_seeds": len(shared), "gridlock_signs": len(gridlock_signs(eps.values()))})
+                    "shared_seeds": len(shared), "gridlock_signs": len(gridlock_signs(eps.values())),
+                    "collision_only": len(collision_only(eps.values()))})
+    return out
+
+
+def collision_only(rows: Iterable[dict]) -> list[dict]:
+    """Of the episodes with gridlock signs, those whose only sign is a collision teleport: at most
+    one vehicle pending and every teleport the rear vehicle of a collision of SUMO's car-following
+    model, none a vehicle blocked for time_to_teleport s. Rows without the split (before session
+    6) are never counted here."""
+    out = []
+    for r in gridlock_signs(rows):
+        teleports, blocked, collisions = (_num(r.get(k)) for k in ("teleports", "teleports_blocked", "collisions"))
+        if blocked is None or collisions is None:
+            continue
+        if (_num(r.get("vehicles_pending")) or 0) <= 1 and blocked == 0 and collisions >= (teleports or 0):
+            out.append(r)
     return out
 
 
