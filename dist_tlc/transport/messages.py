@@ -14,7 +14,9 @@ from typing import Any, Collection, Protocol, Sequence
 
 import numpy as np
 
-PROTOCOL_VERSION = 2  # 2: parameter broadcasts travel under a channel topic (CHANNEL_TOPICS)
+PROTOCOL_VERSION = 3  # 2: parameter broadcasts travel under a channel topic (CHANNEL_TOPICS)
+# 3: one channel per evaluator ("dtlc.e0.", "dtlc.e1.", ...; was one "dtlc.e" for all), so a
+# version-2 evaluator would subscribe by prefix to every evaluator's requests; it is refused instead
 # Parameter broadcasts go to channels. Actors need every version; an evaluator needs the one
 # snapshot per epoch the learner hands it. A ZeroMQ PUB filters by topic on the sending side, so an
 # evaluator does not receive (and copy, and queue) the ~20 broadcasts a second meant for actors,
