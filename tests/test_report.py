@@ -393,3 +393,22 @@ def test_baselines_run_by_their_own_rules_not_the_agents_safety_limits():
     cfg = load_config(GRID2, {"env.max_red": 60, "env.max_green": 90, "env.observation": "camera"})
     b = baseline_cfg(cfg)
     assert (b.env.max_red, b.env.max_green, b.env.observation) == (0, 0, "vector")
+
+
+def test_two_runs_of_one_algorithm_and_observation_stay_apart(tmp_path):
+    """Two Ape-X camera runs (a rerun): each keeps its own column, tail row and epochs, named by its
+    directory, and by the folder above it where the directories share a name."""
+    seeds = [2000, 2001]
+    a = network_run(tmp_path / "old" / "apex", seeds)
+    b = network_run(tmp_path / "new" / "apex", seeds, epochs=(1, 3, 5))
+    for run in (a, b):
+        (run / "config.toml").write_text((run / "config.toml").read_text().replace('algo = "a3c"', 'algo = "apex"'))
+    base = [{"controller": "actuated", "seed": s, "mean_queue": 3.0, "mean_waiting_time": 15.0, "mean_reward": -0.3,
+             "mean_delay": 35.0, "mean_trip_duration": 130.0, "throughput_per_hour": 590.0, "vehicles_pending": 0,
+             "teleports": 0, "signals": []} for s in seeds]
+    given = tmp_path / "base.json"
+    given.write_text(json.dumps(base))
+    make_report([a, b], tmp_path / "out", last_k=2, baselines=["actuated"], baseline_json=given, evaluate_fn=no_sumo)
+    text = (tmp_path / "out" / "network.md").read_text()
+    assert "| Ape-X camera (old/apex) | 4 |" in text and "| Ape-X camera (new/apex) | 4 |" in text, text
+    assert set(read_table1(tmp_path / "out")) >= {"Ape-X camera (old/apex)", "Ape-X camera (new/apex)"}

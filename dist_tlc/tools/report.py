@@ -131,6 +131,26 @@ def load_run(path: str | Path) -> Run:
     return Run(p, cfg, run_label(cfg), epochs, source, total_s, total_steps, notes, rows)
 
 
+def distinct_names(runs: list[Run]) -> list[Run]:
+    """Runs of one algorithm and observation ("Ape-X camera" twice) named apart by their directory
+    ("Ape-X camera (apex_grid4x4_30min)"), further up its path where two directories share a name:
+    every table, curve and tail keys on the name, so two runs under one name would merge."""
+    def label(run: Run, depth: int) -> str:
+        return f"{run.name} ({'/'.join(run.path.resolve().parts[-depth:])})"
+    base = [r.name for r in runs]
+    out = []
+    for run in runs:
+        if base.count(run.name) == 1:
+            out.append(run)
+            continue
+        twins = [r for r in runs if r.name == run.name]
+        depth = 1
+        while depth < len(run.path.resolve().parts) and len({label(r, depth) for r in twins}) < len(twins):
+            depth += 1
+        out.append(dataclasses.replace(run, name=label(run, depth)))
+    return out
+
+
 def evaluation_gaps(cfg: Config, evaluated: Iterable[int]) -> list[str]:
     """Notes on the epochs up to the last evaluated one that have no rows in eval.csv. Only
     multiples of train.eval_every_epochs were requested; a gap among them is an epoch skipped
@@ -435,11 +455,9 @@ def baseline_name(spec: str, key: str, runs: list[Run], baselines: Baselines) ->
 
 def methods(runs: list[Run], baselines: Baselines, specs: Sequence[str], k: int) -> list[Method]:
     out: list[Method] = []
-    names = [r.name for r in runs]
-    for run in runs:
+    for run in runs:  # names are distinct (distinct_names)
         used = last_k(run, k)
-        name = run.name if names.count(run.name) == 1 else f"{run.name} ({run.path.name})"
-        out.append(Method(name, "agent", len(used), {m: mean_std(getattr(e, m) for e in used) for m in METRICS},
+        out.append(Method(run.name, "agent", len(used), {m: mean_std(getattr(e, m) for e in used) for m in METRICS},
                           baseline_key(run.cfg, run.seeds), run=run, epochs=_ranges([e.epoch for e in used])))
     for key, by_spec in baselines.rows.items():
         for spec in specs:
@@ -857,7 +875,7 @@ def make_report(run_dirs: Sequence[str | Path], out: str | Path, last_k: int = 1
         raise ReportError(f"--until-minutes must be > 0, got {until_minutes}")
     if not run_dirs:
         raise ReportError("no run directory given")
-    runs = [load_run(p) for p in run_dirs]
+    runs = distinct_names([load_run(p) for p in run_dirs])
     if until_minutes is not None:
         runs = [cut_at(r, until_minutes) for r in runs]
     specs = list(dict.fromkeys(s.strip() for s in baselines if s.strip()))
