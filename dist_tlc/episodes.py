@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 from .baselines import Actuated, Controller, FixedTime, MaxPressure, NetworkProgram, Random
@@ -66,8 +67,10 @@ def run_episodes(env: Any, controller: Controller, seeds: Sequence[int], progres
 
 def evaluate(cfg: Config, controller_spec: str | Controller, episodes: int, seed: int,
              progress: Progress | None = None,
-             watch: Callable[[Any, dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
-    """Run `episodes` episodes with scenario seeds seed .. seed+episodes-1 in one env."""
+             watch: Callable[[Any, dict[str, Any]], None] | None = None,
+             sumo_log_dir: Path | None = None) -> list[dict[str, Any]]:
+    """Run `episodes` episodes with scenario seeds seed .. seed+episodes-1 in one env (SUMO's
+    messages of each, warnings included, in sumo_log_dir/seed<N>.log when given)."""
     from .env import make_network_env  # imports libsumo
 
     if episodes < 1:
@@ -76,7 +79,7 @@ def evaluate(cfg: Config, controller_spec: str | Controller, episodes: int, seed
     env_config = getattr(controller, "env_config", None)  # a trained policy brings how it observes
     if env_config is not None:
         cfg = dataclasses.replace(cfg, env=env_config)
-    with make_network_env(cfg, program=controller.program) as env:
+    with make_network_env(cfg, program=controller.program, sumo_log_dir=sumo_log_dir) as env:
         return run_episodes(env, controller, [seed + k for k in range(episodes)], progress, watch=watch)
 
 

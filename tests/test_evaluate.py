@@ -87,6 +87,23 @@ def test_cli_compares_controllers_in_one_table(tmp_path):
     assert [c.strip() for c in decisions.split("|")[2:5]] == ["20.00 ± 0.00"] * 3
 
 
+@pytest.mark.sumo
+def test_cli_sumo_log_keeps_the_warnings_that_say_why_vehicles_teleported(tmp_path):
+    """Holding one green of the heavy-left junction with a 30 s teleport time: the log of each seed
+    names the teleported vehicles and their reason; the rows count them as blocked."""
+    out, logs = tmp_path / "rows.json", tmp_path / "logs"
+    proc = cli("--config", "configs/four_phase_heavy_left_baselines.toml", "--controller", "fixed-time:100000",
+               "--episodes", "2", "--seed", "5", "--set", "scenario.episode_seconds=300",
+               "--set", "env.time_to_teleport=30", "--sumo-log", str(logs), "--json", str(out))
+    assert proc.returncode == 0, proc.stderr
+    rows = json.loads(out.read_text())
+    assert sorted(p.name for p in (logs / "fixed-time_100000").iterdir()) == ["network.log", "seed5.log", "seed6.log"]
+    for r in rows:
+        text = (logs / "fixed-time_100000" / f"seed{r['seed']}.log").read_text()
+        teleported = [line for line in text.splitlines() if line.startswith("Warning: Teleporting vehicle")]
+        assert r["teleports_blocked"] > 0 and len(teleported) == r["teleports"], (r["teleports"], text[-2000:])
+
+
 @pytest.mark.parametrize("args, message", [
     (("--config", "no/such.toml", "--controller", "fixed-time"), "config file not found"),
     (("--controller", "fixed-time", "--set", "env.delta_t=2"), "env.yellow_time"),

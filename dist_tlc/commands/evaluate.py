@@ -94,6 +94,11 @@ def _value(cfg, key: str):
     return getattr(getattr(cfg, section), name)
 
 
+def _file_name(name: str) -> str:
+    """A controller's name as a folder name ("a3c-camera@7681" stays, "fixed-time:30" -> "fixed-time_30")."""
+    return "".join(c if c.isalnum() or c in "-_.@" else "_" for c in name)
+
+
 def one_torch_thread() -> None:
     """A checkpoint's forward passes on one torch thread, as the in-training evaluator runs them.
     With torch's default (a thread per core) beside a training run, each forward waits for a
@@ -125,6 +130,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--video-fps", type=float, default=4.0, help="decisions per second of video (default 4)")
     ap.add_argument("--gui", action="store_true",
                     help="run the episodes in SUMO's own window (sumo-gui over TraCI; needs a display)")
+    ap.add_argument("--sumo-log", type=Path, metavar="DIR",
+                    help="keep SUMO's messages, warnings included, in DIR/<controller>/seed<N>.log (why a vehicle "
+                         "teleported: a jam or a collision; emergency braking); SUMO's warnings also reach stderr")
     ap.add_argument("--help-config", action="store_true", help="list every config key with its default and meaning")
     args = ap.parse_args(argv)
     if args.help_config:
@@ -174,7 +182,8 @@ def main(argv: list[str] | None = None) -> int:
             key += "'"
         try:
             rows_by_controller[key] = evaluate(cfg, controller, args.episodes, seed, progress,
-                                               watch=videos.get(controller.name))
+                                               watch=videos.get(controller.name),
+                                               sumo_log_dir=args.sumo_log / _file_name(key) if args.sumo_log else None)
         except (ScenarioError, SimulationError, ValueError) as e:  # the user's files, SUMO refusing them, or a
             # controller that does not fit the junction (max-pressure:0+5 on a 4-phase signal)
             return fail(e)

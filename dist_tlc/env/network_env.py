@@ -108,8 +108,9 @@ def _stdout_to_log(path: Path) -> Iterator[None]:
         os.close(saved)
 
 
-def make_network_env(cfg: Config, program: str = "agent", workdir: Path | None = None) -> "NetworkEnv":
-    return NetworkEnv(load_scenario(cfg.scenario), cfg.env, program, workdir)
+def make_network_env(cfg: Config, program: str = "agent", workdir: Path | None = None,
+                     sumo_log_dir: Path | None = None) -> "NetworkEnv":
+    return NetworkEnv(load_scenario(cfg.scenario), cfg.env, program, workdir, sumo_log_dir)
 
 
 @dataclass
@@ -138,7 +139,8 @@ class Signal:
 class NetworkEnv:
     metadata = {"render_modes": ["rgb_array"]}
 
-    def __init__(self, scenario: Scenario, env_cfg: EnvConfig, program: str = "agent", workdir: Path | None = None):
+    def __init__(self, scenario: Scenario, env_cfg: EnvConfig, program: str = "agent", workdir: Path | None = None,
+                 sumo_log_dir: Path | None = None):
         global _owner
         if program not in PROGRAMS:
             raise ValueError(f"program {program!r}; expected one of {PROGRAMS}")
@@ -151,22 +153,29 @@ class NetworkEnv:
         self._own_workdir = workdir is None
         self.workdir = Path(workdir or tempfile.mkdtemp(prefix="dist_tlc_env_"))
         self.workdir.mkdir(parents=True, exist_ok=True)
+        # where SUMO's messages of each episode go, warnings included (seed<N>.log: why a vehicle
+        # teleported, emergency braking); None: warnings off, the log in the workdir
+        self.sumo_log_dir = None if sumo_log_dir is None else Path(sumo_log_dir)
+        if self.sumo_log_dir is not None:
+            self.sumo_log_dir.mkdir(parents=True, exist_ok=True)
         self._next_seed = 0
         self._closed = False
         self.seed = 0
         try:
-            self._start(seed=0)
+            self._start(seed=0, log_in_workdir=True)  # reads the network (network.log); no episode of seed 0 yet
             self._read_static()
         except BaseException:
             self.close()
             raise
 
     # ---------------------------------------------------------------- simulator lifecycle
-    def _sumo_args(self, seed: int) -> list[str]:
+    def _sumo_args(self, seed: int, log_in_workdir: bool = False) -> list[str]:
         routes = self.scenario.routes_for_seed(seed, self.workdir)
         args = ["-n", str(self.scenario.net_file), "-r", ",".join(map(str, routes)),
-                "--seed", str(seed), "--no-step-log", "true", "--no-warnings", "true",
-                "--duration-log.disable", "true", "--log", str(self.workdir / "sumo.log"),
+                "--seed", str(seed), "--no-step-log", "true", "--no-warnings", str(self.sumo_log_dir is None).lower(),
+                "--duration-log.disable", "true",
+                "--log", str(self.workdir / "sumo.log" if self.sumo_log_dir is None else
+                             self.sumo_log_dir / ("network.log" if log_in_workdir else f"seed{seed}.log")),
                 "--time-to-teleport", str(self.cfg.time_to_teleport),
                 "--waiting-time-memory", "1000000",  # waiting time accumulates over the whole trip
                 # SUMO's per-trip statistics, read at the episode's end; cheaper than a tripinfo device
@@ -183,9 +192,9 @@ class NetworkEnv:
         routes = "routes drawn per seed" if sc.generated is not None else ", ".join(map(str, sc.route_files))
         return f"network {sc.net_file} with {routes}"
 
-    def _start(self, seed: int) -> None:
+    def _start(self, seed: int, log_in_workdir: bool = False) -> None:
         global _started
-        args = self._sumo_args(seed)
+        args = self._sumo_args(seed, log_in_workdir)
         try:
             with _stdout_to_log(self.workdir / "sumo.stdout"):  # SUMO prints its statistics at each load
                 if _started:
@@ -359,6 +368,13 @@ class NetworkEnv:
         if self._closed:
             return
         self._closed = True
+        if self.sumo_log_dir is not None and _owner is self:
+            # SUMO writes an episode's log out when the next one loads: load the network once more
+            # so that the last episode's seed<N>.log is complete
+            try:
+                self._start(seed=0, log_in_workdir=True)
+            except SimulationError:
+                pass
         if _owner is self:
             _owner = None
         if self._own_workdir:
