@@ -368,6 +368,16 @@ def test_a_network_run_gets_network_table1_tail_curves_and_map(tmp_path):
     assert "## Network results" in (out / "report.md").read_text()
 
 
+def report_against_actuated(runs, seeds, tmp_path):
+    """make_report of `runs` into tmp_path/out against given actuated rows (35 s network delay per seed)."""
+    base = [{"controller": "actuated", "seed": s, "mean_queue": 3.0, "mean_waiting_time": 15.0, "mean_reward": -0.3,
+             "mean_delay": 35.0, "mean_trip_duration": 130.0, "throughput_per_hour": 590.0, "vehicles_pending": 0,
+             "teleports": 0, "signals": []} for s in seeds]
+    given = tmp_path / "base.json"
+    given.write_text(json.dumps(base))
+    make_report(runs, tmp_path / "out", last_k=2, baselines=["actuated"], baseline_json=given, evaluate_fn=no_sumo)
+
+
 def test_the_tail_of_two_runs_compares_every_episode_of_each(tmp_path):
     """Two runs whose last epochs have different numbers (one skipped some): each run's episodes
     are all compared with the reference on their seeds, not only those of epochs the first run has."""
@@ -375,12 +385,7 @@ def test_the_tail_of_two_runs_compares_every_episode_of_each(tmp_path):
     a = network_run(tmp_path / "a", seeds)
     b = network_run(tmp_path / "b", seeds, epochs=(1, 3, 5))  # epochs 2 and 4 were never evaluated
     (b / "config.toml").write_text((b / "config.toml").read_text().replace('algo = "a3c"', 'algo = "apex"'))
-    base = [{"controller": "actuated", "seed": s, "mean_queue": 3.0, "mean_waiting_time": 15.0, "mean_reward": -0.3,
-             "mean_delay": 35.0, "mean_trip_duration": 130.0, "throughput_per_hour": 590.0, "vehicles_pending": 0,
-             "teleports": 0, "signals": []} for s in seeds]
-    given = tmp_path / "base.json"
-    given.write_text(json.dumps(base))
-    make_report([a, b], tmp_path / "out", last_k=2, baselines=["actuated"], baseline_json=given, evaluate_fn=no_sumo)
+    report_against_actuated([a, b], seeds, tmp_path)
     tail = [line for line in (tmp_path / "out" / "network.md").read_text().splitlines()
             if line.startswith(("| A3C camera | 4 |", "| Ape-X camera | 4 |"))]
     # each run's last 2 epochs: delays 40, 42, 30, 32 against 35: 2 of 4 worse, for both runs
@@ -403,12 +408,7 @@ def test_two_runs_of_one_algorithm_and_observation_stay_apart(tmp_path):
     b = network_run(tmp_path / "new" / "apex", seeds, epochs=(1, 3, 5))
     for run in (a, b):
         (run / "config.toml").write_text((run / "config.toml").read_text().replace('algo = "a3c"', 'algo = "apex"'))
-    base = [{"controller": "actuated", "seed": s, "mean_queue": 3.0, "mean_waiting_time": 15.0, "mean_reward": -0.3,
-             "mean_delay": 35.0, "mean_trip_duration": 130.0, "throughput_per_hour": 590.0, "vehicles_pending": 0,
-             "teleports": 0, "signals": []} for s in seeds]
-    given = tmp_path / "base.json"
-    given.write_text(json.dumps(base))
-    make_report([a, b], tmp_path / "out", last_k=2, baselines=["actuated"], baseline_json=given, evaluate_fn=no_sumo)
+    report_against_actuated([a, b], seeds, tmp_path)
     text = (tmp_path / "out" / "network.md").read_text()
     assert "| Ape-X camera (old/apex) | 4 |" in text and "| Ape-X camera (new/apex) | 4 |" in text, text
     assert set(read_table1(tmp_path / "out")) >= {"Ape-X camera (old/apex)", "Ape-X camera (new/apex)"}
