@@ -162,20 +162,22 @@ class NetworkEnv:
         self._closed = False
         self.seed = 0
         try:
-            self._start(seed=0, log_in_workdir=True)  # reads the network (network.log); no episode of seed 0 yet
+            self._start(seed=0, network_load=True)  # reads the network (network.log); no episode of seed 0 yet
             self._read_static()
         except BaseException:
             self.close()
             raise
 
     # ---------------------------------------------------------------- simulator lifecycle
-    def _sumo_args(self, seed: int, log_in_workdir: bool = False) -> list[str]:
+    def _sumo_args(self, seed: int, network_load: bool = False) -> list[str]:
+        """SUMO's arguments for the episode of `seed`; network_load: the load that only reads the
+        network (at construction, and at close with a sumo_log_dir), whose log is network.log."""
         routes = self.scenario.routes_for_seed(seed, self.workdir)
         args = ["-n", str(self.scenario.net_file), "-r", ",".join(map(str, routes)),
                 "--seed", str(seed), "--no-step-log", "true", "--no-warnings", str(self.sumo_log_dir is None).lower(),
                 "--duration-log.disable", "true",
                 "--log", str(self.workdir / "sumo.log" if self.sumo_log_dir is None else
-                             self.sumo_log_dir / ("network.log" if log_in_workdir else f"seed{seed}.log")),
+                             self.sumo_log_dir / ("network.log" if network_load else f"seed{seed}.log")),
                 "--time-to-teleport", str(self.cfg.time_to_teleport),
                 "--waiting-time-memory", "1000000",  # waiting time accumulates over the whole trip
                 # SUMO's per-trip statistics, read at the episode's end; cheaper than a tripinfo device
@@ -192,9 +194,9 @@ class NetworkEnv:
         routes = "routes drawn per seed" if sc.generated is not None else ", ".join(map(str, sc.route_files))
         return f"network {sc.net_file} with {routes}"
 
-    def _start(self, seed: int, log_in_workdir: bool = False) -> None:
+    def _start(self, seed: int, network_load: bool = False) -> None:
         global _started
-        args = self._sumo_args(seed, log_in_workdir)
+        args = self._sumo_args(seed, network_load)
         try:
             with _stdout_to_log(self.workdir / "sumo.stdout"):  # SUMO prints its statistics at each load
                 if _started:
@@ -372,7 +374,7 @@ class NetworkEnv:
             # SUMO writes an episode's log out when the next one loads: load the network once more
             # so that the last episode's seed<N>.log is complete
             try:
-                self._start(seed=0, log_in_workdir=True)
+                self._start(seed=0, network_load=True)
             except SimulationError:
                 pass
         if _owner is self:
