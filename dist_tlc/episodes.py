@@ -166,6 +166,12 @@ def metric_names(rows: Iterable[dict]) -> list[str]:
     return names
 
 
+def file_safe(name: str) -> str:
+    """A controller's name as part of a file name: letters, digits and "-_." kept, anything else
+    "_" ("fixed-time:30" -> "fixed-time_30", "a3c-camera@7681" -> "a3c-camera_7681")."""
+    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name)
+
+
 def cut_short(rows: Iterable[dict]) -> list[dict]:
     """Episodes a SUMO error ended early: not results, whatever their numbers say."""
     return [r for r in rows if r.get("sim_error")]

@@ -27,7 +27,7 @@ from pathlib import Path
 
 from dist_tlc.config import ConfigError, describe, load_config, parse_overrides
 from dist_tlc.env import SimulationError
-from dist_tlc.episodes import (cut_short, evaluate, format_signal_table, format_table, make_controller,
+from dist_tlc.episodes import (cut_short, evaluate, file_safe, format_signal_table, format_table, make_controller,
                                registered_controllers, signal_means)
 from dist_tlc.scenario import ScenarioError, load_scenario
 
@@ -92,11 +92,6 @@ def note_config_differences(controller, cfg) -> None:
 def _value(cfg, key: str):
     section, name = key.split(".")
     return getattr(getattr(cfg, section), name)
-
-
-def _file_name(name: str) -> str:
-    """A controller's name as a folder name ("a3c-camera@7681" stays, "fixed-time:30" -> "fixed-time_30")."""
-    return "".join(c if c.isalnum() or c in "-_.@" else "_" for c in name)
 
 
 def one_torch_thread() -> None:
@@ -183,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             rows_by_controller[key] = evaluate(cfg, controller, args.episodes, seed, progress,
                                                watch=videos.get(controller.name),
-                                               sumo_log_dir=args.sumo_log / _file_name(key) if args.sumo_log else None)
+                                               sumo_log_dir=args.sumo_log / file_safe(key) if args.sumo_log else None)
         except (ScenarioError, SimulationError, ValueError) as e:  # the user's files, SUMO refusing them, or a
             # controller that does not fit the junction (max-pressure:0+5 on a 4-phase signal)
             return fail(e)

@@ -687,28 +687,26 @@ class NetworkEnv:
 
     def _episode_metrics(self) -> dict[str, Any]:
         """Per-episode metrics (docs/design.md, Definitions), network-wide, plus one dict per signal."""
-        def stat(name: str) -> float:
+        def param(key: str) -> float:  # one of SUMO's simulation statistics, 0 where it has none
             try:
-                return float(libsumo.simulation.getParameter("", f"device.tripinfo.vehicleTripStatistics.{name}"))
+                return float(libsumo.simulation.getParameter("", key))
             except (libsumo.TraCIException, ValueError):
                 return 0.0
+
+        def stat(name: str) -> float:
+            return param(f"device.tripinfo.vehicleTripStatistics.{name}")
         finished = int(stat("count"))
         running = self._veh
         wait = stat("waitingTime") * finished + sum(v[tc.VAR_ACCUMULATED_WAITING_TIME] for v in running)
         # (an episode cut short by a SUMO error has no final read: its rows are left out of every table)
         loss = stat("timeLoss") * finished + sum(v.get(tc.VAR_TIMELOSS, 0.0) for v in running)
         n = max(finished + len(running), 1)
-        def count(name: str) -> int:
-            try:
-                return int(libsumo.simulation.getParameter("", name))
-            except (libsumo.TraCIException, ValueError):
-                return 0
         # A teleport is a vehicle SUMO moved on after it was blocked time_to_teleport s (a jam, a
         # blocked turn it had to yield for, or a lane it could not change to: the signs of gridlock),
         # or the rear vehicle of a collision of SUMO's car-following model (not a jam at all).
-        teleports = count("stats.teleports.total")
-        blocked = sum(count(f"stats.teleports.{why}") for why in ("jam", "yield", "wrongLane"))
-        collisions = count("stats.safety.collisions")
+        teleports = int(param("stats.teleports.total"))
+        blocked = sum(int(param(f"stats.teleports.{why}")) for why in ("jam", "yield", "wrongLane"))
+        collisions = int(param("stats.safety.collisions"))
         # Vehicles due to depart that SUMO could not insert because their lane is full back to its
         # start: a spill-back the waiting time above cannot see (they are not in the network yet).
         pending = list(libsumo.simulation.getPendingVehicles())

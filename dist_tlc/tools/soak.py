@@ -701,9 +701,9 @@ class Soak:
         k["orphans"] = _reap_orphans(children, proc.pid, self.orphan_wait_s, poll_s=0.2)
         k["children"] = [f"{p.name} (pid {p.pid})" for p in children]
         k["children_exit_s"] = round(time.monotonic() - t0, 2)
-        alive = k["orphans"]
-        self._say(t + k["children_exit_s"], f"  {len(children) - len(alive)} of {len(children)} children exited "
-                  f"on their own in {k['children_exit_s']:.1f} s" + (f"; SIGKILLed {k['orphans']}" if alive else ""))
+        self._say(t + k["children_exit_s"], f"  {len(children) - len(k['orphans'])} of {len(children)} children "
+                  f"exited on their own in {k['children_exit_s']:.1f} s"
+                  + (f"; SIGKILLed {k['orphans']}" if k["orphans"] else ""))
         self._awaiting = [a for a in self._awaiting if a["t"] > t]  # their replacements died with the learner
         self.raw["learner_kills"].append(k)
         return k

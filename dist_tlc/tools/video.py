@@ -93,5 +93,5 @@ def video_paths(path: Path, controllers: list[str]) -> list[Path]:
     """One file per controller: PATH itself for one, PATH with the controller's name for several."""
     if len(controllers) == 1:
         return [path]
-    safe = ["".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in c) for c in controllers]
-    return [path.with_name(f"{path.stem}_{s}{path.suffix}") for s in safe]
+    from ..episodes import file_safe
+    return [path.with_name(f"{path.stem}_{file_safe(c)}{path.suffix}") for c in controllers]
