@@ -8,15 +8,17 @@ worker process ("Vehicle '0' has no valid route" at reset, or an episode cut at 
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import logging
 import os
+import subprocess
 import tempfile
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
-from ..config import ScenarioConfig
+from ..config import EnvConfig, ScenarioConfig
 from . import paper
 from .signals import green_phases
 
@@ -35,9 +37,11 @@ class Scenario:
     tls_ids: list[str]  # the signals to control (agents), sorted; the others keep their programs
     route_files: list[Path] = field(default_factory=list)  # fixed routes (user scenarios)
     generated: ScenarioConfig | None = None  # set for the paper scenario: routes come from a seed
-    extra_args: list[str] = field(default_factory=list)
+    extra_args: list[str] = field(default_factory=list)  # SUMO options from the sumocfg (its additional files too)
     begin: float = 0.0  # an episode simulates [begin, end) seconds of the day
     end: float = 1000.0
+    sumocfg: Path | None = None  # the SUMO config the files came from, if any
+    time_to_teleport: float | None = None  # the sumocfg's <time-to-teleport>, if it sets one (see teleport_time)
 
     @property
     def tls_id(self) -> str:
@@ -60,19 +64,16 @@ def load_scenario(cfg: ScenarioConfig) -> Scenario:
         begin = max(cfg.begin, 0.0)
         end = cfg.end if cfg.end >= 0 else begin + cfg.episode_seconds
         return Scenario(net_file=net, tls_ids=[paper.TLS_ID], generated=cfg, begin=begin, end=end)
-    window: tuple[float | None, float | None] = (None, None)
-    additional: list[Path] = []
+    sumocfg: _SumoConfig | None = None
     if cfg.sumocfg:
-        net, routes, window, additional = _read_sumocfg(Path(cfg.sumocfg))
+        sumocfg = _read_sumocfg(Path(cfg.sumocfg))
+        net, routes, additional = sumocfg.net, sumocfg.routes, sumocfg.additional
     else:
         net = _existing(Path(cfg.net_file), "network (scenario.net_file)")
         routes = [_existing(Path(p.strip()), "route file (scenario.route_file)")
                   for p in cfg.route_file.split(",") if p.strip()]
-    begin = cfg.begin if cfg.begin >= 0 else (window[0] if window[0] is not None else 0.0)
-    end = cfg.end if cfg.end >= 0 else (window[1] if window[1] is not None else begin + cfg.episode_seconds)
-    if end <= begin:
-        raise ScenarioError(f"the episode window [{begin:g}, {end:g}) s is empty (scenario.begin/end, or the "
-                            f"sumocfg's <time>)")
+        additional = []
+    begin, end = episode_window(cfg, sumocfg)
     net_root = _parse(net)
     edges, tls_ids = _read_network(net, net_root)
     tls = _pick_signals(net, tls_ids, cfg.tls_ids, cfg.tls_id)
@@ -81,7 +82,89 @@ def load_scenario(cfg: ScenarioConfig) -> Scenario:
     extra_roots = [_parse(a) for a in additional]  # vehicle types may live there
     routes = _check_routability(net, net_root, routes, roots, cfg.skip_unroutable, extra_roots)
     extra = ["--additional-files", ",".join(map(str, additional))] if additional else []
-    return Scenario(net_file=net, tls_ids=tls, route_files=routes, begin=begin, end=end, extra_args=extra)
+    if sumocfg is not None:
+        extra += [arg for name, value in sumocfg.passed.items() for arg in (f"--{name}", value)]
+    return Scenario(net_file=net, tls_ids=tls, route_files=routes, begin=begin, end=end, extra_args=extra,
+                    sumocfg=sumocfg.path if sumocfg else None,
+                    time_to_teleport=sumocfg.time_to_teleport if sumocfg else None)
+
+
+# ------------------------------------------------------------------ a user's sumocfg: one rule
+# Every value of a user's sumocfg is either used, or named in one line as not used; a value that
+# overrides a config key, or that a config key overrides, is named too (docs/design.md, "Time window").
+# A config key counts as set when it is not its default: a run's saved config.toml writes every key,
+# so "written in the file" could not be told apart from "left alone" when a run is evaluated again.
+MAX_WINDOW_S = 24 * 3600.0  # a sumocfg <end> further than this after <begin> is a "run until done" bound
+
+
+def _say_once(message: str) -> None:
+    """A warning line, once per process for the same text (the scenario is loaded many times)."""
+    if message not in _said:
+        _said.add(message)
+        LOG.warning("%s", message)
+
+
+_said: set[str] = set()
+
+
+def _default(section: type, name: str):
+    return next(f.default for f in fields(section) if f.name == name)
+
+
+def episode_window(cfg: ScenarioConfig, sumocfg: "_SumoConfig | None" = None) -> tuple[float, float]:
+    """[begin, end) of an episode. scenario.begin / scenario.end win when set (>= 0); else
+    scenario.episode_seconds when set (not its default) ends the episode at begin + episode_seconds;
+    else the sumocfg's <begin>/<end>, unless its end is more than MAX_WINDOW_S after its begin (sumo-rl's
+    networks end at 100000 or 260000 s to mean "until done"), which is capped at begin +
+    episode_seconds. Whenever the file's <time> and the config disagree, one line says which won."""
+    f_begin, f_end = (sumocfg.begin, sumocfg.end) if sumocfg else (None, None)
+    seconds, default_seconds = cfg.episode_seconds, _default(ScenarioConfig, "episode_seconds")
+    said: list[str] = []
+    begin = cfg.begin if cfg.begin >= 0 else (f_begin if f_begin is not None else 0.0)
+    if cfg.begin >= 0 and f_begin is not None and f_begin != cfg.begin:
+        said.append(f"scenario.begin = {cfg.begin:g} overrides its <begin> {f_begin:g}")
+    if cfg.end >= 0:
+        end = cfg.end
+        if f_end is not None and f_end != cfg.end:
+            said.append(f"scenario.end = {cfg.end:g} overrides its <end> {f_end:g}")
+    elif seconds != default_seconds or f_end is None:
+        end = begin + seconds
+        if f_end is not None and f_end != end:
+            said.append(f"scenario.episode_seconds = {seconds} overrides its <end> {f_end:g}")
+    elif f_end - begin > MAX_WINDOW_S:
+        end = begin + seconds
+        said.append(f"its <end> {f_end:g} is {(f_end - begin) / 3600:.1f} h after the begin, more than "
+                    f"{MAX_WINDOW_S / 3600:g} h: taken as 'until done' and capped at begin + scenario.episode_seconds "
+                    f"({seconds}, its default; set scenario.episode_seconds, or scenario.end = {f_end:g} for all of it)")
+    else:
+        end = f_end
+        if end - begin != seconds:
+            said.append(f"its <end> {f_end:g} is used, not scenario.episode_seconds ({seconds} is its default; "
+                        "set it, or scenario.end, to change the episode's length)")
+    if end <= begin:
+        first = "scenario.begin" if cfg.begin >= 0 else "the sumocfg's <begin>" if f_begin is not None else "0"
+        last = "scenario.end" if cfg.end >= 0 else "the sumocfg's <end>"
+        raise ScenarioError(f"the episode window [{begin:g}, {end:g}) s is empty: it begins at {first} and ends at "
+                            f"{last}{f' ({sumocfg.path})' if sumocfg else ''}")
+    if said:
+        _say_once(f"{sumocfg.path}: the episode is [{begin:g}, {end:g}) s, {end - begin:g} s: " + "; ".join(said))
+    return begin, end
+
+
+def teleport_time(scenario: Scenario, env: EnvConfig) -> str:
+    """SUMO's --time-to-teleport for this scenario: the sumocfg's <time-to-teleport> when it sets one
+    and env.time_to_teleport is its default (300), else env.time_to_teleport; one line says which
+    when they differ. (NetworkEnv passes --time-to-teleport itself: SUMO refuses an option given twice.)"""
+    ours, default = env.time_to_teleport, _default(EnvConfig, "time_to_teleport")
+    theirs = scenario.time_to_teleport
+    if theirs is None or theirs == ours:
+        return str(ours)
+    if ours != default:
+        _say_once(f"{scenario.sumocfg}: env.time_to_teleport = {ours} overrides its <time-to-teleport> {theirs:g}")
+        return str(ours)
+    _say_once(f"{scenario.sumocfg}: its <time-to-teleport> {theirs:g} is used, not env.time_to_teleport's default "
+              f"{default} (set env.time_to_teleport to override it)")
+    return f"{theirs:g}"
 
 
 def _existing(path: Path, what: str) -> Path:
@@ -97,19 +180,72 @@ def _parse(path: Path) -> ET.Element:
         raise ScenarioError(f"{path} is not well-formed XML: {e}") from None
 
 
-# what dist_tlc takes from a .sumocfg; it sets the simulation options itself (step length 1 s, its
-# teleport time, seed, outputs), so any other option there is not used, and a warning says which
-_SUMOCFG_USED = {"net-file", "route-files", "additional-files", "begin", "end"}
+# A sumocfg's options (top level or in sections) and what dist_tlc does with each. The loader reads
+# the files and the <time> window; every other option is passed to SUMO (file paths resolved against
+# the sumocfg's folder, as SUMO resolves them), except the ones below: the env sets them itself for
+# every episode (and SUMO refuses an option given twice), or they write outputs (every episode of
+# every actor process would write over the same files). Those are named in one line.
+_READ = {"net-file", "route-files", "additional-files", "begin", "end", "time-to-teleport"}
+_DIST_TLC_SETS = {"seed", "random", "thread-rngs", "step-length", "waiting-time-memory", "remote-port", "num-clients",
+                  "start", "quit-on-end", "delay"}  # the last three: evaluate --gui's sumo-gui
+_DIST_TLC_SECTIONS = {"report", "configuration", "traci_server"}  # messages, logs, statistics; config files; TraCI
+_OUTPUT_SECTIONS = {"output"}
 
 
-def _read_sumocfg(path: Path) -> tuple[Path, list[Path], tuple[float | None, float | None], list[Path]]:
-    """(network, route files, (begin, end) of its <time> section where given, additional files)."""
+@dataclass
+class _SumoConfig:
+    path: Path
+    net: Path
+    routes: list[Path]
+    additional: list[Path]
+    begin: float | None
+    end: float | None
+    time_to_teleport: float | None
+    passed: dict[str, str]  # option -> value, for SUMO's command line
+
+
+@functools.lru_cache(maxsize=1)
+def sumo_options() -> tuple[dict[str, str], dict[str, tuple[str, str]]]:
+    """SUMO's own option table (`sumo --save-template`): ({name or synonym: name}, {name: (section,
+    type)}); empty when the sumo program cannot be run (then every option is passed as written)."""
+    from ..tools.bench_util import sumo_binary
+    with tempfile.TemporaryDirectory(prefix="dist_tlc_sumo_options_") as tmp:
+        out = Path(tmp) / "template.xml"
+        try:
+            subprocess.run([sumo_binary("sumo"), "--save-template", str(out)], capture_output=True, timeout=60,
+                           check=True)
+            root = ET.parse(out).getroot()
+        except (OSError, subprocess.SubprocessError, ET.ParseError, ImportError) as e:
+            LOG.warning("could not read SUMO's option table (%s); a sumocfg's options are passed as written", e)
+            return {}, {}
+    names: dict[str, str] = {}
+    info: dict[str, tuple[str, str]] = {}
+    for section in root:
+        for opt in section:
+            info[opt.tag] = (section.tag, opt.get("type", ""))
+            for alias in [opt.tag, *(opt.get("synonymes") or "").split()]:
+                names.setdefault(alias, opt.tag)
+    return names, info
+
+
+def _read_sumocfg(path: Path) -> _SumoConfig:
+    """The files, <time> window and other options of a .sumocfg (option names as SUMO knows them)."""
     root = _parse(_existing(path, "SUMO config (scenario.sumocfg)"))
     base = path.resolve().parent
+    names, info = sumo_options()
+    options: dict[str, str] = {}
+    for el in root:  # an option at the top level, or one inside a section (<input>, <processing>, ...)
+        for opt in ([el] if el.get("value") is not None and len(el) == 0 else list(el)):
+            if not isinstance(opt.tag, str) or opt.get("value") is None:
+                continue
+            name = names.get(opt.tag, opt.tag)
+            if names and opt.tag not in names:
+                raise ScenarioError(f"{path}: <{opt.tag}> is not an option of SUMO (SUMO refuses the file too; "
+                                    "`sumo --help` lists them)")
+            options.setdefault(name, opt.get("value", "").strip())
 
-    def values(tag: str) -> list[str]:
-        found = [el.get("value", "") for el in root.iter(tag)]
-        return [v.strip() for s in found for v in s.split(",") if v.strip()]
+    def values(name: str) -> list[str]:
+        return [v.strip() for v in options.get(name, "").split(",") if v.strip()]
 
     nets = values("net-file")
     if len(nets) != 1:
@@ -119,21 +255,42 @@ def _read_sumocfg(path: Path) -> tuple[Path, list[Path], tuple[float | None, flo
         raise ScenarioError(f"{path}: no <route-files value=...>; the scenario needs traffic")
     net = _existing(base / nets[0], f"network named in {path}")
 
-    def time_of(tag: str) -> float | None:
-        found = values(tag)
+    def time_of(name: str) -> float | None:
+        found = values(name)
         if not found:
             return None
         try:
             return float(found[0])
         except ValueError:
-            raise ScenarioError(f"{path}: <{tag} value={found[0]!r}> is not a number of seconds") from None
-    window = (time_of("begin"), time_of("end"))
+            raise ScenarioError(f"{path}: <{name} value={found[0]!r}> is not a number of seconds") from None
     additional = [_existing(base / a, f"additional file named in {path}") for a in values("additional-files")]
-    unused = sorted({el.tag for section in root for el in section} - _SUMOCFG_USED)
-    if unused:
-        LOG.warning("%s: dist_tlc uses its net, route and additional files and its <time> window, and sets the "
-                    "other simulation options itself; not used: %s", path, ", ".join(unused))
-    return net, [_existing(base / r, f"route file named in {path}") for r in routes], window, additional
+    passed: dict[str, str] = {}
+    ours: list[str] = []
+    outputs: list[str] = []
+    for name, value in options.items():
+        section, kind = info.get(name, ("", ""))
+        if name in _READ:
+            continue
+        if name in _DIST_TLC_SETS or section in _DIST_TLC_SECTIONS:
+            ours.append(f"{name}={value}")
+        elif section in _OUTPUT_SECTIONS or name.endswith("-output"):
+            outputs.append(f"{name}={value}")
+        else:
+            passed[name] = ",".join(str((base / v.strip()).resolve()) for v in value.split(",") if v.strip()) \
+                if kind == "FILE" and value else value
+    said = []
+    if passed:
+        said.append("passed to SUMO: " + ", ".join(f"{k}={v}" for k, v in options.items() if k in passed))
+    if ours:
+        said.append("dist_tlc sets these itself (seed per episode, 1 s steps, its own log and statistics), "
+                    "not used: " + ", ".join(ours))
+    if outputs:
+        said.append("outputs, not used (every episode of every actor would write over the same files; "
+                    "`dist-tlc evaluate --sumo-log DIR` keeps SUMO's messages): " + ", ".join(outputs))
+    if said:
+        _say_once(f"{path}: " + "; ".join(said))
+    return _SumoConfig(path, net, [_existing(base / r, f"route file named in {path}") for r in routes], additional,
+                       time_of("begin"), time_of("end"), time_of("time-to-teleport"), passed)
 
 
 def _read_network(net: Path, root: ET.Element) -> tuple[set[str], list[str]]:
