@@ -16,6 +16,7 @@ import time
 import uuid
 from collections import Counter, deque
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Iterator, Sequence
 
 import numpy as np
@@ -25,7 +26,7 @@ from .algos.core import Algo, LearnerCore
 from .config import Config, ConfigError
 from .events import evaluator_id, evaluator_index
 from .models import state_to_arrays
-from .rundir import RunDir
+from .rundir import CheckpointError, RestoreError, RunDir, one_line
 from .transport import Message
 from .transport.messages import LearnerTransport, evaluator_channel
 
@@ -229,7 +230,10 @@ class Learner:
         # new learner also reaches. The token tells them apart; such gradients are dropped.
         self.incarnation = uuid.uuid4().hex[:12]
         if resume is not None:
-            self._restore(resume)
+            try:
+                self._restore(resume)
+            except Exception as e:  # noqa: BLE001 - whatever does not fit: --resume tries the previous checkpoint
+                raise RestoreError(one_line(e)) from e
         if cfg.train.writes_tensorboard:
             from .tools.tensorboard import TensorBoardSink
             rundir.sinks.append(TensorBoardSink(rundir.path))
@@ -256,6 +260,7 @@ class Learner:
         self._log_mark = (self.steps, self.core.updates, time.monotonic())
         self._last_ckpt_updates = self.core.updates
         self.stop_requested = False
+        self.stopped_by: str | None = None  # the signal that asked for the stop (request_stop), if one did
         every = cfg.train.eval_every_epochs
         if cfg.train.eval_every_episodes and every > 1:
             self.rundir.log(f"evaluating epochs {every}, {2 * every}, ... (train.eval_every_epochs = {every}); "
@@ -551,7 +556,10 @@ class Learner:
         self._log_mark = (self.steps, self.core.updates, now)
 
     # ------------------------------------------------------------- checkpoints
-    def checkpoint(self) -> None:
+    def checkpoint(self, emergency: str = "") -> Path:
+        """ckpt_<updates>.pt with everything a resume needs, including each CSV's row count (what
+        --resume rolls the CSVs back to). emergency: the error this checkpoint was written after
+        (_crashed); kept in the checkpoint and its event. A failed write raises CheckpointError."""
         state = {**self.core.state_dict(),
                  "counters": {"steps": self.steps, "episodes": self.episodes, "updates": self.core.updates,
                               "eval_epoch": self.eval_epoch, "elapsed_s": self.elapsed,
@@ -559,11 +567,14 @@ class Learner:
                               "contributions": {str(k): v for k, v in self.contributions.items()},
                               "seq_gaps": self.seq_gaps},
                  "run_id": self.run_id, "config": self.cfg.to_toml(), "eval_history": self.eval_history,
-                 "torch_rng": torch.get_rng_state(), "rng": self._rng_states()}
+                 "torch_rng": torch.get_rng_state(), "rng": self._rng_states(), "tables": self.rundir.row_counts()}
+        if emergency:
+            state["emergency"] = emergency
         path = self.rundir.save_checkpoint(state, self.core.updates)
         self.rundir.event("checkpoint", updates=self.core.updates, steps=self.steps, file=path.name,
-                          time_s=round(self.elapsed, 2))
+                          time_s=round(self.elapsed, 2), **({"emergency": emergency} if emergency else {}))
         self._last_ckpt_updates = self.core.updates
+        return path
 
     def _restore(self, state: dict[str, Any]) -> None:
         self.core.load_state_dict(state)
@@ -598,14 +609,26 @@ class Learner:
 
     @contextlib.contextmanager
     def finishing(self) -> Iterator[None]:
-        """Wrap the training loop: finish() after it, and on Ctrl-C too, so nothing learned is lost."""
+        """Wrap the training loop: finish() after it, on a stop signal (request_stop) and on Ctrl-C
+        too, so nothing learned is lost; an unexpected error gets an emergency checkpoint and a
+        `failed` event (_crashed), then goes on up (the launcher exits non-zero)."""
         try:
             yield
         except KeyboardInterrupt:
             self.rundir.log("interrupted: writing a final checkpoint", echo=self.echo)
-            self.finish()
+            self.finish(why="interrupted")
+            raise
+        except Exception as e:
+            self._crashed(e)
             raise
         self.finish()
+
+    def request_stop(self, signal_name: str) -> None:
+        """Stop after the current step (what wiring's SIGTERM / SIGINT handler calls): the loop
+        ends between two steps, never inside an update, so finish() checkpoints a consistent state.
+        Only flags: a signal handler must not write files or the terminal."""
+        self.stopped_by = self.stopped_by or signal_name
+        self.stop_requested = True
 
     def fail(self, reason: str) -> None:
         """The run cannot make progress: say why (log, events); the launcher exits non-zero."""
@@ -613,14 +636,53 @@ class Learner:
         self.rundir.log(f"FAILED: {reason}", echo=self.echo)
         self.rundir.event("failed", why=reason, time_s=round(self.elapsed, 2))
 
-    def finish(self) -> None:
-        """Final checkpoint and a stop broadcast (actors exit when they see it)."""
+    def _crashed(self, e: BaseException) -> None:
+        """An error ended the training loop. Write an emergency checkpoint if the state is
+        consistent: the error did not come from a checkpoint write (CheckpointError: the disk, not the
+        state, is the problem) and every parameter is finite. Then the `failed` event with the reason,
+        and the stop broadcast. Each step is best-effort (on a full disk the log may not take a line):
+        the caller re-raises the original error."""
+        reason = one_line(e)
+        saved, why_not = None, ""
+        if isinstance(e, CheckpointError):
+            why_not = "the error was a checkpoint write"
+        elif not all(bool(torch.isfinite(p).all()) for p in self.core.model.parameters()):
+            why_not = "the parameters are not finite"
+        else:
+            try:
+                saved = self.checkpoint(emergency=reason).name
+            except Exception as e2:  # noqa: BLE001 - the original error is what goes on up
+                why_not = f"it could not be written ({one_line(e2)})"
+        self.failure = self.failure or f"the learner stopped on an error: {reason}"
+        note = f"emergency checkpoint {saved}" if saved else f"no emergency checkpoint: {why_not}"
+        with contextlib.suppress(Exception):
+            self.rundir.log(f"FAILED: {reason}; {note}", echo=self.echo)
+        with contextlib.suppress(Exception):
+            self.rundir.event("failed", why=self.failure, error=reason, emergency_checkpoint=saved,
+                              time_s=round(self.elapsed, 2))
+        with contextlib.suppress(Exception):
+            for _ in range(3):
+                self.publish(stop=True)
+
+    def finish(self, why: str | None = None) -> None:
+        """Final checkpoint and a stop broadcast (actors exit when they see it); the `done` event
+        says why the run ended: budget, signal (which one), interrupted, failed, or stopped."""
+        why = why or ("failed" if self.failure else "signal" if self.stopped_by else
+                      "budget" if self.budget_reached() else "stopped")
+        if self.stopped_by:
+            word = "interrupted" if self.stopped_by == "SIGINT" else "terminated"
+            self.rundir.log(f"{word}: writing a final checkpoint ({self.stopped_by})", echo=self.echo)
         self._maybe_log(force=True)
-        self.checkpoint()
+        try:
+            self.checkpoint()
+        except CheckpointError as e:
+            self._crashed(e)
+            raise
         for _ in range(3):  # PUB/SUB may drop one message; actors that miss all three time out on their own
             self.publish(stop=True)
             time.sleep(0.05)
-        self.rundir.event("done", steps=self.steps, episodes=self.episodes, updates=self.core.updates,
+        self.rundir.event("done", why=why, **({"signal": self.stopped_by} if self.stopped_by else {}),
+                          steps=self.steps, episodes=self.episodes, updates=self.core.updates,
                           seconds=round(self.elapsed, 2), dropped=dict(self.dropped), seq_gaps=self.seq_gaps,
                           eval_unanswered=sorted(self.evals.requests), time_s=round(self.elapsed, 2))
         self.rundir.log(f"done: {self.steps} steps, {self.episodes} episodes, {self.core.updates} updates in "

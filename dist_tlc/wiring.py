@@ -12,16 +12,20 @@ own spawned process with its own libsumo, and supervises them from the learner's
 from __future__ import annotations
 
 import contextlib
+import itertools
 import logging
 import multiprocessing as mp
 import os
+import signal
 import sys
+import threading
 import time
 import tomllib
 import traceback
 import uuid
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator
 
 import numpy as np
 import torch
@@ -35,7 +39,7 @@ from .host import code_version, name_process
 from .learner import Learner, resolve_device
 from .algos.core import Signals
 from .policy import build_policy, network_spec
-from .rundir import RunDir
+from .rundir import RestoreError, RunDir, RunDirError
 from .transport import ActorEndpoint, ClientKeys, InProcHub, LearnerEndpoint, ParamForwarder, ServerKeys
 from .transport.messages import ActorTransport, LearnerTransport, evaluator_channel
 
@@ -73,19 +77,100 @@ def make_learner(cfg: Config, transport: LearnerTransport, rundir: RunDir, run_i
     return Learner(cfg, algo, core, transport, rundir, run_id, resume=resume, echo=echo, evaluators=evaluators)
 
 
+@dataclass
+class Resume:
+    """What a resumed run continues from (open_run): the newest checkpoint that reads and belongs
+    to the folder's run, and the older ones, each read and checked only if the one after it does not
+    restore. A bare state dict (tests, tools) is a Resume with no fallback."""
+    state: dict[str, Any]
+    path: Path | None = None
+    older: Iterator[tuple[dict[str, Any], Path]] = field(default_factory=lambda: iter(()))
+
+
+def _as_resume(resume: "Resume | dict[str, Any] | None") -> Resume | None:
+    return Resume(resume) if isinstance(resume, dict) else resume
+
+
+def _restored_learner(build: Callable[[dict[str, Any] | None], Learner], rundir: RunDir,
+                      resume: Resume | None) -> Learner:
+    """build(state) -> the learner. Resuming, the newest checkpoint first: one that reads but does
+    not restore (RestoreError: a state_dict that does not fit the model, a counter missing) falls
+    back to the previous one with a log line, as one that does not read does. Then the CSVs are
+    rolled back to the rows the checkpoint had (the later ones go to <table>.rolled_back.csv) and
+    the resume is logged and recorded (events: resume)."""
+    if resume is None:
+        return build(None)
+    for state, path in itertools.chain([(resume.state, resume.path)], resume.older):
+        name = path.name if path is not None else "the given checkpoint"
+        try:
+            learner = build(state)
+        except RestoreError as e:
+            rundir.log(f"checkpoint {name} does not restore ({e}); trying the previous one")
+            continue
+        moved = rundir.roll_back_tables(state["tables"], name) if "tables" in state else None
+        c = state["counters"]
+        after = f", an emergency checkpoint written after: {state['emergency']}" if state.get("emergency") else ""
+        back = (f"; rows written after it moved to *.rolled_back.csv: {moved}" if moved else
+                "; its CSV rows were not counted (an older checkpoint): rows after it are kept" if moved is None else "")
+        rundir.log(f"resuming from {name}: {c['steps']} steps, {c['updates']} updates{after}{back}")
+        rundir.event("resume", checkpoint=name, steps=c["steps"], updates=c["updates"], rolled_back=moved or {})
+        return learner
+    raise RunDirError(f"--resume {rundir.path}: no checkpoint there restores (log.txt says why for each); "
+                      "nothing was changed")
+
+
+def _run_id(rundir: RunDir, resume: Resume | None) -> str:
+    """The resumed checkpoint's run id, or the folder's (run.json, written by open_run), or a new one."""
+    if resume is not None:
+        return resume.state["run_id"]
+    run_id = rundir.run_id() or uuid.uuid4().hex[:12]
+    rundir.record_run_id(run_id)
+    return run_id
+
+
+@contextlib.contextmanager
+def _stop_on_signals(learner: Learner) -> Iterator[None]:
+    """SIGTERM (scancel, docker stop, systemd, a preemption) and SIGINT (Ctrl-C) end the run the
+    same way: the learner stops after its current step, writes a final checkpoint and a `done`
+    event (why: signal), and its children are stopped. A second signal raises KeyboardInterrupt at
+    once (learner.finishing's path). A signal the process was started ignoring (nohup, a background
+    job's SIGINT) stays ignored; outside the main thread (no handlers there) nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        if learner.stopped_by:  # asked once already: stop now
+            raise KeyboardInterrupt
+        learner.request_stop(signal.Signals(signum).name)
+
+    previous = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT)}
+    for s, h in previous.items():
+        if h is not signal.SIG_IGN:
+            signal.signal(s, handler)
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
 def _seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
     np.random.seed(seed % (1 << 32))
 
 
 # ----------------------------------------------------------------- debug: one process
-def run_debug(cfg: Config, rundir: RunDir, resume: dict[str, Any] | None = None, echo: bool = True) -> Learner:
+def run_debug(cfg: Config, rundir: RunDir, resume: Resume | dict[str, Any] | None = None,
+              echo: bool = True) -> Learner:
     """Learner, one actor and the evaluator on one loop; deterministic for a seed."""
     torch.set_num_threads(1)  # same numerics as an actor process, and no oversubscription under pytest -n 2
     _seed_everything(cfg.train.seed)
-    run_id = resume["run_id"] if resume else uuid.uuid4().hex[:12]
+    resume = _as_resume(resume)
+    run_id = _run_id(rundir, resume)
     hub = InProcHub(run_id)
-    learner = make_learner(cfg, hub.learner_side(), rundir, run_id, resume, echo, evaluators=1)  # one, in-process
+    learner = _restored_learner(  # one evaluator, in-process
+        lambda state: make_learner(cfg, hub.learner_side(), rundir, run_id, state, echo, evaluators=1), rundir, resume)
     actor = make_actor(cfg, 0, hub.actor_side(0), run_id, learner.actor_episodes.get(0, 0), n_actors=1)
     evaluator = None
     if cfg.train.eval_every_episodes:
@@ -100,7 +185,7 @@ def run_debug(cfg: Config, rundir: RunDir, resume: dict[str, Any] | None = None,
     rundir.event("start", run_id=run_id, algo=cfg.train.algo, mode="debug", workers=1, code=code_version())
     learner.publish(force=True)
     try:
-        with learner.finishing():
+        with _stop_on_signals(learner), learner.finishing():
             while True:
                 actor.step()
                 running = learner.step(timeout_ms=0)
@@ -351,18 +436,24 @@ class Supervisor:
                 proc.join(2)
 
 
-def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: dict[str, Any] | None = None,
+def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: Resume | dict[str, Any] | None = None,
                     echo: bool = True) -> Learner:
     torch.set_num_threads(1)  # 2-core machines: actors need the cores more than the learner's BLAS
     name_process(LEARNER_PROCESS)
     _keep_freed_memory()
     _seed_everything(cfg.train.seed)
     t = cfg.transport
-    run_id = resume["run_id"] if resume else uuid.uuid4().hex[:12]
+    resume = _as_resume(resume)
+    run_id = _run_id(rundir, resume)
     curve = ServerKeys.load(t.keys_dir) if t.keys_dir else None
     param_port = t.param_port or (t.data_port + 1 if t.data_port else 0)
     endpoint = LearnerEndpoint(run_id, t.host, t.data_port, param_port, curve=curve, allow_insecure=t.insecure)
-    learner = make_learner(cfg, endpoint, rundir, run_id, resume, echo)
+    try:
+        learner = _restored_learner(lambda state: make_learner(cfg, endpoint, rundir, run_id, state, echo),
+                                    rundir, resume)
+    except BaseException:
+        endpoint.close()  # no learner to run: free the ports and the auth thread
+        raise
     sup = Supervisor(cfg, learner, endpoint, workers, t.keys_dir)
     rundir.log(f"run {run_id}: {cfg.train.algo}, {workers} actor processes; learner at {endpoint.data_address} "
                f"(params {endpoint.param_address}); remote actors join with "
@@ -374,8 +465,10 @@ def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: dict[str,
     learner.supervisor = sup  # type: ignore[attr-defined]
     peers = 0
     try:
-        with learner.finishing():
+        with _stop_on_signals(learner), learner.finishing():
             while learner.step(timeout_ms=20):
+                if learner.stop_requested:  # a signal during the step: no restarts now, the run is ending
+                    break
                 sup.check()
                 now_peers = endpoint.param_peers()
                 if now_peers != peers:  # what one broadcast costs: a send per peer
@@ -440,25 +533,37 @@ def run_remote_actors(cfg: Config, connect: str, workers: int, first_id: int = 0
             forwarder.close()
 
 
-def open_run(cfg: Config, run_dir: str | Path | None, resume: str | Path | None) -> tuple[Config, RunDir, dict | None]:
-    """The run directory and, with --resume, the config and state saved in it.
+def open_run(cfg: Config, run_dir: str | Path | None, resume: str | Path | None) -> tuple[Config, RunDir, Resume | None]:
+    """The run directory and, with --resume, the config and checkpoints saved in it.
 
-    On resume, `cfg` is what the command line asks for (the run's config.toml, or --config, with
-    the flags and --set applied): keys of config.RESUMABLE (budgets, workers, intervals, device,
-    transport) are taken from it, and any other difference is refused with one ConfigError."""
+    A fresh run claims its folder (RunDir.claim): one that holds another run is refused, so
+    nothing of that run is overwritten or pruned. On resume, `cfg` is what the command line asks
+    for (the run's config.toml, or --config, with the flags and --set applied): keys of
+    config.RESUMABLE (budgets, workers, intervals, device, transport) are taken from it, and any
+    other difference is refused with one ConfigError. The newest checkpoint that reads must belong
+    to the folder's run: its run id is the one run.json records and its config is config.toml's
+    but for RESUMABLE keys; else RunDirError, before anything in the folder changes."""
     from .rundir import new_run_dir
     if resume:
-        rd = RunDir(resume)
+        rd = RunDir(resume, create=False)
+        if not (rd.path / "config.toml").is_file():
+            raise FileNotFoundError(f"--resume {resume}: no config.toml there; not a run directory")
+        saved_text = (rd.path / "config.toml").read_text()
         cfg_run = merge_for_resume(rd.read_config(), cfg)
-        loaded = rd.load_latest_checkpoint()
-        if loaded is None:
+        folder = {"run_id": rd.run_id()}  # None for a folder from before run.json: the newest checkpoint's
+
+        def belongs(state: dict[str, Any], path: Path) -> None:
+            folder["run_id"] = folder["run_id"] or state.get("run_id")
+            rd.check_checkpoint_belongs(state, path, folder["run_id"], saved_text)
+
+        rd.remove_stale_temporaries()
+        checkpoints = rd.readable_checkpoints(belongs)
+        first = next(checkpoints, None)
+        if first is None:
             raise FileNotFoundError(f"--resume {resume}: no readable checkpoint in {rd.path / 'checkpoints'}")
-        state, path = loaded
-        c = state["counters"]
+        rd.record_run_id(folder["run_id"])
         rd.write_config(cfg_run)  # what this segment runs with, so a later resume starts from it
-        rd.log(f"resuming from {path.name}: {c['steps']} steps, {c['updates']} updates")
-        rd.event("resume", checkpoint=path.name, steps=c["steps"], updates=c["updates"])
-        return cfg_run, rd, state
-    rd = RunDir(run_dir or new_run_dir(cfg))
+        return cfg_run, rd, Resume(first[0], first[1], checkpoints)
+    rd = RunDir.claim(run_dir or new_run_dir(cfg), uuid.uuid4().hex[:12])
     rd.write_config(cfg)
     return cfg, rd, None

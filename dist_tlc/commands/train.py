@@ -8,17 +8,22 @@
 Exit status: 0 the run reached its budget (or was stopped) with a final checkpoint; 1 the run
 started but could not make progress (an actor dies before its first decision at every start, or
 no decision within transport.startup_timeout_seconds), with the reason and the actor's last error
-on the final line; 2 bad input (config, scenario files, SUMO refusing them, ports), one line;
-130 interrupted.
+on the final line, or a checkpoint could not be written (a full disk), one line; 2 bad input
+(config, scenario files, SUMO refusing them, ports, a --run-dir that holds another run, a
+--resume whose checkpoints belong to another run or config), one line; 130 Ctrl-C (SIGINT) and
+143 SIGTERM, both after a final checkpoint (a second signal stops at once).
 """
 from __future__ import annotations
 
 import argparse
+import errno
+import signal
 import sys
 
 
 from dist_tlc.config import ConfigError, describe, load_config, parse_overrides
 from dist_tlc.env import SimulationError
+from dist_tlc.rundir import CheckpointError
 from dist_tlc.scenario import ScenarioError
 from dist_tlc.transport import TransportError
 
@@ -48,16 +53,24 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     try:
         overrides = parse_overrides(args.set)
+        given_by = {key: "--set" for key in overrides}  # an error in a value names the flag that gave it
         for flag, key in (("workers", "train.workers"), ("algo", "train.algo"), ("max_steps", "train.max_steps"),
                           ("max_minutes", "train.max_minutes"), ("seed", "train.seed")):
             if getattr(args, flag) is not None:
                 overrides[key] = getattr(args, flag)
+                given_by[key] = "--" + flag.replace("_", "-")
         if args.insecure:
             overrides["transport.insecure"] = True
         config_path = args.config
+        from pathlib import Path
+        if args.resume and not Path(args.resume).is_dir():
+            raise ConfigError(f"--resume {args.resume}: the directory does not exist")
         if args.resume and not config_path:
-            config_path = f"{args.resume}/config.toml"
-        cfg = load_config(config_path, overrides)
+            config_path = Path(args.resume) / "config.toml"
+            if not config_path.is_file():
+                raise ConfigError(f"--resume {args.resume}: no config.toml there, so it is not a run directory "
+                                  "(--config names the config to resume with)")
+        cfg = load_config(config_path, overrides, overrides_from=given_by)
         from dist_tlc import wiring
         if args.connect:
             wiring.run_remote_actors(cfg, args.connect, cfg.train.workers, args.actor_id_offset,
@@ -72,10 +85,22 @@ def main(argv: list[str] | None = None) -> int:
         if learner.failure:  # the run started but could not make progress: never report it as done
             print(f"error: {learner.failure}", file=sys.stderr)
             return 1
+        if learner.stopped_by:  # SIGTERM / Ctrl-C: stopped after a final checkpoint
+            print(f"{'interrupted' if learner.stopped_by == 'SIGINT' else 'terminated'} ({learner.stopped_by}); "
+                  f"continue with --resume {rundir.path}", file=sys.stderr)
+            return 128 + signal.Signals[learner.stopped_by].value
         return 0
+    except CheckpointError as e:  # the run had started: the earlier checkpoints are intact
+        print(f"error: {e}", file=sys.stderr)
+        return 1
     except (ConfigError, ScenarioError, SimulationError, TransportError, FileNotFoundError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except OSError as e:  # a CSV or log line that no longer fits: one line, not a traceback
+        if e.errno not in (errno.ENOSPC, errno.EDQUOT):
+            raise
+        print(f"error: {e} (disk full; the checkpoints written so far are intact)", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
