@@ -17,7 +17,13 @@ from typing import Any, Iterable, Sequence, get_type_hints
 
 
 class ConfigError(ValueError):
-    """A config value is missing, unknown, of the wrong type, or out of range."""
+    """A config value is missing, unknown, of the wrong type, or out of range. `key` ('section.key')
+    and `expected` ('a value in [1, 1024]') are set where one key's value is the problem, so that a
+    command-line flag that set it can be named instead of the config file."""
+
+    def __init__(self, message: str, key: str = "", expected: str = ""):
+        super().__init__(message)
+        self.key, self.expected = key, expected
 
 
 def doc(text: str, default: Any) -> Any:
@@ -334,14 +340,34 @@ def _sections() -> list[dataclasses.Field]:
     return [f for f in fields(Config) if f.name != "source"]
 
 
-def from_dict(data: dict[str, Any], source: str = "") -> Config:
-    """Build and validate a Config from parsed TOML; unknown keys and wrong types raise ConfigError."""
+def from_dict(data: dict[str, Any], source: str = "", given_by: dict[str, str] | None = None) -> Config:
+    """Build and validate a Config from parsed TOML; unknown keys and wrong types raise ConfigError.
+
+    given_by: 'section.key' -> what set it other than the file ('--set', '--workers'): an error in such
+    a key names that, not the file."""
+    given_by = given_by or {}
     where = f" in {source}" if source else ""
     sections = {f.name: f for f in _sections()}
     cfg = Config(source=source)
+
+    def blamed(e: ConfigError) -> ConfigError:
+        by = given_by.get(e.key)
+        if by is None:
+            named = [k for k in given_by if k in str(e)]  # a rule between keys (env.yellow_time < env.delta_t)
+            if not e.key and named:
+                return ConfigError(f"{e} ({', '.join(f'{k} from {given_by[k]}' for k in named)}"
+                                   f"{f'; the others{where}' if where else ''})")
+            return ConfigError(f"{e}{where}", e.key, e.expected)
+        value = _dotted(data, e.key)
+        if by.startswith("--") and by != "--set" and e.expected:  # a flag of its own: --workers
+            return ConfigError(f"{by} must be {e.expected}, got {value!r}", e.key, e.expected)
+        return ConfigError(f"{by} {e.key}={value!r}: {e}", e.key, e.expected)
+
     for name, values in data.items():
         if name not in sections:
-            raise ConfigError(f"unknown section [{name}]{where}; expected one of {sorted(sections)}")
+            by = next((b for k, b in given_by.items() if k.partition(".")[0] == name), None)
+            raise ConfigError(f"unknown section [{name}]{f' (from {by})' if by else where}; expected one of "
+                              f"{sorted(sections)}")
         if not isinstance(values, dict):
             raise ConfigError(f"[{name}]{where} must be a table of keys, got {type(values).__name__}")
         section = getattr(cfg, name)
@@ -349,12 +375,22 @@ def from_dict(data: dict[str, Any], source: str = "") -> Config:
         known = {f.name for f in fields(section)}
         for key, value in values.items():
             if key not in known:
-                raise ConfigError(f"unknown key {name}.{key}{where}; expected one of {sorted(known)}")
-            setattr(section, key, _coerce(f"{name}.{key}", value, hints[key]))
+                by = given_by.get(f"{name}.{key}")
+                what = f"{by} {name}.{key}: unknown key" if by else f"unknown key {name}.{key}{where}"
+                raise ConfigError(f"{what}; [{name}] has: {', '.join(sorted(known))}", f"{name}.{key}")
+            try:
+                setattr(section, key, _coerce(f"{name}.{key}", value, hints[key]))
+            except ConfigError as e:
+                raise blamed(e) from None
     try:
         return cfg.validate()
     except ConfigError as e:
-        raise ConfigError(f"{e}{where}") from None
+        raise blamed(e) from None
+
+
+def _dotted(data: dict[str, Any], key: str) -> Any:
+    section, _, name = key.partition(".")
+    return data.get(section, {}).get(name) if isinstance(data.get(section), dict) else None
 
 
 def shipped_configs_dir() -> Path:
@@ -381,9 +417,11 @@ def config_path(name_or_path: str | Path) -> Path:
                       f"{', '.join(shipped_configs())})")
 
 
-def load_config(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Config:
+def load_config(path: str | Path | None = None, overrides: dict[str, Any] | None = None,
+                overrides_from: str | dict[str, str] = "override") -> Config:
     """Read a TOML config (a path, or the name of a shipped one; the defaults when None) and apply
-    'section.key' overrides."""
+    'section.key' overrides. overrides_from names where the overrides came from ('--set', or per key:
+    {'train.workers': '--workers'}), so that an error in one names it rather than the file."""
     data: dict[str, Any] = {}
     source = ""
     if path is not None:
@@ -393,12 +431,15 @@ def load_config(path: str | Path | None = None, overrides: dict[str, Any] | None
         except tomllib.TOMLDecodeError as e:
             raise ConfigError(f"{p} is not valid TOML: {e}") from None
         source = str(p)
+    given_by: dict[str, str] = {}
     for dotted, value in (overrides or {}).items():
         section, _, key = dotted.partition(".")
+        by = overrides_from if isinstance(overrides_from, str) else overrides_from.get(dotted, "override")
         if not key:
-            raise ConfigError(f"override {dotted!r} must look like section.key")
+            raise ConfigError(f"{by} {dotted!r} must look like section.key")
         data.setdefault(section, {})[key] = value
-    cfg = from_dict(data, source)
+        given_by[dotted] = by
+    cfg = from_dict(data, source, given_by)
     if path is not None:
         _resolve_paths(cfg, Path(path).parent)
     return cfg
@@ -474,7 +515,8 @@ def _coerce(name: str, value: Any, expected: type) -> Any:
             return value
         if isinstance(value, bool):  # a switch with a third value ('auto'): TOML true/false read as text
             return "true" if value else "false"
-    raise ConfigError(f"{name} must be {expected.__name__}, got {type(value).__name__} {value!r}")
+    raise ConfigError(f"{name} must be {expected.__name__}, got {type(value).__name__} {value!r}", name,
+                      f"{'an' if expected is int else 'a'} {expected.__name__}")
 
 
 def _toml_value(value: Any) -> str:
@@ -487,17 +529,17 @@ def _toml_value(value: Any) -> str:
 
 def _choice(name: str, value: Any, options: tuple) -> None:
     if value not in options:
-        raise ConfigError(f"{name} = {value!r}; expected one of {list(options)}")
+        raise ConfigError(f"{name} = {value!r}; expected one of {list(options)}", name, f"one of {list(options)}")
 
 
 def _range(name: str, value: float, lo: float, hi: float) -> None:
     if not lo <= value <= hi:
-        raise ConfigError(f"{name} = {value!r}; expected a value in [{lo}, {hi}]")
+        raise ConfigError(f"{name} = {value!r}; expected a value in [{lo}, {hi}]", name, f"in [{lo}, {hi}]")
 
 
 def _positive(name: str, value: float) -> None:
     if not value > 0:
-        raise ConfigError(f"{name} = {value!r}; expected a value > 0")
+        raise ConfigError(f"{name} = {value!r}; expected a value > 0", name, "> 0")
 
 
 def describe() -> str:

@@ -21,8 +21,8 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 from .baselines import Actuated, Controller, FixedTime, MaxPressure, NetworkProgram, Random
-from .config import Config
-from .policy import CheckpointController
+from .config import Config, EnvConfig
+from .policy import CheckpointController, GreedyPolicy
 
 Progress = Callable[[dict, int, int], None]  # (row, episode index from 1, episodes)
 # columns of a row that are bookkeeping, not a result
@@ -65,12 +65,35 @@ def run_episodes(env: Any, controller: Controller, seeds: Sequence[int], progres
     return rows
 
 
+# the agent's safety limits (PhaseMachine): a baseline runs without them, by its own rules
+AGENT_LIMITS = ("max_green", "max_red")
+
+
+def is_baseline(controller: Controller) -> bool:
+    """A controller that is not a learned policy (a trained one brings its own limits, `env_config`)."""
+    return getattr(controller, "env_config", None) is None and not isinstance(controller, GreedyPolicy)
+
+
+def baseline_env(env: EnvConfig) -> EnvConfig:
+    """The env a baseline runs in: the config's, without the agent's safety limits (env.max_green,
+    env.max_red): fixed-time keeps its cycle and max-pressure its choices, in `dist-tlc evaluate` and in
+    the report alike. Clearance (env.all_red) and timing stay: they are the junction's."""
+    return dataclasses.replace(env, **{f: 0 for f in AGENT_LIMITS})
+
+
+def limits_set(env: EnvConfig) -> list[str]:
+    """'env.max_red = 60'-style names of the agent's safety limits this env sets (for the one line that
+    says a baseline runs without them)."""
+    return [f"env.{f} = {getattr(env, f)}" for f in AGENT_LIMITS if getattr(env, f)]
+
+
 def evaluate(cfg: Config, controller_spec: str | Controller, episodes: int, seed: int,
              progress: Progress | None = None,
              watch: Callable[[Any, dict[str, Any]], None] | None = None,
-             sumo_log_dir: Path | None = None) -> list[dict[str, Any]]:
+             sumo_log_dir: Path | None = None, guard_baselines: bool = False) -> list[dict[str, Any]]:
     """Run `episodes` episodes with scenario seeds seed .. seed+episodes-1 in one env (SUMO's
-    messages of each, warnings included, in sumo_log_dir/seed<N>.log when given)."""
+    messages of each, warnings included, in sumo_log_dir/seed<N>.log when given). A baseline runs
+    without the agent's safety limits (`baseline_env`) unless guard_baselines."""
     from .env import make_network_env  # imports libsumo
 
     if episodes < 1:
@@ -79,6 +102,8 @@ def evaluate(cfg: Config, controller_spec: str | Controller, episodes: int, seed
     env_config = getattr(controller, "env_config", None)  # a trained policy brings how it observes
     if env_config is not None:
         cfg = dataclasses.replace(cfg, env=env_config)
+    elif is_baseline(controller) and not guard_baselines:
+        cfg = dataclasses.replace(cfg, env=baseline_env(cfg.env))
     with make_network_env(cfg, program=controller.program, sumo_log_dir=sumo_log_dir) as env:
         return run_episodes(env, controller, [seed + k for k in range(episodes)], progress, watch=watch)
 

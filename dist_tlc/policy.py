@@ -19,19 +19,32 @@ from .algos import get_algo
 from .config import Config, ConfigError, from_dict
 from .models import IndependentNetworks, SignalEmbedding, build_torso, greedy_action, input_shape, takes_agent
 from .observations import Observation, make_observation
-from .scenario import load_scenario, network_layout
+from .scenario import ScenarioError, load_scenario, network_layout
 
 
 def network_spec(cfg: Config) -> tuple[Observation, np.ndarray]:
     """(the observation every signal gets, the action mask (K x A) of the K controlled signals) of
     the configured scenario, without SUMO: in a network, observations have the network's most
     incoming lanes and greens (padded), actions its most greens."""
+    return _spec(cfg)[:2]
+
+
+def _spec(cfg: Config) -> tuple[Observation, np.ndarray, int]:
+    """network_spec and the most incoming lanes a controlled signal has."""
     layout = list(network_layout(load_scenario(cfg.scenario)).values())
     n_actions = max(len(greens) for greens, _ in layout)
     mask = np.zeros((len(layout), n_actions), bool)
     for k, (greens, _) in enumerate(layout):
         mask[k, : len(greens)] = True
-    return make_observation(cfg.env, max(len(incoming) for _, incoming in layout), n_actions), mask
+    lanes = max(len(incoming) for _, incoming in layout)
+    return make_observation(cfg.env, lanes, n_actions), mask, lanes
+
+
+def describe_spec(cfg: Config) -> str:
+    """What a policy for this config's scenario looks like, in words: signals, lanes, actions, observation."""
+    observation, mask, lanes = _spec(cfg)
+    return (f"{len(mask)} signal{'s' if len(mask) != 1 else ''}, up to {lanes} incoming lanes and "
+            f"{mask.shape[1]} actions a signal, {cfg.env.observation} observations of shape {tuple(observation.shape)}")
 
 
 def observation_spec(cfg: Config) -> Observation:
@@ -108,7 +121,7 @@ class CheckpointController(GreedyPolicy):
     """
 
     def __init__(self, path: str, cfg: Config):
-        from .rundir import RunDir, load_checkpoint
+        from .rundir import RunDir
 
         p = Path(path)
         if p.is_dir():
@@ -117,10 +130,10 @@ class CheckpointController(GreedyPolicy):
                 raise FileNotFoundError(f"checkpoint:{path}: no readable checkpoint in {p / 'checkpoints'}")
             state, p = loaded
         elif p.is_file():
-            state = load_checkpoint(p)
+            state = read_checkpoint(p, f"checkpoint:{path}")
         else:
             raise FileNotFoundError(f"checkpoint:{path}: no such file or run directory")
-        trained = from_dict(tomllib.loads(state["config"]), source=str(p))
+        trained = trained_config(state, p, f"checkpoint:{path}")
         for f in TIMING_FIELDS:
             if getattr(trained.env, f) != getattr(cfg.env, f):
                 raise ConfigError(f"checkpoint:{path} was trained with env.{f} = {getattr(trained.env, f)}, "
@@ -132,7 +145,9 @@ class CheckpointController(GreedyPolicy):
                   for f in SAFETY_FIELDS}
         self.env_config = replace(cfg.env, **{f: getattr(trained.env, f) for f in OBS_FIELDS}, **safety)
         self.trained_cfg = trained
-        model = build_policy(replace(cfg, env=self.env_config, train=trained.train, model=trained.model))
+        here = replace(cfg, env=self.env_config, train=trained.train, model=trained.model)
+        model = build_policy(here)
+        check_fits(model, state["model"], f"checkpoint:{path}", trained, here)
         model.load_state_dict(state["model"])
         model.eval()
         at = (f"best{state['best']['epoch']}" if "best" in state  # checkpoints/best.pt: the epoch that scored best
@@ -143,3 +158,41 @@ class CheckpointController(GreedyPolicy):
         # best.pt: chosen by its score on these seeds (the run's evaluator's), evaluate warns on reuse
         self.selected_on = (range(trained.train.eval_seed, trained.train.eval_seed + trained.train.eval_episodes)
                             if "best" in state else None)
+
+
+def read_checkpoint(path: Path, what: str) -> dict[str, Any]:
+    """A checkpoint file's contents; an empty, truncated or foreign file is one ConfigError naming it."""
+    from .rundir import load_checkpoint
+    try:
+        return load_checkpoint(path)
+    except Exception as e:  # noqa: BLE001 - torch.load raises EOFError, RuntimeError, UnpicklingError, ...
+        why = str(e).strip().splitlines()[0] if str(e).strip() else "empty or truncated"
+        raise ConfigError(f"{what}: {path} is not a readable dist_tlc checkpoint ({type(e).__name__}: "
+                          f"{why})") from None
+
+
+def trained_config(state: dict[str, Any], path: Path, what: str) -> Config:
+    """The config a checkpoint was trained with (its saved config.toml text)."""
+    try:
+        return from_dict(tomllib.loads(state["config"]), source=str(path))
+    except (KeyError, TypeError, tomllib.TOMLDecodeError) as e:
+        raise ConfigError(f"{what}: {path} holds no readable training config ({type(e).__name__}: {e})") from None
+
+
+def check_fits(model: nn.Module, weights: dict[str, Any], what: str, trained: Config, here: Config) -> None:
+    """The checkpoint's weights against the network this scenario needs: a mismatch (another network's
+    signals, lanes or greens, another observation) is one ConfigError naming both, before any episode."""
+    mine = model.state_dict()
+    differ = [k for k in sorted(set(mine) | set(weights)) if k not in mine or k not in weights
+              or tuple(mine[k].shape) != tuple(weights[k].shape)]
+    if not differ:
+        return
+    k = differ[0]
+    shape = lambda d: tuple(d[k].shape) if k in d else "absent"  # noqa: E731
+    try:
+        theirs = describe_spec(trained)
+    except (ScenarioError, ConfigError, OSError) as e:  # its files are not on this machine
+        theirs = f"the scenario of {trained.source} (not readable here: {e})"
+    raise ConfigError(f"{what} does not fit this scenario: it was trained for {theirs}; this scenario has "
+                      f"{describe_spec(here)} ({len(differ)} weight{'s' if len(differ) != 1 else ''} differ, first "
+                      f"{k}: {shape(weights)} in the checkpoint, {shape(mine)} here)")

@@ -21,6 +21,28 @@ from pathlib import Path
 
 from dist_tlc.tools.report import episode_tail as compare  # the tail, shared with the report
 
+ROWS = "the rows `dist-tlc evaluate --json FILE` writes: a list of dicts, one per episode, with controller, seed " \
+       "and the metrics"
+
+
+def read_rows(path: Path, metric: str) -> list[dict]:
+    """The episode rows of `path`; a file of another kind (a report's baselines.json, a config) is one
+    ValueError saying what was expected."""
+    data = json.loads(path.read_text())
+    if isinstance(data, dict) and isinstance(data.get("entries"), dict):
+        raise ValueError(f"this is a report's baseline cache (baselines.json: rows grouped by run and controller), "
+                         f"not a list of rows; compare reads {ROWS}")
+    if not isinstance(data, list) or not data or not all(
+            isinstance(r, dict) and "controller" in r and "seed" in r for r in data):
+        got = f"a list of {len(data)}" if isinstance(data, list) else f"a JSON {type(data).__name__}"
+        raise ValueError(f"expected {ROWS}; got {got}{' without controller and seed in every item' if data else ''}")
+    missing = [r for r in data if metric not in r]
+    if missing:
+        have = sorted(k for k, v in data[0].items() if isinstance(v, (int, float)) and not isinstance(v, bool))
+        raise ValueError(f"--metric {metric}: {len(missing)} of {len(data)} rows have no such column; numeric "
+                         f"columns: {', '.join(have)}")
+    return data
+
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -29,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--metric", default="mean_waiting_time")
     args = ap.parse_args(argv)
     try:
-        rows = json.loads(args.json.read_text())
+        rows = read_rows(args.json, args.metric)
         table = compare(rows, args.against, args.metric)
     except (OSError, ValueError, KeyError, TypeError) as e:
         print(f"error: {args.json}: {e}", file=sys.stderr)

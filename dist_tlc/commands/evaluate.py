@@ -27,8 +27,8 @@ from pathlib import Path
 
 from dist_tlc.config import ConfigError, describe, load_config, parse_overrides
 from dist_tlc.env import SimulationError
-from dist_tlc.episodes import (cut_short, evaluate, file_safe, format_signal_table, format_table, make_controller,
-                               registered_controllers, signal_means)
+from dist_tlc.episodes import (cut_short, evaluate, file_safe, format_signal_table, format_table, is_baseline,
+                               limits_set, make_controller, registered_controllers, signal_means)
 from dist_tlc.scenario import ScenarioError, load_scenario
 
 
@@ -51,9 +51,11 @@ def trained_config(specs: list[str]) -> Path | None:
             return run / "config.toml"
         if p.is_file():
             import tempfile
-            from dist_tlc.rundir import load_checkpoint
+            from dist_tlc.policy import read_checkpoint, trained_config as saved_config
+            state = read_checkpoint(p, spec)
+            saved_config(state, p, spec)  # a checkpoint without a readable config fails here, naming it
             out = Path(tempfile.mkdtemp(prefix="dist_tlc_eval_")) / "config.toml"
-            out.write_text(load_checkpoint(p)["config"])
+            out.write_text(state["config"])
             print(f"evaluating on the config {spec} was trained with (--config to choose another)", file=sys.stderr)
             return out
     return None
@@ -128,6 +130,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sumo-log", type=Path, metavar="DIR",
                     help="keep SUMO's messages, warnings included, in DIR/<controller>/seed<N>.log (why a vehicle "
                          "teleported: a jam or a collision; emergency braking); SUMO's warnings also reach stderr")
+    ap.add_argument("--guard-baselines", action="store_true",
+                    help="run the baselines under the config's env.max_red / env.max_green too (by default a baseline "
+                         "runs by its own rules, without the agent's safety limits, as in the report)")
     ap.add_argument("--help-config", action="store_true", help="list every config key with its default and meaning")
     args = ap.parse_args(argv)
     if args.help_config:
@@ -137,12 +142,16 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--controller is required (e.g. --controller actuated,max-pressure)")
     specs = [s.strip() for item in args.controller for s in item.split(",") if s.strip()]
     if args.episodes < 1:
-        ap.error("--episodes must be >= 1")
+        ap.error(f"--episodes must be >= 1, got {args.episodes}")
+    if args.map:
+        import importlib.util
+        if importlib.util.find_spec("matplotlib") is None:
+            return fail(f"--map {args.map} needs matplotlib (pip install matplotlib); nothing was evaluated")
     try:
         if args.gui:
             from dist_tlc.env.network_env import use_traci
             use_traci("sumo-gui")
-        cfg = load_config(args.config or trained_config(specs), parse_overrides(args.set))
+        cfg = load_config(args.config or trained_config(specs), parse_overrides(args.set), overrides_from="--set")
         load_scenario(cfg.scenario)  # a user's broken files fail here, before any episode
         if any(spec.startswith("checkpoint:") for spec in specs):
             one_torch_thread()
@@ -161,6 +170,13 @@ def main(argv: list[str] | None = None) -> int:
     for c in controllers:
         warn_if_selected_on(c, range(seed, seed + args.episodes))
         note_config_differences(c, cfg)
+    baselines = [c.name for c in controllers if is_baseline(c)]
+    if baselines and limits_set(cfg.env):
+        print(f"note: {', '.join(baselines)} run{'s' if len(baselines) == 1 else ''} "
+              + (f"under the config's {', '.join(limits_set(cfg.env))} (--guard-baselines)" if args.guard_baselines
+                 else f"by {'its' if len(baselines) == 1 else 'their'} own rules, without the agent's safety limits "
+                      f"({', '.join(limits_set(cfg.env))}), as in the report; --guard-baselines runs them under it"),
+              file=sys.stderr)
     rows_by_controller: dict[str, list[dict]] = {}
     for controller in controllers:
         started = time.perf_counter()
@@ -178,7 +194,8 @@ def main(argv: list[str] | None = None) -> int:
         try:
             rows_by_controller[key] = evaluate(cfg, controller, args.episodes, seed, progress,
                                                watch=videos.get(controller.name),
-                                               sumo_log_dir=args.sumo_log / file_safe(key) if args.sumo_log else None)
+                                               sumo_log_dir=args.sumo_log / file_safe(key) if args.sumo_log else None,
+                                               guard_baselines=args.guard_baselines)
         except (ScenarioError, SimulationError, ValueError) as e:  # the user's files, SUMO refusing them, or a
             # controller that does not fit the junction (max-pressure:0+5 on a 4-phase signal)
             return fail(e)
@@ -186,17 +203,20 @@ def main(argv: list[str] | None = None) -> int:
     signals = format_signal_table(rows_by_controller)
     if signals:
         print("\nper signal, mean over episodes:\n" + signals)
+    if args.json:  # first: the rows are the result, and a map or video that fails must not lose them
+        args.json.write_text(json.dumps([r for rows in rows_by_controller.values() for r in rows], indent=1))
     if args.map:
         from dist_tlc.tools.netmap import draw_network_map
-        draw_network_map(load_scenario(cfg.scenario).net_file,
-                         {name: signal_means(rows) for name, rows in rows_by_controller.items()}, args.map,
-                         label="mean queue (vehicles)")
+        try:
+            draw_network_map(load_scenario(cfg.scenario).net_file,
+                             {name: signal_means(rows) for name, rows in rows_by_controller.items()}, args.map,
+                             label="mean queue (vehicles)")
+        except (RuntimeError, OSError, ValueError) as e:
+            return fail(f"--map {args.map}: {e}")
         print(f"map: {args.map}", file=sys.stderr)
     for name, video in videos.items():
         video.close()
         print(f"video: {video.path} ({video.frames} frames of {name}'s first episode)", file=sys.stderr)
-    if args.json:
-        args.json.write_text(json.dumps([r for rows in rows_by_controller.values() for r in rows], indent=1))
     cut = [r for rows in rows_by_controller.values() for r in cut_short(rows)]
     if cut:  # the table left them out; a script must not take the run for a clean one either
         print(f"error: {len(cut)} episode(s) cut short by a SUMO error and left out of the table; first: "

@@ -314,8 +314,10 @@ def controller_name(spec: str, cfg: Config) -> str:
 
 def baseline_cfg(cfg: Config) -> Config:
     """The run's config observing vectors (baselines ignore observations, and frames are slow to
-    draw), without the agent's safety limits (max_green, max_red): a baseline runs by its own rules."""
-    return dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, observation="vector", max_green=0, max_red=0))
+    draw), without the agent's safety limits (max_green, max_red): a baseline runs by its own rules,
+    as `dist-tlc evaluate` runs it (episodes.baseline_env)."""
+    from ..episodes import baseline_env
+    return dataclasses.replace(cfg, env=dataclasses.replace(baseline_env(cfg.env), observation="vector"))
 
 
 def _default_evaluate(cfg: Config, spec: str, episodes: int, seed: int) -> list[dict]:
@@ -883,6 +885,12 @@ def make_report(run_dirs: Sequence[str | Path], out: str | Path, last_k: int = 1
         controller_name(spec, runs[0].cfg)  # a bad spec fails before anything is evaluated
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    from ..episodes import limits_set
+    limits = sorted({lim for run in runs for lim in limits_set(run.cfg.env)})
+    rule = (f"baselines run by their own rules, without the agents' safety limits ({', '.join(limits)}), as "
+            "`dist-tlc evaluate` runs them" if limits and specs else "")
+    if rule:
+        print(f"note: {rule}", file=sys.stderr)
     bl = get_baselines(runs, specs, out / "baselines.json", Path(baseline_json) if baseline_json else None,
                        evaluate_fn)
     ms = methods(runs, bl, specs, last_k)
@@ -907,7 +915,7 @@ def make_report(run_dirs: Sequence[str | Path], out: str | Path, last_k: int = 1
                       f"{run.cfg.env.observation}, reward {reward_label(run.cfg)}, evaluation seeds "
                       f"{run.seeds[0]}..{run.seeds[-1]}, time per epoch from {run.time_source})")
     report += ["- baselines (evaluated with env.observation = \"vector\": no baseline looks at the frames, "
-               "and the metrics are the same as with camera observations):", *sources, "",
+               f"and the metrics are the same as with camera observations{'; ' + rule if rule else ''}):", *sources, "",
                "\"Delay\" / \"cumulative delay\" (the paper's word) = our mean waiting time per vehicle (s), "
                "including vehicles still near the junction at the end (docs/design.md).", "",
                *( [net_text] if net_text else []), t1, learn, "## Figures", ""]
