@@ -10,7 +10,8 @@
 # its --workers). Every host needs dist_tlc installed (the same version as the learner's) and
 # the config: a shipped name (a3c_tuned) or a path that exists on that host. --keys copies the
 # key folder (without server.key_secret) to ~/.dist_tlc_keys on each host and points the actors
-# at it. Logs: ~/dist_tlc_actors.log on each host; stop them with `pkill -f dist_tlc-actor` there,
+# at it: a host's own keys (KEYS/clients/HOST/, from `dist-tlc keys KEYS --client HOST`) where
+# they exist, else the shared client keys. Logs: ~/dist_tlc_actors.log on each host; stop them with `pkill -f dist_tlc-actor` there,
 # or just stop the learner (its stop broadcast ends every actor).
 set -euo pipefail
 
@@ -37,20 +38,27 @@ done
 [[ "$learner" =~ ^tcp://[^:]+:[0-9]+$ ]] || die "--learner '$learner': expected tcp://HOST:PORT (the learner's data port)"
 [[ "$workers" =~ ^[0-9]+$ && "$workers" -ge 1 ]] || die "--workers '$workers': expected a positive integer"
 [[ "$first_id" =~ ^[0-9]+$ ]] || die "--first-id '$first_id': expected an integer >= 0"
+read -r -a host_list <<< "$hosts"
+key_src() {  # the keys host $1 gets: its own (dist-tlc keys KEYS --client HOST), else the shared ones
+  if [[ -d "$keys/clients/$1" ]]; then echo "$keys/clients/$1"; else echo "$keys"; fi
+}
 if [[ -n "$keys" ]]; then
-  for f in server.key client.key client.key_secret; do
-    [[ -f "$keys/$f" ]] || die "--keys $keys: no $f there (make keys with: dist-tlc keys $keys)"
+  for host in "${host_list[@]}"; do
+    src=$(key_src "$host")
+    for f in server.key client.key client.key_secret; do
+      [[ -f "$src/$f" ]] || die "--keys $keys: no $f there for $host (in $src; make keys with: dist-tlc keys $keys, or dist-tlc keys $keys --client $host)"
+    done
   done
 fi
 
-read -r -a host_list <<< "$hosts"
 total=$(( first_id + workers * ${#host_list[@]} ))
 offset=$first_id
 for host in "${host_list[@]}"; do
   keys_set=()
   if [[ -n "$keys" ]]; then
     ssh "$host" 'mkdir -p ~/.dist_tlc_keys && chmod 700 ~/.dist_tlc_keys'
-    scp -q "$keys/server.key" "$keys/client.key" "$keys/client.key_secret" "$host:.dist_tlc_keys/"
+    src=$(key_src "$host")
+    scp -q "$src/server.key" "$src/client.key" "$src/client.key_secret" "$host:.dist_tlc_keys/"
     keys_set=(--set "transport.keys_dir=\"\$HOME/.dist_tlc_keys\"")
   fi
   cmd=("$python" -m dist_tlc train --config "$config" --connect "$learner" --workers "$workers"
