@@ -35,7 +35,7 @@ def doc(text: str, default: Any) -> Any:
 class ScenarioConfig:
     kind: str = doc("'paper': the generated 4-arm intersection; 'files': a user's SUMO network", "paper")
     arrival_rate: float = doc("paper: probability that each of the 4 directions inserts a vehicle each second", 0.1)
-    episode_seconds: int = doc("simulated seconds per episode (vehicles are inserted during all of it)", 1000)
+    episode_seconds: int = doc("simulated seconds per episode (vehicles are inserted during all of it); set (not 1000), it also wins over a sumocfg's <end>", 1000)
     arm_length: float = doc("paper: length of each approach and exit road in metres", 200.0)
     speed_limit: float = doc("paper: lane speed limit in m/s", 13.89)
     demand: str = doc("paper: 'symmetric' (all four directions at arrival_rate), or 'ns_only' / 'ew_only' (trivially learnable: traffic on one axis only)", "symmetric")
@@ -45,7 +45,7 @@ class ScenarioConfig:
     tls_id: str = doc("files: id of the one traffic light to control; '' picks the only one (or see tls_ids)", "")
     tls_ids: str = doc("files: the traffic lights to control: 'all', or ids separated by commas ('' : tls_id); the others keep their programs", "")
     begin: float = doc("first simulated second of an episode (a time of day: 28800 = 8:00); -1: the sumocfg's <begin>, else 0", -1.0)
-    end: float = doc("last simulated second of an episode; -1: the sumocfg's <end>, else begin + episode_seconds", -1.0)
+    end: float = doc("last simulated second of an episode; -1: begin + episode_seconds if that is set (not 1000), else the sumocfg's <end> if at most 24 h after begin, else begin + episode_seconds (docs/design.md, Time window)", -1.0)
     skip_unroutable: bool = doc("files: drop the trips/flows/vehicles that cannot be routed for their vehicle class (a logged warning says how many; the scenario then uses a filtered copy of the route file) instead of refusing the route file", False)
 
     def validate(self) -> None:
