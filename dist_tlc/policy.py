@@ -183,8 +183,8 @@ def check_fits(model: nn.Module, weights: dict[str, Any], what: str, trained: Co
     """The checkpoint's weights against the network this scenario needs: a mismatch (another network's
     signals, lanes or greens, another observation) is one ConfigError naming both, before any episode."""
     mine = model.state_dict()
-    differ = [k for k in sorted(set(mine) | set(weights)) if k not in mine or k not in weights
-              or tuple(mine[k].shape) != tuple(weights[k].shape)]
+    shapes = [k for k in sorted(set(mine) & set(weights)) if tuple(mine[k].shape) != tuple(weights[k].shape)]
+    differ = shapes + sorted(set(mine) ^ set(weights))  # a weight of another shape says most: first
     if not differ:
         return
     k = differ[0]
