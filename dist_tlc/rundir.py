@@ -186,8 +186,9 @@ class RunDir:
     def roll_back_tables(self, counts: dict[str, int], checkpoint: str) -> dict[str, int]:
         """Keep the first counts[table] rows of each CSV, the rows of the checkpoint a run resumes
         from; the rows after them (written after that checkpoint by the learner that died) move to
-        <table>.rolled_back.csv with when and from which checkpoint, so nothing is lost and the
-        resumed run does not repeat them. The side file is written and fsynced before the CSV is
+        <table>.rolled_back.csv with when, from which checkpoint and at which row (1 = the first
+        below the header) they were, so nothing is lost and the resumed run does not repeat them
+        (tools/soak.py puts them back in order to measure what a kill cost). The side file is written and fsynced before the CSV is
         replaced (atomically): a crash in between leaves a row twice, never nowhere. Returns
         {table: rows moved}."""
         moved = {}
@@ -204,8 +205,8 @@ class RunDir:
             with open(side, "a", newline="") as f:
                 w = csv.writer(f)
                 if new:
-                    w.writerow(["rolled_back_at", "resumed_from", *header])
-                w.writerows([stamp, checkpoint, *r] for r in dropped)
+                    w.writerow(["rolled_back_at", "resumed_from", "row", *header])
+                w.writerows([stamp, checkpoint, int(keep) + 1 + i, *r] for i, r in enumerate(dropped))
                 f.flush()
                 os.fsync(f.fileno())
             text = io.StringIO(newline="")

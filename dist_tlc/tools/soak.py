@@ -43,7 +43,6 @@ name machine-wide: another run with the same process names may be on the machine
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 import random
@@ -56,6 +55,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
+from ..atomic import write_json
 from ..events import ACTOR_PROCESS_PREFIX as ACTOR_PREFIX
 from ..events import EVALUATOR_PROCESS_PREFIX  # every evaluator: dtlc-evaluator, dtlc-eval-1, ...
 from ..events import LEARNER_PROCESS as LEARNER_NAME
@@ -198,15 +198,36 @@ def killable(p: ProcInfo, include_evaluator: bool) -> bool:
 
 
 # ----------------------------------------------------------------- files of the run
-def read_metrics(path: Path) -> list[dict[str, float]]:
-    """metrics.csv as numbers (empty cells left out); [] when the file is not there yet."""
+def read_metrics(path: Path, skip: Sequence[str] = ()) -> list[dict[str, float]]:
+    """metrics.csv as numbers (empty cells and the `skip` columns left out); [] when the file is not there yet."""
     out = []
     for r in read_csv(path):
         try:
-            out.append({k: float(v) for k, v in r.items() if k and v not in ("", None)})
+            out.append({k: float(v) for k, v in r.items() if k and k not in skip and v not in ("", None)})
         except ValueError:  # a row being written as we read
             continue
     return [r for r in out if "time_s" in r and "train/steps" in r]
+
+
+def metrics_as_written(run_dir: Path, resumes: Sequence[dict[str, Any]]) -> tuple[list[dict[str, float]], list[int]]:
+    """metrics.csv as the learners wrote it. A resumed learner moves the rows written after its
+    checkpoint to metrics.rolled_back.csv (rundir.RunDir.roll_back_tables), each with the row it
+    was; they are put back there, the last resume's first. Returns the rows and, per resume event
+    (oldest first), how many rows it moved, which shifts the row counts the soak saw at later
+    segment starts."""
+    from ..rundir import ROLLED_BACK
+    rows = read_metrics(run_dir / "metrics.csv")
+    moved = [int((r.get("rolled_back") or {}).get("metrics", 0)) for r in resumes]
+    side = read_metrics(run_dir / f"metrics.{ROLLED_BACK}.csv", skip=("rolled_back_at", "resumed_from"))
+    groups, at = [], 0
+    for n in moved:
+        groups.append(side[at:at + n])
+        at += n
+    for group in reversed(groups):
+        if group:
+            first = int(group[0]["row"]) - 1
+            rows[first:first] = [{k: v for k, v in r.items() if k != "row"} for r in group]
+    return rows, moved
 
 
 def run_events(events: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -218,7 +239,8 @@ def run_events(events: Sequence[dict[str, Any]]) -> dict[str, Any]:
     done = next((e for e in reversed(events) if e.get("event") == "done"), None)
     return {"restarts": [entry(e) for e in events if e.get("event") == "restart"],
             "resumes": [{"wall": float(e["wall"]), "checkpoint": e.get("checkpoint"), "steps": int(e["steps"]),
-                         "updates": int(e["updates"])} for e in events if e.get("event") == "resume"],
+                         "updates": int(e["updates"]), "rolled_back": e.get("rolled_back") or {}}
+                        for e in events if e.get("event") == "resume"],
             "left_down": [entry(e) for e in events if e.get("event") == "gave_up"],
             "done": None if done is None else {
                 "steps": int(done["steps"]), "episodes": int(done["episodes"]), "updates": int(done["updates"]),
@@ -449,9 +471,11 @@ def analyze(raw: dict[str, Any], run_dir: Path, window_s: float = 60.0, warmup_s
     log = run_events(read_events(run_dir))
     for r in (*log["restarts"], *log["left_down"]):
         r["t"] = r["wall"] - raw["wall0"]
-    rows = read_metrics(run_dir / "metrics.csv")
+    rows, moved = metrics_as_written(run_dir, log["resumes"])
     segments = raw.get("segments") or [{"t": 0.0, "metrics_rows": 0}]
-    times = segment_times(rows, [g["metrics_rows"] for g in segments], raw["clock_obs"])
+    # segment k started when the file held its rows after the rollbacks of resumes 1 .. k-1
+    seg_starts = [g["metrics_rows"] + sum(moved[:max(0, k - 1)]) for k, g in enumerate(segments)]
+    times = segment_times(rows, seg_starts, raw["clock_obs"])
     lag = clock_lag([(o[0], o[1]) for o in raw["clock_obs"] if (o[2] if len(o) > 2 else 0) == 0]) or 0.0
     steps = [r["train/steps"] for r in rows]
     resumes = [{**r, "t": r["wall"] - raw["wall0"]} for r in log["resumes"]]
@@ -463,7 +487,7 @@ def analyze(raw: dict[str, Any], run_dir: Path, window_s: float = 60.0, warmup_s
     comeback = match_comebacks(raw["kills"], raw["sightings"])
     logged = match_restart_lines(raw["kills"], log["restarts"])
     kills = []
-    starts = [g["metrics_rows"] for g in segments] + [len(rows)]
+    starts = seg_starts + [len(rows)]
     for k, back, line in zip(raw["kills"], comeback, logged):
         # the rows of the segment the kill fell in: a window never reaches across a learner kill
         seg = max([i for i, g in enumerate(segments) if g["t"] <= k["t"]], default=0)
@@ -832,10 +856,6 @@ def _reap_orphans(last_tree: Iterable[ProcInfo], root: int, wait_s: float = 15.0
 
 
 # ----------------------------------------------------------------- outputs
-def write_json(path: Path, obj: Any) -> None:
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(obj, indent=1, default=str))
-    os.replace(tmp, path)
 
 
 def _mib(v: float | None) -> str:

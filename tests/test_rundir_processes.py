@@ -1,0 +1,136 @@
+"""Issue 22 with real processes: SIGTERM takes the Ctrl-C path (final checkpoint, `done` with why,
+children stopped), and SIGKILL + --resume neither repeats nor loses CSV rows. The faults that are
+not about processes (a full disk, a reused folder, a corrupt checkpoint) are in test_rundir.py."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from test_faults import _spawned_children
+
+from dist_tlc.events import read_events
+from dist_tlc.host import read_csv
+from dist_tlc.rundir import RunDir, load_checkpoint
+
+ROOT = Path(__file__).resolve().parent.parent
+SMOKE = ROOT / "configs" / "smoke.toml"
+TRAIN = [sys.executable, str(ROOT / "launch" / "train.py")]
+QUICK = ["--set", "a3c.rollout_steps=8", "--set", "train.eval_every_episodes=0", "--set", "train.tensorboard=false"]
+pytestmark = [pytest.mark.sumo, pytest.mark.slow]
+
+
+def _wait_for(condition, seconds: float, what: str, proc: subprocess.Popen | None = None, poll_s: float = 0.05):
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        got = condition()
+        if got:
+            return got
+        if proc is not None and proc.poll() is not None:
+            pytest.fail(f"train.py exited ({proc.returncode}) before {what}: {proc.stderr.read()[-2000:]}")
+        time.sleep(poll_s)
+    pytest.fail(f"no {what} within {seconds:.0f} s")
+
+
+def _updates_logged(run: Path) -> bool:
+    rows = read_csv(run / "metrics.csv")
+    return bool(rows) and int(rows[-1]["train/updates"]) > 0
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return (Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]) != "Z"
+    except (OSError, IndexError):
+        return False
+
+
+@pytest.mark.parametrize("mode,target", [("debug", "learner"), ("2 workers", "learner")])
+def test_sigterm_writes_a_final_checkpoint_and_a_done_event(tmp_path, mode, target):
+    """`learner`: what docker stop or systemd's main-process kill does (the learner alone: its
+    children are stopped by its stop broadcast); `group` (what scancel or a closing terminal does,
+    every process of the run) works too but is not run here, to keep the suite short:
+    `pytest tests/test_rundir_processes.py -k sigterm` with ("2 workers", "group") added."""
+    run = tmp_path / "run"
+    args = ["--debug"] if mode == "debug" else ["--workers", "2"]
+    proc = subprocess.Popen([*TRAIN, "--config", str(SMOKE), *args, "--run-dir", str(run), *QUICK,
+                             "--set", "train.checkpoint_every=1000000", "--set", "train.log_every_seconds=0.3"],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        _wait_for(lambda: _updates_logged(run), 120, "update in metrics.csv", proc)
+        assert not RunDir(run, create=False).checkpoints()  # none yet: whatever is there after, SIGTERM wrote
+        children = _spawned_children(proc.pid)
+        assert len(children) == (0 if mode == "debug" else 2), children
+        t0 = time.monotonic()
+        if target == "group":
+            os.killpg(proc.pid, signal.SIGTERM)
+        else:
+            os.kill(proc.pid, signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+        took = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 128 + signal.SIGTERM, err[-3000:]
+    assert "Traceback" not in err and f"terminated (SIGTERM); continue with --resume {run}" in err
+    final = load_checkpoint(RunDir(run).checkpoints()[-1])
+    assert final["counters"]["updates"] > 0
+    done = read_events(run, ["done"])
+    assert len(done) == 1 and (done[0]["why"], done[0]["signal"]) == ("signal", "SIGTERM")
+    assert done[0]["updates"] == final["counters"]["updates"]
+    assert "terminated: writing a final checkpoint (SIGTERM)" in (run / "log.txt").read_text()
+    assert not [c for c in children if _alive(c)]  # every child stopped
+    assert not read_events(run, ["restart"])  # and none restarted while the run ended
+    print(f"{mode}, SIGTERM to the {target}: exit {proc.returncode} {took:.1f} s after the signal, "
+          f"final checkpoint at {final['counters']['updates']} updates")
+
+
+def _csv_rows(run: Path) -> dict[str, int]:
+    return {t: len(read_csv(run / f"{t}.csv")) for t in ("episodes", "metrics", "eval")}
+
+
+def test_sigkill_then_resume_rolls_the_csvs_back_to_the_checkpoint(tmp_path):
+    run = tmp_path / "run"
+    sets = [*QUICK, "--set", "train.checkpoint_every=10", "--set", "train.log_every_seconds=0.2"]
+    proc = subprocess.Popen([*TRAIN, "--config", str(SMOKE), "--debug", "--max-steps", "100000", "--run-dir", str(run),
+                             *sets], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+    def past_the_checkpoint() -> bool:  # rows the newest checkpoint does not have: what a kill now leaves behind
+        try:
+            latest = json.loads((run / "checkpoints" / "latest.json").read_text())
+        except (OSError, ValueError):
+            return False
+        episodes = len(read_csv(run / "episodes.csv"))
+        return episodes >= load_checkpoint(run / "checkpoints" / latest["path"])["tables"]["episodes"] + 1
+
+    try:
+        _wait_for(past_the_checkpoint, 120, "episodes past a checkpoint", proc)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    before = _csv_rows(run)
+    newest = RunDir(run).checkpoints()[-1]
+    saved = load_checkpoint(newest)
+    past = {t: before[t] - saved["tables"][t] for t in before}
+    assert past["episodes"] >= 1 and past["metrics"] >= 1, (before, saved["tables"])  # the kill left rows to roll back
+    resumed = subprocess.run([*TRAIN, "--resume", str(run), "--debug", "--max-steps",
+                              str(saved["counters"]["steps"] + 48)], cwd=ROOT, capture_output=True, text=True,
+                             timeout=240)
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    episodes = read_csv(run / "episodes.csv")
+    assert [int(r["episodes"]) for r in episodes] == list(range(1, len(episodes) + 1))  # none repeated, none missing
+    assert len(episodes) > saved["tables"]["episodes"]
+    times = [float(r["time_s"]) for r in read_csv(run / "metrics.csv")]
+    assert times == sorted(times)
+    for table, n in past.items():  # nothing lost: every row the kill left behind is in the side file
+        side = read_csv(run / f"{table}.rolled_back.csv")
+        assert len(side) == n and all(r["resumed_from"] == newest.name for r in side), table
+    side = read_csv(run / "episodes.rolled_back.csv")
+    assert [int(r["episodes"]) for r in side] == list(range(saved["tables"]["episodes"] + 1, before["episodes"] + 1))
+    assert read_events(run, ["resume"])[-1]["rolled_back"] == {t: n for t, n in past.items() if n}
