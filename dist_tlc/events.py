@@ -5,19 +5,21 @@ Every event has "event" (its kind), "wall" (Unix time) and, where the learner kn
 "time_s" (seconds of the run, as in metrics.csv). The kinds and their fields:
 
     start       run_id, algo, mode ("debug" | "distributed"), workers, code, [address]
-    resume      checkpoint, steps, updates
+    resume      checkpoint, steps, updates, rolled_back {table: rows moved to <table>.rolled_back.csv}
     restart     process, actor_id, why, exit_code, restarts_in_window   (a dead or silent process)
     gave_up     process, actor_id, why, exit_code, restarts_in_window   (left down)
     failed      why, [process, last_error]                               (the run cannot make progress)
+                [error, emergency_checkpoint]   (the learner's own error: the checkpoint written after it, or null)
     eval        epoch, param_version, episodes, mean_waiting_time, mean_queue, mean_reward, mean_delay,
                 evaluator (its index: 0 .. train.evaluators - 1)
     eval_skipped epoch, why ("not_requested": not a multiple of train.eval_every_epochs, by design;
                 "evaluators_busy": every evaluator was busy and a newer epoch ended first; "evaluators_down":
                 every evaluator was left down), [superseded_by]
     best        epoch, metric, value, episodes, param_version, steps, time_s  (checkpoints/best.pt replaced)
-    checkpoint  updates, steps, file
+    checkpoint  updates, steps, file, [emergency]  (emergency: the error it was written after)
     param_peers n       (peers holding the parameter broadcast now: local actors, the evaluator, one per forwarder host)
-    done        steps, episodes, updates, seconds, dropped {reason: n}, seq_gaps,
+    done        why ("budget" | "signal" | "interrupted" | "failed" | "stopped"), [signal: "SIGTERM" | "SIGINT"],
+                steps, episodes, updates, seconds, dropped {reason: n}, seq_gaps,
                 eval_unanswered (requested epochs still being evaluated, or waiting, at the end)
 
 Process names are the Linux names the processes give themselves (ps, top), here in one place.
