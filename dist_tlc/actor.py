@@ -17,7 +17,7 @@ from .algos.core import ActorCore
 from .config import Config
 from .models import load_arrays
 from .transport import Message
-from .transport.messages import ActorTransport
+from .transport.messages import ActorTransport, new_incarnation
 
 LOG = logging.getLogger("dist_tlc.actor")
 
@@ -73,7 +73,7 @@ class Actor:
         self.config_hash = config_hash
         self.param_version = -1
         self.seq = 0
-        self.incarnation = incarnation if incarnation is not None else int(time.time() * 1000) % (1 << 40)
+        self.incarnation = incarnation if incarnation is not None else new_incarnation()
         self.stopped = False
         self.steps = 0
         self._last_heartbeat = 0.0

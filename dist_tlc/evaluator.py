@@ -22,7 +22,7 @@ from .events import EVALUATOR_ID, evaluator_index
 from .models import load_arrays
 from .policy import GreedyPolicy
 from .transport import Message
-from .transport.messages import ActorTransport
+from .transport.messages import ActorTransport, new_incarnation
 
 __all__ = ["EVALUATOR_ID", "Evaluator", "eval_seeds"]
 
@@ -37,9 +37,11 @@ class EvaluationAbandoned(Exception):
 
 class Evaluator:
     def __init__(self, cfg: Config, model: nn.Module, env: Any, transport: ActorTransport, run_id: str,
-                 env_free: Callable[[], bool] = lambda: True, last_epoch: int = 0, evaluator_id: int = EVALUATOR_ID):
+                 env_free: Callable[[], bool] = lambda: True, last_epoch: int = 0, evaluator_id: int = EVALUATOR_ID,
+                 incarnation: int | None = None):
         """last_epoch: epochs up to it were answered before (a resumed debug run) and are ignored.
-        evaluator_id: EVALUATOR_ID or below (events.evaluator_id); the id its messages carry."""
+        evaluator_id: EVALUATOR_ID or below (events.evaluator_id); the id its messages carry.
+        incarnation: the number its messages carry (the supervisor's; None: drawn here)."""
         if evaluator_index(evaluator_id) is None:
             raise ValueError(f"evaluator_id {evaluator_id} is an actor's id; evaluators have ids <= {EVALUATOR_ID}")
         self.cfg, self.model, self.env, self.transport, self.run_id = cfg, model, env, transport, run_id
@@ -51,7 +53,7 @@ class Evaluator:
         self.pending: Message | None = None
         self.stopped = False
         self.seq = 0
-        self.incarnation = int(time.time() * 1000) % (1 << 40)
+        self.incarnation = incarnation if incarnation is not None else new_incarnation()
         self._last_sent = 0.0
         self._should_stop: Callable[[], bool] = lambda: False  # run()'s, also read between decisions
 

@@ -246,6 +246,12 @@ class Learner:
         self.failure: str | None = None  # set by fail(): the run ended because it could not make progress
         self.dropped: Counter[str] = Counter()
         self._last_seq: dict[int, tuple[int, int]] = {}
+        # ids the supervisor runs -> the incarnations of the processes it started under them, newest
+        # last (process_started): liveness is credited to the newest only, and an incarnation it never
+        # started is refused. Ids it does not run (remote actors, the debug loop) are not bound.
+        self.processes: dict[int, list[int]] = {}
+        self.max_message_steps = algo.decisions_per_message(cfg)  # what one message can spend of the budget
+        self._transport_drops: Counter[str] = Counter()  # the transport's drops already counted in self.dropped
         self.seq_gaps = int(resume["counters"].get("seq_gaps", 0)) if resume else 0  # see handle()
         self.recent: deque[dict] = deque(maxlen=20)
         self._published_version = -1
@@ -335,54 +341,99 @@ class Learner:
                             "evaluator", echo=False)
 
     # ------------------------------------------------------------- messages
+    def process_started(self, actor_id: int, incarnation: int) -> None:
+        """The supervisor started a process under `actor_id` whose messages carry `incarnation`
+        (a secret random number it handed the process): only that process keeps the id alive."""
+        self.processes.setdefault(actor_id, []).append(incarnation)
+
     def handle(self, msg: Message) -> None:
-        self.last_seen[msg.actor_id] = time.monotonic()
-        seq = (int(msg.meta.get("incarnation", 0)), int(msg.meta.get("seq", 0)))
+        """One decoded message: decode() checked every field's type and range (messages.SCHEMAS),
+        so the meta is read as it is. Counters, budgets and liveness move only for a message that
+        is accepted: from a process the supervisor started (for an id it runs), in sequence, and
+        taken by its kind's handler (the learner token and the core's checks, for work)."""
+        incarnation, number = msg.meta.get("incarnation", 0), msg.meta.get("seq", 0)
+        started = self.processes.get(msg.actor_id)
+        if started is not None and incarnation not in started:  # forged, or from no process of ours
+            self._drop("unknown_process", msg)
+            return
         prev = self._last_seq.get(msg.actor_id)
-        if prev is not None and seq[0] == prev[0]:
-            if seq[1] <= prev[1]:
+        if prev is not None and incarnation == prev[0]:
+            if number <= prev[1]:
                 self._drop("duplicate", msg)
                 return
             # one actor process, one ordered TCP stream: a skipped number is a message lost in
             # transit (or dropped undecodable by the transport), which should never happen
-            self.seq_gaps += seq[1] - prev[1] - 1
-        self._last_seq[msg.actor_id] = seq
+            self.seq_gaps += number - prev[1] - 1
+        self._last_seq[msg.actor_id] = (incarnation, number)
         if evaluator_index(msg.actor_id) is not None:
-            lost = self.evals.seen(msg.actor_id, seq[0])
+            lost = self.evals.seen(msg.actor_id, incarnation)
             if lost is not None:
                 self.rundir.log(f"evaluator {evaluator_index(msg.actor_id)} is a new process: epoch {lost}, which the "
                                 "old one had, goes to the next free evaluator", echo=False)
+        if self._accept(msg) and (started is None or incarnation == started[-1]):
+            # the supervisor's liveness: what the process it runs now sent, and what was taken
+            self.last_seen[msg.actor_id] = time.monotonic()
+            if msg.kind == self.algo.message_kind:
+                self.last_work[msg.actor_id] = self.last_seen[msg.actor_id]
+
+    def _accept(self, msg: Message) -> bool:
+        """Hand `msg` to its kind's handler; True if it was taken, False if dropped."""
         if msg.kind == self.algo.message_kind:
-            self.last_work[msg.actor_id] = self.last_seen[msg.actor_id]
-            self.steps += int(msg.meta.get("steps", 0))
-            # on-policy work (a gradient) is only meaningful against the parameters of the learner
-            # that published them; off-policy data (transitions) stays valid across a restart
-            if self.algo.on_policy and msg.meta.get("learner") != self.incarnation:
-                self._drop("other_learner", msg)
-                return
-            reason = self.core.on_message(msg)
-            if reason is None:
-                self.contributions[msg.actor_id] += 1
-            else:
-                self._drop(reason, msg)
-        elif msg.kind == "episode":
+            return self._on_work(msg)
+        if msg.kind == "episode":
             self._on_episode(msg)
-        elif msg.kind == "eval":
-            self._on_eval(msg)
-        elif msg.kind != "heartbeat":
-            self._drop("unexpected_kind", msg)
+            return True
+        if msg.kind == "eval":
+            return self._on_eval(msg)
+        if msg.kind == "heartbeat":
+            return True
+        self._drop("unexpected_kind", msg)
+        return False
+
+    def _on_work(self, msg: Message) -> bool:
+        """Gradients or transitions. Their decisions count toward the step budget only once the core
+        has taken them, so neither a dropped message nor a forged count moves the budget."""
+        steps = msg.meta.get("steps", 0)
+        if steps > self.max_message_steps:  # more decisions than one message of this algorithm holds
+            self._drop("steps_out_of_range", msg)
+            return False
+        # on-policy work (a gradient) is only meaningful against the parameters of the learner
+        # that published them; off-policy data (transitions) stays valid across a restart
+        if self.algo.on_policy and msg.meta.get("learner") != self.incarnation:
+            self._drop("other_learner", msg)
+            return False
+        reason = self.core.on_message(msg)
+        if reason is not None:
+            self._drop(reason, msg)
+            return False
+        self.steps += steps
+        self.contributions[msg.actor_id] += 1
+        return True
 
     def _drop(self, reason: str, msg: Message) -> None:
-        self.dropped[reason] += 1
-        if self.dropped[reason] in (1, 10, 100, 1000) or self.dropped[reason] % 10000 == 0:
-            self.rundir.log(f"dropped {msg.kind} from actor {msg.actor_id}: {reason} "
-                            f"(x{self.dropped[reason]} so far)", echo=self.echo)
+        self._count_drop(reason, 1, f"{msg.kind} from actor {msg.actor_id}")
+
+    def _count_drop(self, reason: str, n: int, what: str) -> None:
+        """n more drops for `reason`; a log line at the 1st, 10th, 100th, 1000th and every 10000th."""
+        before = self.dropped[reason]
+        self.dropped[reason] = after = before + n
+        if any(before < m <= after for m in (1, 10, 100, 1000)) or after // 10000 > before // 10000:
+            self.rundir.log(f"dropped {what}: {reason} (x{after} so far)", echo=self.echo)
+
+    def _count_transport_drops(self) -> None:
+        """What the transport refused (undecodable, over a cap, another run's: messages.decode) joins
+        the learner's own drops by reason, so metrics.csv's train/dropped and the done event hold both."""
+        for reason, n in list(getattr(self.transport, "dropped", {}).items()):
+            new = n - self._transport_drops[reason]
+            self._transport_drops[reason] = n
+            if new > 0:
+                self._count_drop(reason, new, "messages the transport refused")
 
     def _on_episode(self, msg: Message) -> None:
         self.episodes += 1
         ep = dict(msg.meta)
         self.actor_episodes[msg.actor_id] = max(self.actor_episodes.get(msg.actor_id, 0),
-                                                int(ep.get("episode_index", 0)) + 1)
+                                                ep.get("episode_index", 0) + 1)
         self.recent.append(ep)
         row = {"episodes": self.episodes, "steps": self.steps, "updates": self.core.updates,
                "actor_id": msg.actor_id, "param_version": msg.param_version}
@@ -395,15 +446,15 @@ class Learner:
             self.eval_epoch = self.episodes // every
             self.request_eval(new_epoch=True)
 
-    def _on_eval(self, msg: Message) -> None:
+    def _on_eval(self, msg: Message) -> bool:
         """An evaluator's rows for one epoch. Results may come in any order (several evaluators, a
         re-assigned request): the history stays sorted by epoch, best.pt is decided by value, then by
         the earlier epoch, and a second answer for one epoch is dropped, never recorded twice."""
-        epoch = int(msg.meta.get("epoch") or 0)
+        epoch = msg.meta.get("epoch", 0)
         sent = self.evals.result(msg.actor_id, epoch)
         if sent is None:
             self._drop("eval_not_in_flight", msg)
-            return
+            return False
         rows = msg.meta.get("rows", [])
         index = evaluator_index(msg.actor_id)
         extra: dict[str, Any] = {}  # columns that exist only when they say something (k = 1, N = 1: as before)
@@ -415,7 +466,7 @@ class Learner:
         for r in rows:  # time_s: the run's wall-clock when these parameters were published (learning speed)
             time_s = r.pop("params_elapsed_s", round(self.elapsed, 2))
             self.rundir.append_row("eval", {"time_s": time_s,
-                                            "eval_seconds": round(float(msg.meta.get("seconds", 0.0)), 2), **r, **extra})
+                                            "eval_seconds": round(msg.meta.get("seconds", 0.0), 2), **r, **extra})
         if rows:
             summary = {"epoch": msg.meta.get("epoch"), "param_version": msg.param_version,
                        **{k: _mean_of(rows, k) for k in SUMMARY}}
@@ -428,6 +479,7 @@ class Learner:
                             f"{summary['mean_waiting_time']:.2f} s, queue {summary['mean_queue']:.2f}{delay}, "
                             f"reward {summary['mean_reward']:.3f}{' (best so far: checkpoints/best.pt)' if new_best else ''}",
                             echo=self.echo and self._eval_echo_due())
+        return True
 
     def _eval_echo_due(self) -> bool:
         """At most one evaluation line per log interval on the terminal (log.txt has every one; the
@@ -491,6 +543,7 @@ class Learner:
             msg = self.transport.recv(timeout_ms)
             if msg is not None:
                 self.handle(msg)
+        self._count_transport_drops()
         self.publish()
         self.request_eval()
         if self.core.updates - self._last_ckpt_updates >= self.cfg.train.checkpoint_every:
@@ -532,6 +585,7 @@ class Learner:
         now = time.monotonic()
         if not force and now - self._last_log < self.cfg.train.log_every_seconds:
             return
+        self._count_transport_drops()  # also what arrived since the last step (finish() logs last)
         steps0, upd0, t0 = self._log_mark
         dt = max(now - t0, 1e-9)
         row = {"time_s": round(self.elapsed, 2), "train/steps": self.steps, "train/episodes": self.episodes,

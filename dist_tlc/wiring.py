@@ -41,7 +41,8 @@ from .algos.core import Signals
 from .policy import build_policy, network_spec
 from .rundir import RestoreError, RunDir, RunDirError
 from .transport import ActorEndpoint, ClientKeys, InProcHub, LearnerEndpoint, ParamForwarder, ServerKeys
-from .transport.messages import ActorTransport, LearnerTransport, evaluator_channel
+from .transport.messages import (DEFAULT_LIMITS, ActorTransport, ArraySpec, KindLimit, LearnerTransport,
+                                 evaluator_channel, learner_limits, new_incarnation)
 
 # ----------------------------------------------------------------- builders
 def make_env(cfg: Config):
@@ -56,7 +57,9 @@ def env_signals(env: Any) -> Signals:
 
 
 def make_actor(cfg: Config, actor_id: int, transport: ActorTransport, run_id: str | None, first_episode: int = 0,
-               env: Any = None, n_actors: int | None = None) -> Actor:
+               env: Any = None, n_actors: int | None = None, incarnation: int | None = None) -> Actor:
+    """incarnation: the number its messages carry (the supervisor's, binding them to this process);
+    None: one the actor draws itself."""
     env = env or make_env(cfg)
     algo = get_algo(cfg.train.algo)
     signals = env_signals(env)
@@ -64,7 +67,8 @@ def make_actor(cfg: Config, actor_id: int, transport: ActorTransport, run_id: st
     seed = int(np.random.default_rng([cfg.train.seed, actor_id, 7]).integers(1 << 31))
     core = algo.make_actor_core(cfg, model, signals, actor_id, n_actors or cfg.train.workers, seed)
     runner = EpisodeRunner(env, lambda k: train_seed(cfg.train.seed, actor_id, k, cfg.train.eval_seed), first_episode)
-    return Actor(cfg, actor_id, core, runner, transport, run_id, algo.message_kind, config_hash=cfg.fingerprint())
+    return Actor(cfg, actor_id, core, runner, transport, run_id, algo.message_kind, incarnation=incarnation,
+                 config_hash=cfg.fingerprint())
 
 
 def make_learner(cfg: Config, transport: LearnerTransport, rundir: RunDir, run_id: str,
@@ -75,6 +79,23 @@ def make_learner(cfg: Config, transport: LearnerTransport, rundir: RunDir, run_i
     model = build_policy(cfg, observation.shape, signals.n_actions, signals.n_agents)
     core = algo.make_learner_core(cfg, model, signals, resolve_device(cfg.train.device))
     return Learner(cfg, algo, core, transport, rundir, run_id, resume=resume, echo=echo, evaluators=evaluators)
+
+
+def message_limits(cfg: Config) -> dict[str, KindLimit]:
+    """What the learner's transport accepts of each kind in this run (messages.learner_limits): the
+    algorithm's message layout (Algo.message_arrays) for this network and these signals. The
+    network built for its shapes draws its initial weights from a forked RNG: the run's own
+    stream (the learner's initial weights) is untouched."""
+    algo = get_algo(cfg.train.algo)
+    if algo.message_arrays is None:
+        return dict(DEFAULT_LIMITS)
+    observation, mask = network_spec(cfg)
+    signals = Signals(observation, mask)
+    with torch.random.fork_rng(devices=[]):  # (torch's meta device would do, but takes seconds to warm up)
+        model = build_policy(cfg, observation.shape, signals.n_actions, signals.n_agents)
+    arrays, array_bytes = algo.message_arrays(cfg, model, signals)
+    return learner_limits(algo.message_kind, {name: ArraySpec(*a) for name, a in arrays.items()}, array_bytes,
+                          signals.n_agents, cfg.train.eval_episodes)
 
 
 @dataclass
@@ -168,7 +189,7 @@ def run_debug(cfg: Config, rundir: RunDir, resume: Resume | dict[str, Any] | Non
     _seed_everything(cfg.train.seed)
     resume = _as_resume(resume)
     run_id = _run_id(rundir, resume)
-    hub = InProcHub(run_id)
+    hub = InProcHub(run_id, limits=message_limits(cfg))
     learner = _restored_learner(  # one evaluator, in-process
         lambda state: make_learner(cfg, hub.learner_side(), rundir, run_id, state, echo, evaluators=1), rundir, resume)
     actor = make_actor(cfg, 0, hub.actor_side(0), run_id, learner.actor_episodes.get(0, 0), n_actors=1)
@@ -249,11 +270,12 @@ def _last_error_to(path: str) -> Iterator[None]:
 
 def actor_main(cfg_text: str, actor_id: int, data_address: str, param_address: str, run_id: str | None,
                first_episode: int, n_actors: int, keys_dir: str, parent_pid: int, error_path: str = "",
-               params_via_forwarder: bool = False) -> None:
+               params_via_forwarder: bool = False, incarnation: int | None = None) -> None:
     """Entry point of an actor process (spawned locally, or started on another host via --connect).
 
     params_via_forwarder: param_address is this host's ParamForwarder on loopback (no CURVE there;
-    the forwarder holds the host's one encrypted subscription to the learner)."""
+    the forwarder holds the host's one encrypted subscription to the learner). incarnation: what
+    its messages carry, from the supervisor that started it (None: the actor draws one)."""
     name_process(process_name(actor_id))
     _keep_freed_memory()
     logging.basicConfig(level=logging.WARNING, format="[%(asctime)s] %(message)s", datefmt="%H:%M:%S")
@@ -264,7 +286,7 @@ def actor_main(cfg_text: str, actor_id: int, data_address: str, param_address: s
         curve = ClientKeys.load(keys_dir) if keys_dir else None
         transport = ActorEndpoint(run_id, data_address, param_address, curve=curve,
                                   plain_params=params_via_forwarder)
-        actor = make_actor(cfg, actor_id, transport, run_id, first_episode, n_actors=n_actors)
+        actor = make_actor(cfg, actor_id, transport, run_id, first_episode, n_actors=n_actors, incarnation=incarnation)
         try:
             actor.run(should_stop=(lambda: not _parent_alive(parent_pid)) if parent_pid else (lambda: False))
         except KeyboardInterrupt:  # Ctrl-C reaches the whole process group; the learner checkpoints
@@ -275,15 +297,16 @@ def actor_main(cfg_text: str, actor_id: int, data_address: str, param_address: s
 
 
 def evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id: str, index: int,
-                   keys_dir: str, parent_pid: int, error_path: str = "") -> None:
+                   keys_dir: str, parent_pid: int, error_path: str = "", incarnation: int | None = None) -> None:
     """Entry point of evaluator `index` (0 .. train.evaluators - 1): its id is evaluator_id(index),
-    and it hears only the requests on its own channel (evaluator_channel(index))."""
+    and it hears only the requests on its own channel (evaluator_channel(index)). incarnation: as
+    for actor_main."""
     with _last_error_to(error_path):
-        _evaluator_main(cfg_text, data_address, param_address, run_id, index, keys_dir, parent_pid)
+        _evaluator_main(cfg_text, data_address, param_address, run_id, index, keys_dir, parent_pid, incarnation)
 
 
 def _evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id: str, index: int,
-                    keys_dir: str, parent_pid: int) -> None:
+                    keys_dir: str, parent_pid: int, incarnation: int | None) -> None:
     name_process(process_name(evaluator_id(index)))
     _keep_freed_memory()
     torch.set_num_threads(1)
@@ -296,7 +319,7 @@ def _evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id
     try:
         # no floor (last_epoch 0): the learner sends a restarted evaluator only what it assigns it,
         # which may be an epoch older than others already answered (a re-assigned request)
-        Evaluator(cfg, model, env, transport, run_id, evaluator_id=evaluator_id(index)).run(
+        Evaluator(cfg, model, env, transport, run_id, evaluator_id=evaluator_id(index), incarnation=incarnation).run(
             should_stop=lambda: not _parent_alive(parent_pid))
     except KeyboardInterrupt:
         pass
@@ -344,17 +367,23 @@ class Supervisor:
         self.errors_dir.mkdir(parents=True, exist_ok=True)
         self.error_path(actor_id).unlink(missing_ok=True)
         index = evaluator_index(actor_id)
+        # the process's incarnation, secret (handed over the spawn pipe, not the command line): the
+        # learner credits this id's liveness only to messages that carry it (Learner.process_started),
+        # so a message forged by someone who reads the parameter broadcast cannot keep a hung process alive
+        incarnation = new_incarnation()
         if index is not None:
             # a restarted evaluator gets no floor: the learner re-sends or re-assigns what it held
             args = (self.text, self.endpoint.data_address, self.endpoint.param_address, self.learner.run_id,
                     index, self.keys_dir, os.getpid(), str(self.error_path(actor_id)))
-            proc = self.ctx.Process(target=evaluator_main, args=args, daemon=True,
+            proc = self.ctx.Process(target=evaluator_main, args=args, kwargs={"incarnation": incarnation}, daemon=True,
                                     name="dist_tlc-evaluator" + (f"-{index}" if index else ""))
         else:
             args = (self.text, actor_id, self.endpoint.data_address, self.endpoint.param_address,
                     self.learner.run_id, self.learner.actor_episodes.get(actor_id, 0), self.workers,
                     self.keys_dir, os.getpid(), str(self.error_path(actor_id)))
-            proc = self.ctx.Process(target=actor_main, args=args, name=f"dist_tlc-actor-{actor_id}", daemon=True)
+            proc = self.ctx.Process(target=actor_main, args=args, kwargs={"incarnation": incarnation},
+                                    name=f"dist_tlc-actor-{actor_id}", daemon=True)
+        self.learner.process_started(actor_id, incarnation)
         self.started_wall[actor_id] = time.time() - 1.0
         proc.start()
         self.procs[actor_id] = proc
@@ -447,7 +476,8 @@ def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: Resume | 
     run_id = _run_id(rundir, resume)
     curve = ServerKeys.load(t.keys_dir) if t.keys_dir else None
     param_port = t.param_port or (t.data_port + 1 if t.data_port else 0)
-    endpoint = LearnerEndpoint(run_id, t.host, t.data_port, param_port, curve=curve, allow_insecure=t.insecure)
+    endpoint = LearnerEndpoint(run_id, t.host, t.data_port, param_port, curve=curve, allow_insecure=t.insecure,
+                               limits=message_limits(cfg))
     try:
         learner = _restored_learner(lambda state: make_learner(cfg, endpoint, rundir, run_id, state, echo),
                                     rundir, resume)

@@ -151,22 +151,25 @@ def test_learner_drops_bad_messages_and_keeps_training(tmp_path, scenario):
         nan = {k: v.copy() for k, v in grads.items()}
         next(iter(nan.values())).flat[0] = np.nan
         me = learner.incarnation  # a valid learner token, so each message fails only its own check
+
+        def meta(seq: int, token: str) -> dict:
+            return {"seq": seq, "incarnation": 5, "steps": 8, "learner": token}
         bad = [
             [b"garbage"],
-            encode(Message("gradients", "run-x", 0, 1, meta={"seq": 99, "learner": me}, arrays=grads))[:2],  # truncated
-            encode(Message("gradients", "other-run", 0, 1, meta={"seq": 100, "learner": me}, arrays=grads)),
-            encode(Message("gradients", "run-x", 0, 1, meta={"seq": 101, "learner": me}, arrays=nan)),
-            encode(Message("gradients", "run-x", 0, 1, meta={"seq": 102, "learner": me},
+            encode(Message("gradients", "run-x", 0, 1, meta=meta(99, me), arrays=grads))[:2],  # truncated
+            encode(Message("gradients", "other-run", 0, 1, meta=meta(100, me), arrays=grads)),
+            encode(Message("gradients", "run-x", 0, 1, meta=meta(101, me), arrays=nan)),
+            encode(Message("gradients", "run-x", 0, 1, meta=meta(102, me),
                            arrays={k: np.zeros((2, 2), np.float32) for k in grads})),  # wrong shapes
-            encode(Message("gradients", "run-x", 0, 1, meta={"seq": 103, "learner": "a-dead-one"},
+            encode(Message("gradients", "run-x", 0, 1, meta=meta(103, "a-dead-one"),
                            arrays=grads)),  # computed against another learner incarnation's parameters
         ]
         for frames in bad:
             hub.inject([bytes(f) for f in frames])
         learner.step(timeout_ms=0)
         assert learner.core.updates == 1  # none of them was applied
-        dropped = sum(hub.learner_side().dropped.values()) + sum(learner.dropped.values())
-        assert dropped == len(bad)
+        assert sum(hub.learner_side().dropped.values()) == 4  # garbage, truncated, another run's, NaN
+        assert sum(learner.dropped.values()) == len(bad)  # the transport's drops are the learner's too (metrics, done)
         assert learner.dropped["other_learner"] == 1
         actor.step()
         learner.step(timeout_ms=0)

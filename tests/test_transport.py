@@ -17,11 +17,13 @@ from dist_tlc.transport import (CHANNEL_TOPICS, DTYPES, PROTOCOL_VERSION, ActorE
                                 check_bind_policy, check_finite, decode, encode, generate_keys)
 
 RUN = "run-test"
+WORK = {"seq": 1, "incarnation": 1, "steps": 2}  # what every gradient / transitions message's meta holds
+BEAT = {"seq": 1, "incarnation": 1}
 
 
 def grad_msg(version: int = 7, actor_id: int = 3, **arrays: np.ndarray) -> Message:
     arrays = arrays or {"w": np.arange(6, dtype=np.float32).reshape(2, 3), "b": np.ones(3, np.float32)}
-    return Message("gradients", RUN, actor_id, version, {"loss": 0.5, "steps": [1, 2]}, arrays)
+    return Message("gradients", RUN, actor_id, version, {**WORK, "loss": 0.5}, arrays)
 
 
 def params_msg(version: int) -> Message:
@@ -51,7 +53,7 @@ def nan_grads() -> list:
 
 def inf_transitions() -> list:
     obs = np.zeros((2, 4, 8, 8), np.uint8)
-    return encode(Message("transitions", RUN, 0, 1, {}, {"obs": obs, "reward": np.array([0.0, np.inf])}))
+    return encode(Message("transitions", RUN, 0, 1, WORK, {"obs": obs, "reward": np.array([0.0, np.inf])}))
 
 
 BAD_CASES = {
@@ -92,15 +94,17 @@ def test_round_trip_dtypes_and_shapes():
     arrays.update(scalar=np.array(2.5), empty=np.zeros((0, 3), np.float32),
                   fortran=np.asfortranarray(rng.random((4, 3))), strided=np.arange(20, dtype=np.int64)[::3],
                   big_endian=np.arange(5, dtype=">f4"))
-    msg = Message("transitions", RUN, 2, 11, {"nested": {"a": [1, 2.5, None]}, "s": "x"}, arrays)
+    msg = Message("transitions", RUN, 2, 11, {**WORK, "epsilon": 0.25}, arrays)
     got = decode(encode(msg), run_id=RUN)
     assert_same(got, msg)
     assert got.arrays["scalar"].shape == () and got.arrays["empty"].shape == (0, 3)
     assert got.arrays["big_endian"].dtype == np.dtype("<f4")
+    nested = Message("episode", RUN, 2, 11, {**BEAT, "episode_index": 0, "signals": [{"a": [1, 2.5, None]}], "s": "x"})
+    assert_same(decode(encode(nested), run_id=RUN), nested)
 
 
 def test_round_trip_without_arrays():
-    msg = Message("heartbeat", RUN, 5, 0, {"t": 1.5})
+    msg = Message("heartbeat", RUN, 5, 0, {**BEAT, "steps_total": 15})
     frames = encode(msg)
     assert len(frames) == 1
     assert_same(decode(frames, run_id=RUN), msg)
@@ -253,7 +257,7 @@ def test_actor_drops_bad_params():
             actor.poll_params(timeout_ms=100)
             pub.send_multipart([topic, b"garbage"])
             pub.send_multipart([topic, *encode(Message("params", "other-run", -1, 8, {}, {}))])
-            pub.send_multipart([topic, *encode(Message("heartbeat", RUN, -1, 8, {}, {}))])
+            pub.send_multipart([topic, *encode(Message("heartbeat", RUN, -1, 8, BEAT, {}))])
             pub.send_multipart([topic])  # a topic and nothing else
             time.sleep(0.3)
             pub.send_multipart([topic, *encode(params_msg(5))])
@@ -322,7 +326,7 @@ def test_ipv6_loopback():
         pytest.skip(f"no IPv6 loopback here: {e}")
     with learner, ActorEndpoint(RUN, learner.data_address, learner.param_address) as actor:
         assert learner.data_address.startswith("tcp://[::1]:")
-        actor.send(Message("heartbeat", RUN, 1, 0))
+        actor.send(Message("heartbeat", RUN, 1, 0, BEAT))
         assert learner.recv(timeout_ms=3000) is not None
 
 

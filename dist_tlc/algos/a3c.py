@@ -19,7 +19,7 @@ from torch import nn
 from torch.nn.utils import clip_grad_norm_ as clip_grad_norm
 
 from ..models import ActorCritic, _check_names_shapes, as_batch, assign_grads, grads_to_arrays
-from .core import LOGIT_MASK, Algo, EpisodeStepper, Signals, agent_rows, make_adam, masked, mean_stats
+from .core import LOGIT_MASK, Algo, ArrayLayout, EpisodeStepper, Signals, agent_rows, make_adam, masked, mean_stats
 
 if TYPE_CHECKING:
     from ..config import Config, ModelConfig
@@ -246,9 +246,16 @@ def _network(torso: nn.Module, n_actions: int, model_cfg: "ModelConfig") -> nn.M
     return ActorCritic(torso, n_actions)
 
 
+def gradient_arrays(cfg: "Config", model: nn.Module, signals: Signals) -> tuple[dict[str, ArrayLayout], int]:
+    """A gradient message: one float32 array per parameter, shaped like it (models.grads_to_arrays)."""
+    params = dict(model.named_parameters())
+    return ({name: ("float32", tuple(p.shape), True) for name, p in params.items()},
+            sum(4 * p.numel() for p in params.values()))
+
+
 ALGO = Algo(
     name="a3c", message_kind="gradients", on_policy=True, network=_network,
     make_actor_core=lambda cfg, model, signals, actor_id, n_actors, seed: A3CActorCore(cfg, model, signals, seed),
     make_learner_core=lambda cfg, model, signals, device: A3CLearnerCore(cfg, model, device),
-    message_is_update=True, decisions_per_message=lambda cfg: cfg.a3c.rollout_steps,
+    message_is_update=True, decisions_per_message=lambda cfg: cfg.a3c.rollout_steps, message_arrays=gradient_arrays,
 )

@@ -27,7 +27,7 @@ from ..models import QNetwork
 from ..observations import FrameStack
 from ..replay import PrioritizedReplay
 from .a3c import clip_grad_norm
-from .core import Algo, EpisodeStepper, Signals, agent_rows, make_adam, masked, mean_stats
+from .core import Algo, ArrayLayout, EpisodeStepper, Signals, agent_rows, make_adam, masked, mean_stats
 from .dqn import NStepAccumulator, apex_epsilons, dqn_loss, initial_priorities, td_targets
 
 if TYPE_CHECKING:
@@ -423,10 +423,32 @@ def _network(torso: nn.Module, n_actions: int, model_cfg: "ModelConfig") -> nn.M
     return QNetwork(torso, n_actions, dueling=model_cfg.dueling)
 
 
+def transition_arrays(cfg: "Config", model: nn.Module, signals: Signals) -> tuple[dict[str, ArrayLayout], int]:
+    """A transitions message: the batch layout `ApexActorCore._pack` sends (frame_agents and agents
+    may be absent: one signal), and twice the bytes of its largest batch. Per signal a batch has a
+    frame per decision, one more at an episode's reset and a whole stack re-sent on a rejoin; and a
+    transition per decision, plus the n-step windows an episode end flushes."""
+    a, o, k = cfg.apex, signals.observation, signals.n_agents
+    frame = np.dtype(o.dtype)
+    i64, s = ("int64", (None,), True), o.stack
+    layout = {"frame_serials": i64, "frame_agents": ("int64", (None,), False),
+              "frames": (frame.name, (None, *o.frame_shape), True),
+              "obs_refs": ("int64", (None, s), True), "next_obs_refs": ("int64", (None, s), True),
+              "actions": i64, "returns": ("float32", (None,), True), "discounts": ("float32", (None,), True),
+              "dones": ("bool", (None,), True), "priorities": ("float32", (None,), True),
+              "agents": ("int64", (None,), False)}
+    frames = k * (a.send_every + 1 + s)
+    transitions = k * (a.send_every + a.n_step)
+    per_frame = int(np.prod(o.frame_shape)) * frame.itemsize + 2 * 8  # + its serial and signal
+    per_transition = 2 * s * 8 + 8 + 4 + 4 + 1 + 4 + 8
+    return layout, 2 * (frames * per_frame + transitions * per_transition)
+
+
 ALGO = Algo(
     name="apex", message_kind="transitions", on_policy=False, network=_network,
     make_actor_core=lambda cfg, model, signals, actor_id, n_actors, seed: ApexActorCore(
         cfg, model, signals, actor_id, n_actors, seed),
     make_learner_core=lambda cfg, model, signals, device: ApexLearnerCore(cfg, model, signals, device),
     message_is_update=False, decisions_per_message=lambda cfg: cfg.apex.send_every, learner_memory_bytes=replay_bytes,
+    message_arrays=transition_arrays,
 )

@@ -89,6 +89,9 @@ class Signals:
         return self.action_mask.shape[1]
 
 
+ArrayLayout = tuple[str, tuple["int | None", ...], bool]  # (dtype name, shape with None for any length, required)
+
+
 @dataclass(frozen=True)
 class Algo:
     """One registry entry: what the shells and builders need to know of an algorithm."""
@@ -110,6 +113,10 @@ class Algo:
     decisions_per_message: Callable[["Config"], int]  # at most; what a killed actor loses
     # memory the learner core allocates as it fills (a replay), beyond the network: (cfg, signals) -> bytes
     learner_memory_bytes: Callable[["Config", Signals], int] = lambda cfg, signals: 0
+    # what one message of message_kind may carry (the learner's transport refuses anything else):
+    # (cfg, model, signals) -> ({array name: (dtype name, shape, required)}, bytes of all arrays at
+    # most); a None axis is any length. None: no layout known, only the transport's generic caps
+    message_arrays: Callable[["Config", nn.Module, Signals], tuple[dict[str, ArrayLayout], int]] | None = None
 
 
 def make_adam(params, lr: float) -> torch.optim.Adam:

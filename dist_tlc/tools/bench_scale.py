@@ -616,8 +616,7 @@ def _row(n: int, rate: float, processes: int, depth: int, worst: float, canned: 
     dt = b["t"] - a["t"]
     subscribers = processes if forwarder else n  # the learner PUB's peers: a forwarder per host, or every actor
     lags = probe.lags[a["lags"]:b["lags"]]
-    dropped = _delta(b["dropped"], a["dropped"])
-    dropped.update({f"decode:{k}": v for k, v in _delta(b["decode_dropped"], a["decode_dropped"]).items()})
+    dropped = _delta(b["dropped"], a["dropped"])  # the learner's books hold the transport's (decode) drops too
     window_by_actor = [b["by_actor"][i] - a["by_actor"].get(i, 0) for i in range(n)]
     broadcasts_per_s = (b["broadcasts"] - a["broadcasts"]) / dt
     row = {

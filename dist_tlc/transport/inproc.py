@@ -9,7 +9,7 @@ import collections
 import logging
 from typing import Any
 
-from .messages import FINITE_KINDS, Message, channel_topic, decode_or_drop, encode
+from .messages import FINITE_KINDS, Limits, Message, channel_topic, decode_or_drop, encode
 
 LOG = logging.getLogger("dist_tlc.transport")
 Frames = list[bytes]
@@ -31,7 +31,7 @@ class InProcLearner:
         inbox = self._hub._to_learner
         while inbox:
             msg = decode_or_drop(inbox.popleft(), self._hub.run_id, self.dropped, self._hub.log,
-                                 "learner", self._hub.finite_kinds)
+                                 "learner", self._hub.finite_kinds, self._hub.limits)
             if msg is not None:
                 self.received += 1
                 return msg
@@ -94,8 +94,9 @@ class InProcHub:
     """One learner side and any number of actor sides sharing in-memory queues."""
 
     def __init__(self, run_id: str, log: logging.Logger = LOG,
-                 finite_kinds: frozenset[str] = FINITE_KINDS) -> None:
+                 finite_kinds: frozenset[str] = FINITE_KINDS, limits: Limits | None = None) -> None:
         self.run_id, self.log, self.finite_kinds = run_id, log, finite_kinds
+        self.limits = limits  # what the learner side accepts of each kind (None: messages.DEFAULT_LIMITS)
         self._to_learner: collections.deque[Frames] = collections.deque()
         self._to_actors: dict[int, tuple[str, collections.deque[Frames]]] = {}  # id -> (channel, inbox)
         self._learner = InProcLearner(self)

@@ -16,7 +16,8 @@ import zmq
 from zmq.auth.thread import ThreadAuthenticator
 from zmq.utils.monitor import recv_monitor_message
 
-from .messages import FINITE_KINDS, MAX_ARRAY_BYTES, Message, channel_topic, decode_or_drop, encode
+from .messages import (DEFAULT_LIMITS, FINITE_KINDS, MAX_ARRAY_BYTES, Limits, Message, channel_topic, decode_or_drop,
+                       encode, frame_cap)
 from .security import ClientKeys, ServerKeys
 
 LOG = logging.getLogger("dist_tlc.transport")
@@ -83,14 +84,21 @@ def _set_common(sock: zmq.Socket, ipv6: bool) -> None:
 
 
 class LearnerEndpoint:
-    """Binds PULL (data from actors) and PUB (params to actors)."""
+    """Binds PULL (data from actors) and PUB (params to actors).
+
+    limits: what each kind may carry (messages.learner_limits for a run; default DEFAULT_LIMITS).
+    The PULL's ZeroMQ MAXMSGSIZE is their largest frame (frame_cap), set before the bind: libzmq
+    then refuses a larger frame as its size arrives, before allocating it, and closes that peer's
+    connection. MAXMSGSIZE is per frame, so a whole message's bytes are capped by decode()."""
 
     def __init__(self, run_id: str, host: str = "127.0.0.1", data_port: int = 0, param_port: int = 0,
                  curve: ServerKeys | None = None, allow_insecure: bool = False,
                  log: logging.Logger = LOG, *, advertise_host: str | None = None,
-                 finite_kinds: frozenset[str] = FINITE_KINDS) -> None:
+                 finite_kinds: frozenset[str] = FINITE_KINDS, limits: Limits | None = None) -> None:
         check_bind_policy(host, curve, allow_insecure, log)
         self.run_id, self.log, self.finite_kinds = run_id, log, finite_kinds
+        self.limits = DEFAULT_LIMITS if limits is None else limits
+        self.max_frame_bytes = frame_cap(self.limits) + 4096  # + slack: libzmq counts a frame's bytes exactly
         self.dropped: collections.Counter[str] = collections.Counter()
         self.received = 0
         self._ctx = zmq.Context()  # own context: close() can terminate it without touching others
@@ -105,6 +113,7 @@ class LearnerEndpoint:
                 self._auth.configure_curve(domain="*", location=str(curve.authorized_dir))
             self._pull = self._socket(zmq.PULL, bind_host, curve)
             self._pull.setsockopt(zmq.RCVHWM, DATA_HWM)
+            self._pull.setsockopt(zmq.MAXMSGSIZE, self.max_frame_bytes)  # before the bind: listeners copy options
             self._pub = self._socket(zmq.PUB, bind_host, curve)
             self._pub.setsockopt(zmq.SNDHWM, PARAM_HWM)  # a slow actor misses versions, never stalls us
             # who holds a parameter subscription: one per local actor and evaluator, one per host
@@ -151,7 +160,8 @@ class LearnerEndpoint:
             if not self._pull.poll(left, zmq.POLLIN):
                 return None
             frames = self._pull.recv_multipart(copy=False)  # zero-copy: arrays view zmq's buffers
-            msg = decode_or_drop(frames, self.run_id, self.dropped, self.log, "learner", self.finite_kinds)
+            msg = decode_or_drop(frames, self.run_id, self.dropped, self.log, "learner", self.finite_kinds,
+                                 self.limits)
             if msg is not None:
                 self.received += 1
                 return msg
