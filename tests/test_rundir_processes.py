@@ -134,3 +134,44 @@ def test_sigkill_then_resume_rolls_the_csvs_back_to_the_checkpoint(tmp_path):
     side = read_csv(run / "episodes.rolled_back.csv")
     assert [int(r["episodes"]) for r in side] == list(range(saved["tables"]["episodes"] + 1, before["episodes"] + 1))
     assert read_events(run, ["resume"])[-1]["rolled_back"] == {t: n for t, n in past.items() if n}
+
+
+SLOW_THIRD_CHECKPOINT = """
+import sys, time, torch
+real, n = torch.save, [0]
+def save(obj, f, *a, **k):  # the third checkpoint is half on disk when the SIGKILL comes
+    n[0] += 1
+    if n[0] == 3:
+        f.write(b"\\0" * 65536)
+        f.flush()
+        print("WRITING", flush=True)
+        time.sleep(120)
+    return real(obj, f, *a, **k)
+torch.save = save
+from dist_tlc.commands.train import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_sigkill_during_a_checkpoint_write_loses_no_checkpoint(tmp_path):
+    run = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-c", SLOW_THIRD_CHECKPOINT, "--config", str(SMOKE), "--debug",
+                             "--max-steps", "100000", "--run-dir", str(run), *QUICK, "--set", "train.checkpoint_every=1"],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for(lambda: "WRITING" in proc.stdout.readline(), 120, "the third checkpoint write", proc)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    folder = run / "checkpoints"
+    assert [p.name for p in folder.glob("*.tmp")] == ["ckpt_000000003.pt.tmp"]  # the write it died in
+    assert [load_checkpoint(p)["counters"]["updates"] for p in RunDir(run).checkpoints()] == [1, 2]
+    assert json.loads((folder / "latest.json").read_text())["path"] == "ckpt_000000002.pt"
+    resumed = subprocess.run([*TRAIN, "--resume", str(run), "--debug", "--max-steps", "40"], cwd=ROOT,
+                             capture_output=True, text=True, timeout=180)
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    log = (run / "log.txt").read_text()
+    assert "removed ckpt_000000003.pt.tmp" in log and "resuming from ckpt_000000002.pt" in log
+    assert not list(run.rglob("*.tmp")) and RunDir(run).checkpoints()[-1].name >= "ckpt_000000005.pt"
