@@ -39,6 +39,20 @@ def _no_tmp(folder: Path) -> list[Path]:
     return list(folder.rglob(f"*{atomic.TMP_SUFFIX}"))
 
 
+def _disk_full_after(n: int, monkeypatch) -> None:
+    """torch.save writes the first n checkpoints; each later one finds the disk full part-way."""
+    real, calls = torch.save, []
+
+    def save(obj, f, *a, **k):
+        calls.append(1)
+        if len(calls) > n:
+            f.write(b"\0" * 4096)  # part of it reached the disk
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(obj, f, *a, **k)
+
+    monkeypatch.setattr(torch, "save", save)
+
+
 def test_a_folder_that_holds_a_run_is_refused_and_left_as_it_was(tmp_path, monkeypatch):
     cfg = load_config(SMOKE)
     _, rd, _ = wiring.open_run(cfg, tmp_path / "a", None)
@@ -82,12 +96,7 @@ def test_a_full_disk_leaves_no_tmp_and_the_earlier_checkpoints_intact(tmp_path, 
         rd.save_checkpoint(_state(updates), updates)
     rd.save_best({**_state(20), "best": {"epoch": 1, "metric": "mean_waiting_time", "value": 3.0}})
     before = _files(rd.path / "checkpoints")
-
-    def full(obj, f, *a, **k):
-        f.write(b"\0" * 4096)  # part of it reached the disk before the disk was full
-        raise OSError(errno.ENOSPC, "No space left on device")
-
-    monkeypatch.setattr(torch, "save", full)
+    _disk_full_after(0, monkeypatch)
     with pytest.raises(CheckpointError, match=r"disk full.*ckpt_000000010\.pt, ckpt_000000020\.pt") as e:
         rd.save_checkpoint(_state(30), 30)
     assert "\n" not in str(e.value)
@@ -119,16 +128,7 @@ def test_a_small_json_file_is_replaced_whole_or_not_at_all(tmp_path, monkeypatch
 def test_a_full_disk_stops_the_learner_with_one_failed_event(tmp_path, monkeypatch):
     cfg = load_config(SMOKE, {**QUICK, "train.checkpoint_every": 1, "train.max_steps": 10**6})
     _, rd, _ = wiring.open_run(cfg, tmp_path / "run", None)
-    real, calls = torch.save, []
-
-    def save(obj, f, *a, **k):
-        calls.append(1)
-        if len(calls) > 2:
-            f.write(b"\0" * 100)
-            raise OSError(errno.ENOSPC, "No space left on device")
-        return real(obj, f, *a, **k)
-
-    monkeypatch.setattr(torch, "save", save)
+    _disk_full_after(2, monkeypatch)
     with pytest.raises(CheckpointError, match="disk full"):
         wiring.run_debug(cfg, rd, echo=False)
     monkeypatch.undo()
@@ -281,16 +281,7 @@ def test_a_torn_best_json_does_not_let_a_worse_epoch_replace_best_pt(tmp_path):
 @pytest.mark.sumo
 def test_a_full_disk_is_one_line_and_keeps_the_earlier_checkpoints(tmp_path, monkeypatch, capsys):
     from dist_tlc.commands.train import main
-    real, calls = torch.save, []
-
-    def save(obj, f, *a, **k):  # the third checkpoint finds the disk full, part-way through
-        calls.append(1)
-        if len(calls) > 2:
-            f.write(b"\0" * 4096)
-            raise OSError(errno.ENOSPC, "No space left on device")
-        return real(obj, f, *a, **k)
-
-    monkeypatch.setattr(torch, "save", save)
+    _disk_full_after(2, monkeypatch)
     run = tmp_path / "run"
     code = main(["--config", str(SMOKE), "--debug", "--max-steps", "100000", "--run-dir", str(run),
                  "--set", "a3c.rollout_steps=8", "--set", "train.eval_every_episodes=0",
