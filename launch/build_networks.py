@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import argparse
 import re
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -47,7 +46,7 @@ from typing import Callable, NamedTuple
 
 import _path  # noqa: F401  (launch/_path.py: lets `python launch/...` run from a checkout without installing)
 
-from dist_tlc.scenario.netconvert import netconvert_binary
+from dist_tlc.scenario.netconvert import netconvert_binary, sumo_binary, sumo_tool
 
 ROOT = Path(__file__).resolve().parent.parent
 SPEED = 13.89  # m/s, 50 km/h on every road
@@ -56,24 +55,6 @@ DEPART = {"departLane": "best", "departSpeed": "max"}
 
 
 # ------------------------------------------------------------------------------ SUMO's tools
-def sumo_binary(name: str) -> str:
-    """A SUMO program (netgenerate, duarouter, ...) on PATH, beside this Python (a venv's bin/), or
-    inside the eclipse-sumo wheel: found the way dist_tlc.scenario.netconvert finds netconvert."""
-    found = shutil.which(name) or shutil.which(name, path=str(Path(sys.executable).parent))
-    if found:
-        return found
-    try:
-        import sumo  # the eclipse-sumo wheel ships the binaries
-    except ImportError as e:
-        raise RuntimeError(f"{name} not found: install eclipse-sumo (pip install eclipse-sumo)") from e
-    return str(Path(sumo.SUMO_HOME) / "bin" / name)
-
-
-def random_trips_script() -> Path:
-    import sumo
-    return Path(sumo.SUMO_HOME) / "tools" / "randomTrips.py"
-
-
 def _run(cmd: list[str], cwd: Path) -> None:
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
     if proc.returncode != 0:
@@ -120,7 +101,7 @@ def build_grid(name: str, grid: Grid, out: Path) -> Path:
           "--no-turnarounds", "true", "--output-file", net], cwd=out)
     with tempfile.TemporaryDirectory(prefix="build_networks_") as tmp:
         trips = Path(tmp) / "flows.xml"
-        _run([sys.executable, str(random_trips_script()), "--net-file", str(out / net),
+        _run([sys.executable, str(sumo_tool("randomTrips.py")), "--net-file", str(out / net),
               "--output-trip-file", str(trips), "--seed", str(TRIPS_SEED), "--fringe-factor", "max",
               "--min-distance.fringe", f"{grid.block_m * 1.5:g}",  # no trips back out where they came in
               "--flows", str(grid.flows), "--poisson", "--begin", str(grid.begin), "--end", str(grid.end),

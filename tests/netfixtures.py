@@ -95,3 +95,24 @@ def config(tmp: Path, net: Path, routes: Path, **extra: str) -> Path:
     out = tmp / "net.toml"
     out.write_text(text)
     return out
+
+
+def city_like(tmp: Path, junctions: int = 14, seconds: int = 300, period: float = 0.5, seed: int = 7) -> Path:
+    """An irregular street network with OSM-like geometry (netgenerate --rand: junctions of 3-5 arms
+    at uneven angles and distances, 2 lanes, every junction signalised) and randomTrips.py <trip>
+    demand that SUMO routes at insertion; returns a config (every signal an agent, vector
+    observations) ending at `seconds`."""
+    from dist_tlc.scenario.netconvert import run_sumo, sumo_binary, sumo_tool
+    net = tmp / "city.net.xml"
+    run_sumo([sumo_binary("netgenerate"), "--rand", "--rand.iterations", str(junctions), "--rand.bidi-probability", "1",
+              "--rand.min-distance", "100", "--rand.max-distance", "250", "--rand.min-angle", "40", "-L", "2",
+              "--default-junction-type", "traffic_light", "--seed", str(seed), "--no-turnarounds", "true",
+              "-o", str(net)])
+    run_sumo([str(sumo_tool("randomTrips.py")), "-n", str(net), "-o", str(tmp / "city.trips.xml"), "-b", "0",
+              "-e", str(seconds), "-p", str(period), "--fringe-factor", "10", "--seed", "1", "--validate"])
+    (tmp / "city.sumocfg").write_text('<configuration><input><net-file value="city.net.xml"/>'
+                                      '<route-files value="city.trips.xml"/></input></configuration>\n')
+    cfg = tmp / "city.toml"
+    cfg.write_text(f'[scenario]\nkind = "files"\nsumocfg = "city.sumocfg"\ntls_ids = "all"\nend = {seconds}\n\n'
+                   '[env]\nobservation = "vector"\n')
+    return cfg

@@ -144,12 +144,17 @@ def test_max_red_serves_a_waiting_green_and_max_green_ends_a_long_one(tmp_path, 
         _, info = env.reset(seed=3)
         seen = record_states(monkeypatch, env)
         forced = max_red_cases = max_green_cases = 0
+        waited = np.zeros((len(env.signals), env.n_actions))  # seconds each green has been waited for, unshown
+        longest = np.zeros_like(waited)
         for _ in range(60):  # always ask for green 0 everywhere
             before = [(s.phase.green, s.phase.green_elapsed, list(s.phase.unserved), s.phase.can_switch())
                       for s in env.signals]
             demand = info["demand"]
             *_, info = env.step(np.zeros(4, np.int64))
             forced += int(info["forced"].sum())
+            shown = np.arange(env.n_actions)[None, :] == info["green"][:, None]
+            waited = np.where(demand & ~shown, waited + 5, 0)
+            longest = np.maximum(longest, waited)
             for k, (green, held, unserved, free) in enumerate(before):
                 if not free:
                     continue
@@ -166,12 +171,11 @@ def test_max_red_serves_a_waiting_green_and_max_green_ends_a_long_one(tmp_path, 
         for k, s in enumerate(env.signals):
             r = runs([row[k] for row in seen], s.greens)
             assert any(state == s.greens[1] for state, _ in r), f"{s.tls_id}: green 1 was never served"
-            # a waiting green is shown again within the bound of PhaseMachine's docstring: max_red, a
-            # decision, and a service (yellow + min green, in whole decisions) for each other green
+            # a green waited for at every decision is shown again within the bound of PhaseMachine's
+            # docstring: max_red, a decision, and a service (yellow + min green, in whole decisions)
+            # for each other green (a green nobody waits for may stay dark: max_red does not apply)
             bound = 20 + 5 + (s.n_greens - 1) * 5 * int(np.ceil((5 + 3) / 5)) + 3
-            for g in s.greens:
-                gaps = np.diff([t for t, row in enumerate(seen) if row[k] == g]) - 1
-                assert (gaps <= bound).all(), (s.tls_id, g, gaps.max(), bound)
+            assert (longest[k, : s.n_greens] <= bound).all(), (s.tls_id, longest[k], bound)
     # without the limits, asking for green 0 keeps green 0
     cfg = mixed_grid(tmp_path, 0.3)
     with make_network_env(cfg) as env:

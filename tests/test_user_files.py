@@ -153,8 +153,6 @@ def test_the_files_teleport_time_wins_unless_env_time_to_teleport_is_set(tmp_pat
 
 
 @pytest.mark.sumo
-@pytest.mark.xfail(strict=True, reason="NetworkEnv._sumo_args passes env.time_to_teleport itself; it must take "
-                                       "--time-to-teleport from scenario.loader.teleport_time (docs/design.md)")
 def test_sumo_gets_the_files_teleport_time(tmp_path):
     from dist_tlc.env import make_network_env
     from dist_tlc.env import network_env

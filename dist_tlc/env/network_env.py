@@ -38,6 +38,7 @@ from ..camera import Camera, RoadGeometry, stop_bars_for_lanes, vehicle_corners
 from ..config import Config, EnvConfig
 from ..observations import Observation, SignalView, make_observation, observation_class
 from ..scenario import Scenario, load_scenario, network_layout
+from ..scenario.loader import teleport_time
 from .errors import SimulationError
 from .phases import PhaseMachine, green_phases, yellow_between
 from .rewards import StepMeasures, reward
@@ -56,6 +57,7 @@ _VEH_END = [tc.VAR_TIMELOSS, tc.VAR_DEPART_DELAY]
 _HALT = tc.LAST_STEP_VEHICLE_HALTING_NUMBER  # read every second, per edge where it can be (see _units)
 _HALTING_SPEED = 0.1  # m/s: SUMO's halting threshold (SUMO_const_haltingSpeed), for halting from vehicles
 _ACTUATED_ID = "dist_tlc_actuated"
+_SUMO_DEFAULT_RNGS = 64  # SUMO's --thread-rngs default
 _MAX_VEHICLE_M = 30.0  # vehicles whose front is this far outside a frame cannot reach into it
 _owner: "NetworkEnv | None" = None  # libsumo holds one simulation per process
 _started = False
@@ -78,7 +80,7 @@ def use_traci(binary: str = "sumo-gui") -> None:
     if _started:
         raise RuntimeError("use_traci() must come before the first simulation of the process")
     import traci
-    from ..tools.bench_util import sumo_binary
+    from ..scenario.netconvert import sumo_binary
     libsumo = traci  # noqa: F811 - the env's one handle on SUMO, rebound deliberately
     path = sumo_binary(binary)
     if binary.startswith("sumo-gui"):
@@ -178,15 +180,22 @@ class NetworkEnv:
                 "--duration-log.disable", "true",
                 "--log", str(self.workdir / "sumo.log" if self.sumo_log_dir is None else
                              self.sumo_log_dir / ("network.log" if network_load else f"seed{seed}.log")),
-                "--time-to-teleport", str(self.cfg.time_to_teleport),
+                "--time-to-teleport", teleport_time(self.scenario, self.cfg),
                 "--waiting-time-memory", "1000000",  # waiting time accumulates over the whole trip
                 # SUMO's per-trip statistics, read at the episode's end; cheaper than a tripinfo device
                 # (--tripinfo-output), which costs ~25% of a step here; SUMO prints them at each load
                 "--duration-log.statistics", "true",
                 "--begin", f"{self.begin:g}", "--step-length", "1"]
-        if self.program == "actuated":
-            args += ["--additional-files", str(self._actuated_file())]
-        return args + self.scenario.extra_args
+        if getattr(self, "_n_rngs", 0) > _SUMO_DEFAULT_RNGS:
+            args += ["--thread-rngs", str(self._n_rngs)]  # one random stream per lane: see _read_static
+        extra = list(self.scenario.extra_args)
+        if self.program == "actuated":  # SUMO refuses an option given twice: one list of additional files
+            if "--additional-files" in extra:
+                i = extra.index("--additional-files") + 1
+                extra[i] = f"{extra[i]},{self._actuated_file()}"
+            else:
+                extra += ["--additional-files", str(self._actuated_file())]
+        return args + extra
 
     def _files(self) -> str:
         """The scenario's files, as an error message names them."""
@@ -211,6 +220,14 @@ class NetworkEnv:
         self.agents: list[str] = list(self.scenario.tls_ids)
         self._lane_shapes = shapes = {lane: np.array(libsumo.lane.getShape(lane), np.float64)
                                       for lane in libsumo.lane.getIDList()}
+        # Same seed, same episode. A vehicle draws its randomness (driver imperfection, lane-change
+        # and insertion choices) from its lane's generator, lane i using generator i mod --thread-rngs
+        # (64 by default). Lanes that share a generator interleave their draws in the order SUMO
+        # visits its active lanes, and that order follows where the lanes sit in memory: on a network
+        # of more than 64 lanes (internal lanes count) an episode then depends on the process's memory
+        # layout (address randomisation, PYTHONHASHSEED, what ran before). One generator per lane
+        # makes each lane's stream its own (docs/design.md, "Same seed, same result").
+        self._n_rngs = len(shapes)
         self._lane_widths = {lane: libsumo.lane.getWidth(lane) for lane in shapes}
         self._edge_lanes: dict[str, list[str]] = {}  # normal edges only: internal ones start with ':'
         for lane in shapes:

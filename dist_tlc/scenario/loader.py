@@ -208,7 +208,7 @@ class _SumoConfig:
 def sumo_options() -> tuple[dict[str, str], dict[str, tuple[str, str]]]:
     """SUMO's own option table (`sumo --save-template`): ({name or synonym: name}, {name: (section,
     type)}); empty when the sumo program cannot be run (then every option is passed as written)."""
-    from ..tools.bench_util import sumo_binary
+    from .netconvert import sumo_binary
     with tempfile.TemporaryDirectory(prefix="dist_tlc_sumo_options_") as tmp:
         out = Path(tmp) / "template.xml"
         try:

@@ -1,4 +1,5 @@
-"""SUMO's netconvert, found and run one way for every network this project builds."""
+"""SUMO's programs and tools (netconvert, netgenerate, duarouter, sumo, randomTrips.py ...), found
+and run one way for every network this project builds and every process it starts."""
 from __future__ import annotations
 
 import shutil
@@ -7,21 +8,45 @@ import sys
 from pathlib import Path
 
 
-def netconvert_binary() -> str:
-    """netconvert on PATH, beside this Python (a venv's bin/), or inside the eclipse-sumo wheel."""
-    found = shutil.which("netconvert") or shutil.which("netconvert", path=str(Path(sys.executable).parent))
+def sumo_binary(name: str) -> str:
+    """A SUMO program on PATH, beside this Python (a venv's bin/), or inside the eclipse-sumo wheel."""
+    found = shutil.which(name) or shutil.which(name, path=str(Path(sys.executable).parent))
     if found:
         return found
     try:
         import sumo  # the eclipse-sumo wheel ships the binaries
     except ImportError as e:
-        raise RuntimeError("netconvert not found: install eclipse-sumo (pip install eclipse-sumo)") from e
-    return str(Path(sumo.SUMO_HOME) / "bin" / "netconvert")
+        raise RuntimeError(f"{name} not found: install eclipse-sumo (pip install eclipse-sumo)") from e
+    return str(Path(sumo.SUMO_HOME) / "bin" / name)
+
+
+def sumo_tool(script: str) -> Path:
+    """One of the Python scripts under SUMO_HOME/tools (e.g. "randomTrips.py")."""
+    try:
+        import sumo
+    except ImportError as e:
+        raise RuntimeError(f"{script} not found: install eclipse-sumo (pip install eclipse-sumo)") from e
+    path = Path(sumo.SUMO_HOME) / "tools" / script
+    if not path.exists():
+        raise RuntimeError(f"{script} not found under {path.parent}")
+    return path
+
+
+def netconvert_binary() -> str:
+    return sumo_binary("netconvert")
+
+
+def run_sumo(cmd: list[str], cwd: Path | None = None) -> None:
+    """Run a SUMO program or tool (cmd[0] a path; a .py runs with this Python); a failure is one
+    RuntimeError holding its output."""
+    if cmd[0].endswith(".py"):
+        cmd = [sys.executable, *cmd]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
+    if proc.returncode != 0:
+        name = Path(cmd[1] if cmd[0] == sys.executable else cmd[0]).name
+        raise RuntimeError(f"{name} failed ({' '.join(map(str, cmd))}):\n{proc.stderr}{proc.stdout}")
 
 
 def run_netconvert(args: list[str]) -> None:
     """Run netconvert with these arguments; a failure is one RuntimeError holding its stderr."""
-    cmd = [netconvert_binary(), *args]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise RuntimeError(f"netconvert failed ({' '.join(cmd)}):\n{proc.stderr}")
+    run_sumo([netconvert_binary(), *args])

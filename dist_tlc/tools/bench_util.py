@@ -11,6 +11,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ..scenario.netconvert import sumo_binary
 from ..host import PACKAGE_ROOT, git_commit, load_average, meminfo_bytes, proc_status_bytes
 
 
@@ -176,18 +177,6 @@ def steady_window(rows: list[dict[str, str]], warmup_s: float) -> dict[str, floa
 
 
 # ----------------------------------------------------------------- generated grids (bench.py grid)
-def sumo_binary(name: str) -> str:
-    """A SUMO tool binary (netgenerate, duarouter, ...): beside this Python, or in the eclipse-sumo wheel."""
-    import shutil
-    import sys
-    from pathlib import Path
-    found = shutil.which(name) or shutil.which(name, path=str(Path(sys.executable).parent))
-    if found:
-        return found
-    import sumo  # the eclipse-sumo wheel
-    return str(Path(sumo.SUMO_HOME) / "bin" / name)
-
-
 def build_grid(out_dir: Any, side: int, lanes: int = 2, entry_rate: float = 0.08, seconds: int = 3600,
                seed: int = 0) -> tuple[Any, Any]:
     """A side x side grid of signals (netgenerate, 200 m blocks, 200 m fringe roads, `lanes` lanes, its
