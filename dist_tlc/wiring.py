@@ -495,19 +495,20 @@ def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: Resume | 
     learner.supervisor = sup  # type: ignore[attr-defined]
     peers = 0
     try:
-        with _stop_on_signals(learner), learner.finishing():
-            while learner.step(timeout_ms=20):
-                if learner.stop_requested:  # a signal during the step: no restarts now, the run is ending
-                    break
-                sup.check()
-                now_peers = endpoint.param_peers()
-                if now_peers != peers:  # what one broadcast costs: a send per peer
-                    peers = now_peers
-                    rundir.event("param_peers", n=peers, time_s=round(learner.elapsed, 2))
-                if sup.failure:
-                    learner.fail(sup.failure)
-                    break
-        sup.stop()
+        with _stop_on_signals(learner):  # also while the children exit: a second signal stops at once
+            with learner.finishing():
+                while learner.step(timeout_ms=20):
+                    if learner.stop_requested:  # a signal during the step: no restarts now, the run is ending
+                        break
+                    sup.check()
+                    now_peers = endpoint.param_peers()
+                    if now_peers != peers:  # what one broadcast costs: a send per peer
+                        peers = now_peers
+                        rundir.event("param_peers", n=peers, time_s=round(learner.elapsed, 2))
+                    if sup.failure:
+                        learner.fail(sup.failure)
+                        break
+            sup.stop()
     finally:
         # every child, not only sup.procs: a Ctrl-C can land while the supervisor is starting a
         # replacement, before it is recorded; a survivor would keep the launcher's stdout open
