@@ -20,15 +20,16 @@ def atomic_write(path: str | os.PathLike, data: bytes | str | Callable[[IO[bytes
                  exclusive: bool = False) -> Path:
     """Write `data` (bytes, text, or a function writing to a binary file) to `path`.
 
-    The temporary file `<path>.tmp` beside it is created with os.open(O_CREAT | O_EXCL, `mode`),
+    The temporary file `<path>.<pid>.tmp` beside it (one per process: two writers never share
+    one) is created with os.open(O_CREAT | O_EXCL, `mode`),
     so it has its final permissions from the first byte (0o600 for a secret; the umask applies),
     written, fsynced, then renamed over `path`, and the folder fsynced so the rename survives a
     crash. exclusive: `path` must not exist (FileExistsError if it does, even when another
     process creates it meanwhile: the final name is made with link(), which never replaces).
     On any error the temporary file is removed and the error raised."""
     path = Path(path)
-    tmp = path.with_name(path.name + TMP_SUFFIX)
-    tmp.unlink(missing_ok=True)  # left by a writer that was killed: never written through, never trusted
+    tmp = path.with_name(f"{path.name}.{os.getpid()}{TMP_SUFFIX}")
+    tmp.unlink(missing_ok=True)  # left by a killed process of the same pid: never written through, never trusted
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0), mode)
     try:
         with os.fdopen(fd, "wb") as f:

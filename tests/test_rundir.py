@@ -212,13 +212,13 @@ def test_a_checkpoint_that_does_not_restore_falls_back_to_the_previous_one(tmp_p
     rd.save_checkpoint(state, 99)
     newest = rd.checkpoints()[-1]
     newest.write_bytes(newest.read_bytes()[:200])
-    (rd.path / "checkpoints" / "ckpt_000000100.pt.tmp").write_bytes(b"half a checkpoint")
+    (rd.path / "checkpoints" / "ckpt_000000100.pt.4242.tmp").write_bytes(b"half a checkpoint")
     steps = state["counters"]["steps"]
     cfg2, rd2, resume = wiring.open_run(load_config(SMOKE, {**QUICK, "train.max_steps": steps + 16}), None, rd.path)
     resumed = wiring.run_debug(cfg2, rd2, resume, echo=False)
     log = (rd.path / "log.txt").read_text()
     assert "ckpt_000000099.pt is unreadable" in log and "ckpt_000000098.pt does not restore (RuntimeError" in log
-    assert f"resuming from {good.name}" in log and "ckpt_000000100.pt.tmp" in log
+    assert f"resuming from {good.name}" in log and "removed ckpt_000000100.pt.4242.tmp" in log
     assert read_events(rd.path, ["resume"])[-1]["checkpoint"] == good.name
     assert resumed.steps >= steps + 16 and resumed.core.updates > state["counters"]["updates"]
     assert not _no_tmp(rd.path)

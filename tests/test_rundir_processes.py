@@ -166,12 +166,12 @@ def test_sigkill_during_a_checkpoint_write_loses_no_checkpoint(tmp_path):
         if proc.poll() is None:
             proc.kill()
     folder = run / "checkpoints"
-    assert [p.name for p in folder.glob("*.tmp")] == ["ckpt_000000003.pt.tmp"]  # the write it died in
+    assert [p.name for p in folder.glob("*.tmp")] == [f"ckpt_000000003.pt.{proc.pid}.tmp"]  # the write it died in
     assert [load_checkpoint(p)["counters"]["updates"] for p in RunDir(run).checkpoints()] == [1, 2]
     assert json.loads((folder / "latest.json").read_text())["path"] == "ckpt_000000002.pt"
     resumed = subprocess.run([*TRAIN, "--resume", str(run), "--debug", "--max-steps", "40"], cwd=ROOT,
                              capture_output=True, text=True, timeout=180)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     log = (run / "log.txt").read_text()
-    assert "removed ckpt_000000003.pt.tmp" in log and "resuming from ckpt_000000002.pt" in log
+    assert f"removed ckpt_000000003.pt.{proc.pid}.tmp" in log and "resuming from ckpt_000000002.pt" in log
     assert not list(run.rglob("*.tmp")) and RunDir(run).checkpoints()[-1].name >= "ckpt_000000005.pt"
