@@ -19,7 +19,8 @@ Every event has "event" (its kind), "wall" (Unix time) and, where the learner kn
     checkpoint  updates, steps, file, [emergency]  (emergency: the error it was written after)
     param_peers n       (peers holding the parameter broadcast now: local actors, the evaluator, one per forwarder host)
     done        why ("budget" | "signal" | "interrupted" | "failed" | "stopped"), [signal: "SIGTERM" | "SIGINT"],
-                steps, episodes, updates, seconds, dropped {reason: n}, seq_gaps,
+                steps, episodes, updates, seconds, dropped {reason: n} (what the transport refused and
+                what the learner did), seq_gaps,
                 eval_unanswered (requested epochs still being evaluated, or waiting, at the end)
 
 Process names are the Linux names the processes give themselves (ps, top), here in one place.

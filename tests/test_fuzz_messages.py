@@ -313,16 +313,20 @@ def with_raw_seq(frames: list[bytes], seq_text: str) -> list[bytes]:
 
 
 # ----------------------------------------------------------------- the run
+def run_overrides(algo: str) -> dict[str, Any]:
+    """The run: the smoke junction's vector observation (small messages), epochs of one episode
+    (so evaluation answers are awaited), a step budget no valid message comes near."""
+    return {"train.algo": algo, "env.observation": "vector", "a3c.rollout_steps": STEPS, "apex.send_every": STEPS,
+            "apex.min_replay": 2 * STEPS, "apex.batch_size": 4, "apex.capacity": 1000,
+            "apex.max_replay_ratio": 1.0,  # an update per 4 transitions received, not one per step
+            "train.eval_every_episodes": 1, "train.max_steps": MAX_STEPS, "train.log_every_seconds": 600.0,
+            "train.tensorboard": False, "train.checkpoint_every": 10**6}
+
+
 @pytest.fixture(params=["a3c", "apex"])
 def run(request, tmp_path):
     algo = request.param
-    cfg = load_config(SMOKE, {"train.algo": algo, "env.observation": "vector", "a3c.rollout_steps": STEPS,
-                              "apex.send_every": STEPS,
-                              "apex.min_replay": 2 * STEPS, "apex.batch_size": 4, "apex.capacity": 1000,
-                              "apex.max_replay_ratio": 1.0,  # an update per 4 transitions received, not per step
-                              "train.eval_every_episodes": 1, "train.max_steps": MAX_STEPS,
-                              "train.log_every_seconds": 600.0, "train.tensorboard": False,
-                              "train.checkpoint_every": 10**6})
+    cfg = load_config(SMOKE, run_overrides(algo))
     endpoint = LearnerEndpoint(RUN, limits=message_limits(cfg))
     learner = make_learner(cfg, endpoint, RunDir(tmp_path / "run"), RUN, echo=False)
     learner.process_started(ACTOR, ACTOR_INC)  # as the supervisor does for the processes it starts

@@ -309,7 +309,8 @@ def learner_limits(kind: str, arrays: Mapping[str, ArraySpec], array_bytes: int,
                    eval_episodes: int) -> dict[str, KindLimit]:
     """Caps for a learner whose actors send `kind` with exactly these `arrays` (at most
     `array_bytes` together), for `n_signals` signals and `eval_episodes` rows per evaluation:
-    headers sized by what the kind holds (~200 bytes per signal measured; 2 KiB allowed), and
+    headers sized by what the kind holds (an episode report: ~700 bytes plus ~150 per signal,
+    measured on the smoke junction and the 2x2 grid; 16 KiB plus 2 KiB a signal allowed), and
     parameters refused whole (a learner takes none)."""
     per_signal = 2 * KIB
     episode = 16 * KIB + per_signal * n_signals
