@@ -179,6 +179,39 @@ class ApexConfig:
 
 
 @dataclass
+class WarmStartConfig:
+    teacher: str = doc("start from a baseline: before learning, the shared policy imitates this controller's "
+                       "decisions (behaviour cloning; for Ape-X a DQfD-style large-margin loss) and its value "
+                       "head learns the teacher's returns. '' (off), a controller spec (max-pressure, actuated, "
+                       "fixed-time, ...), or 'best': each of max-pressure and actuated runs one episode and the "
+                       "one with the lower network delay teaches (docs/design.md, 'Warm start')", "")
+    episodes: int = doc("teacher episodes recorded as demonstrations (on seeds of their own, below train.eval_seed); "
+                        "with teacher 'best' the candidates' episodes count", 2)
+    updates: int = doc("supervised minibatch updates on the demonstrations before the first parameters go out", 1500)
+    batch_size: int = doc("demonstration samples (signal-decisions) per update", 64)
+    lr: float = doc("Adam learning rate of the warm start (the algorithm's own optimizer starts fresh after it)", 5e-4)
+    value_weight: float = doc("weight of the value loss: the critic (A3C) or Q(s, teacher's action) (Ape-X) "
+                              "regressed on the teacher's discounted return", 0.5)
+    margin: float = doc("Ape-X: the large margin l of DQfD's loss max_a[Q(s,a) + l*(a != a_E)] - Q(s,a_E)", 0.8)
+    holdout: float = doc("share of the demonstration decisions (the last ones of each episode) kept out of training "
+                         "to measure the agreement with the teacher", 0.1)
+
+    def validate(self) -> None:
+        if self.teacher and self.teacher != "best":
+            prefix = self.teacher.partition(":")[0]
+            if prefix == "checkpoint" or prefix == "random":
+                raise ConfigError(f"warm_start.teacher = {self.teacher!r}: a teacher is a baseline controller "
+                                  "(max-pressure, actuated, fixed-time, network-program) or 'best'")
+        _range("warm_start.episodes", self.episodes, 1, 1000)
+        _range("warm_start.updates", self.updates, 0, 10**7)
+        _positive("warm_start.batch_size", self.batch_size)
+        _positive("warm_start.lr", self.lr)
+        _range("warm_start.value_weight", self.value_weight, 0.0, 100.0)
+        _range("warm_start.margin", self.margin, 0.0, 100.0)
+        _range("warm_start.holdout", self.holdout, 0.0, 0.5)
+
+
+@dataclass
 class TrainConfig:
     algo: str = doc("'a3c' or 'apex'", "a3c")
     workers: int = doc("number of actor processes (each owns one libsumo simulation)", 2)
@@ -289,6 +322,7 @@ class Config:
     a3c: A3CConfig = field(default_factory=A3CConfig)
     apex: ApexConfig = field(default_factory=ApexConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
+    warm_start: WarmStartConfig = field(default_factory=WarmStartConfig)
     transport: TransportConfig = field(default_factory=TransportConfig)
     source: str = field(default="", metadata={"doc": "file the config was read from (not a TOML key)"})
 

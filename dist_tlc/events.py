@@ -6,6 +6,8 @@ Every event has "event" (its kind), "wall" (Unix time) and, where the learner kn
 
     start       run_id, algo, mode ("debug" | "distributed"), workers, code, [address]
     resume      checkpoint, steps, updates, rolled_back {table: rows moved to <table>.rolled_back.csv}
+    warm_start  teacher, episodes, seeds, teacher_mean_delay, agreement_held_out, agreement_train, samples,
+                held_out_samples, imitation_loss, value_loss, seconds   (warm_start.teacher: before the first parameters)
     restart     process, actor_id, why, exit_code, restarts_in_window   (a dead or silent process)
     gave_up     process, actor_id, why, exit_code, restarts_in_window   (left down)
     failed      why, [process, last_error]                               (the run cannot make progress)

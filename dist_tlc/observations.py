@@ -55,6 +55,11 @@ class SignalView:
     green: int  # index of the green shown (or being switched to), in program order
     n_actions: int
     render: Callable[[], np.ndarray]  # the camera frame of the junction now (uint8, S x S)
+    # what max-pressure reads: per green of the signal, vehicles in minus out over the movements it
+    # serves (NetworkEnv.action_pressures' row, unpadded); None where the env does not provide it
+    pressures: np.ndarray | None = None
+    elapsed: float = 0.0  # seconds the current green has been shown (under SUMO's programs: since it last changed, in decisions)
+    can_switch: bool = True  # min green is over and no yellow is running: a request would be served
 
 
 class Observation:
@@ -175,4 +180,29 @@ class QueueVectorObservation(Observation):
         out = np.zeros(self.n_lanes + self.n_actions, np.float32)
         out[: len(view.halting)] = view.halting
         out[self.n_lanes + view.green] = 1.0
+        return out
+
+
+@register_observation("traffic")
+class TrafficVectorObservation(Observation):
+    """What the classical controllers read, as one vector per signal: halting vehicles and all vehicles
+    per incoming lane (/20), each green's pressure (vehicles in - out over its movements, /20: what
+    max-pressure maximises), the one-hot current green, the seconds it has been shown (/60, capped
+    at 2) and whether a switch would be served now (min green over, no yellow). Padded like the
+    vector to the network's most lanes and greens. A policy that sees this can imitate max-pressure
+    exactly (warm_start), and can count what a 100 m camera cannot see on long approaches."""
+
+    def frame_shape_for(self) -> tuple[int, ...]:
+        return (2 * self.n_lanes + 2 * self.n_actions + 2,)
+
+    def frame(self, view: SignalView) -> np.ndarray:
+        L, A = self.n_lanes, self.n_actions
+        out = np.zeros(2 * L + 2 * A + 2, np.float32)
+        out[: len(view.halting)] = view.halting / 20.0
+        out[L: L + len(view.counts)] = view.counts / 20.0
+        if view.pressures is not None:
+            out[2 * L: 2 * L + len(view.pressures)] = view.pressures / 20.0
+        out[2 * L + A + view.green] = 1.0
+        out[-2] = min(view.elapsed / 60.0, 2.0)
+        out[-1] = float(view.can_switch)
         return out

@@ -182,6 +182,24 @@ def _seed_everything(seed: int) -> None:
 
 
 # ----------------------------------------------------------------- debug: one process
+def _warm_start(cfg: Config, learner: Learner, rundir: RunDir, resume: Resume | None, workers: int,
+                echo: bool) -> None:
+    """warm_start.teacher on a fresh run: record the teacher (in `workers` processes; 0: in this one,
+    before any other simulation of the process) and train the learner's network on it before its
+    first parameters go out (dist_tlc/warmstart.py). A resumed run continues from its checkpoint."""
+    if not cfg.warm_start.teacher or resume is not None:
+        return
+    from . import warmstart
+    say = lambda line: rundir.log(line, echo=echo)  # noqa: E731
+    record = (warmstart.record_in_this_process(cfg, say) if workers == 0
+              else warmstart.record_in_processes(cfg, workers, say))
+    observation, mask = network_spec(cfg)
+    say(f"warm start: teacher {cfg.warm_start.teacher!r}, {cfg.warm_start.episodes} episode(s), "
+        f"{cfg.warm_start.updates} updates (before the first parameters go out; counts in the run's time)")
+    figures = warmstart.warm_start(cfg, learner.core, cfg.train.algo, observation, mask, record, say)
+    rundir.event("warm_start", time_s=round(learner.elapsed, 2), **figures)
+
+
 def run_debug(cfg: Config, rundir: RunDir, resume: Resume | dict[str, Any] | None = None,
               echo: bool = True) -> Learner:
     """Learner, one actor and the evaluator on one loop; deterministic for a seed."""
@@ -192,6 +210,7 @@ def run_debug(cfg: Config, rundir: RunDir, resume: Resume | dict[str, Any] | Non
     hub = InProcHub(run_id, limits=message_limits(cfg))
     learner = _restored_learner(  # one evaluator, in-process
         lambda state: make_learner(cfg, hub.learner_side(), rundir, run_id, state, echo, evaluators=1), rundir, resume)
+    _warm_start(cfg, learner, rundir, resume, 0, echo)  # before the actor's simulation: one per process
     actor = make_actor(cfg, 0, hub.actor_side(0), run_id, learner.actor_episodes.get(0, 0), n_actors=1)
     evaluator = None
     if cfg.train.eval_every_episodes:
@@ -483,6 +502,11 @@ def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: Resume | 
                                     rundir, resume)
     except BaseException:
         endpoint.close()  # no learner to run: free the ports and the auth thread
+        raise
+    try:
+        _warm_start(cfg, learner, rundir, resume, workers, echo)
+    except BaseException:
+        endpoint.close()
         raise
     sup = Supervisor(cfg, learner, endpoint, workers, t.keys_dir)
     rundir.log(f"run {run_id}: {cfg.train.algo}, {workers} actor processes; learner at {endpoint.data_address} "

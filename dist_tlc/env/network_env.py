@@ -434,6 +434,7 @@ class NetworkEnv:
             raise SimulationError(f"SUMO failed at the start of an episode (seed {seed}) of {self._files()}: "
                                   f"{e or type(e).__name__}") from e
         self._green_idx = np.zeros(K, np.int64)
+        self._shown_for = np.zeros(K)  # under SUMO's programs: seconds since the green shown last changed
         self._read_shown_states()
         self._halting = np.zeros(len(self.lanes))
         self._counts = np.zeros(len(self.lanes))
@@ -508,6 +509,7 @@ class NetworkEnv:
         if self.program != "agent":  # SUMO switched on its own: count changes of the green shown
             before = self._green_idx.copy()
             switched = self._current_greens() != before
+            self._shown_for = np.where(switched, 0.0, self._shown_for + self.cfg.delta_t)
         greens = self._current_greens()
         self._ep["reward_sum"] += r
         self._ep["decisions"] += 1
@@ -693,7 +695,12 @@ class NetworkEnv:
     def _view(self, k: int, green: int) -> SignalView:
         """Agent k's measurements at this decision, as observations read them."""
         idx = self._in_idx[k]
-        return SignalView(self._halting[idx], self._counts[idx], int(green), self.n_actions, lambda: self._frame(k))
+        s = self.signals[k]
+        agent = self.program == "agent"
+        return SignalView(self._halting[idx], self._counts[idx], int(green), self.n_actions, lambda: self._frame(k),
+                          pressures=self._pressure[k] @ self._counts,
+                          elapsed=float(s.phase.green_elapsed) if agent else float(self._shown_for[k]),
+                          can_switch=bool(s.phase.can_switch()) if agent else self._shown_for[k] >= self.cfg.min_green)
 
     def _info(self, switched: np.ndarray, wait_added: np.ndarray, forced: np.ndarray) -> dict[str, Any]:
         return {"sim_time": libsumo.simulation.getTime(), "queue": (self._in_matrix @ self._halting).astype(np.int64),

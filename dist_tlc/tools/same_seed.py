@@ -26,9 +26,11 @@ from typing import Any
 _kept: list[int] = []
 
 
-def shuffle_heap(rng: random.Random) -> None:
+def shuffle_heap(rng: random.Random | None) -> None:
     """Allocate a random number of blocks of random sizes and free every third: later allocations
     (SUMO's lanes and vehicles among them) land at other addresses, in another relative order."""
+    if rng is None:  # --no-shuffle: the process as it comes
+        return
     libc = ctypes.CDLL(None)
     libc.malloc.restype = ctypes.c_void_p
     libc.malloc.argtypes = [ctypes.c_size_t]
@@ -48,7 +50,7 @@ def episodes_in_this_process(config: str, controller_name: str, heap_seed: int, 
 
     controllers = {"fixed-time": FixedTime, "max-pressure": MaxPressure, "actuated": Actuated,
                    "network-program": NetworkProgram}
-    rng = random.Random(heap_seed)
+    rng = random.Random(heap_seed) if heap_seed >= 0 else None
     shuffle_heap(rng)
     cfg = load_config(config, parse_overrides(overrides) if overrides else None)
     controller = controllers[controller_name]()
@@ -82,16 +84,17 @@ def fresh_process(config: str, controller: str, heap_seed: int, seeds: list[int]
 
 
 def check(config: str, controller: str, processes: int, episodes: int, first_seed: int, draw_seed: int = 0,
-          overrides: list[str] = (), parallel: int = 2) -> dict[str, Any]:
+          overrides: list[str] = (), parallel: int = 2, shuffle: bool = True) -> dict[str, Any]:
     """`processes` fresh processes running seeds first_seed.. (+episodes-1), each with a random hash
     seed and heap seed drawn from draw_seed, and one running the last seed alone. Returns
     {"runs": [(hash_seed, heap_seed, seeds)], "rows": {seed: [row per run that ran it]},
      "differ": {seed: {metric: sorted distinct values}}}."""
     rng = random.Random(draw_seed)
     seeds = [first_seed + k for k in range(episodes)]
-    runs = [(rng.randrange(2 ** 32), rng.randrange(2 ** 32), seeds) for _ in range(processes)]
+    heap = (lambda: rng.randrange(2 ** 31)) if shuffle else (lambda: -1)  # -1: no heap shuffle
+    runs = [(rng.randrange(2 ** 32), heap(), seeds) for _ in range(processes)]
     if episodes > 1:
-        runs.append((rng.randrange(2 ** 32), rng.randrange(2 ** 32), seeds[-1:]))
+        runs.append((rng.randrange(2 ** 32), heap(), seeds[-1:]))
     with ThreadPoolExecutor(max_workers=parallel) as pool:
         results = list(pool.map(lambda r: fresh_process(config, controller, r[1], r[2], r[0], overrides), runs))
     by_seed: dict[int, list[dict]] = {}
@@ -117,6 +120,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=5)
     p.add_argument("--seed", type=int, default=0, help="first scenario seed")
     p.add_argument("--draw-seed", type=int, default=0, help="seed of the hash and heap seeds drawn")
+    p.add_argument("--no-shuffle", action="store_true",
+                   help="leave each process's memory layout as it comes (hash seed and address randomisation only)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     p.add_argument("--one-process", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--heap-seed", type=int, default=0, help=argparse.SUPPRESS)
@@ -129,9 +134,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if a.processes < 1 or a.episodes < 1:
         p.error("--processes and --episodes must be >= 1")
-    out = check(a.config, a.controller, a.processes, a.episodes, a.seed, a.draw_seed, a.set)
+    out = check(a.config, a.controller, a.processes, a.episodes, a.seed, a.draw_seed, a.set, shuffle=not a.no_shuffle)
     print(f"{a.controller} on {a.config}: {a.processes} processes x seeds {a.seed}..{a.seed + a.episodes - 1}"
-          f" (+1 process with the last seed alone), random PYTHONHASHSEED and heap layout each")
+          f" (+1 process with the last seed alone), a random PYTHONHASHSEED each"
+          + ("" if a.no_shuffle else " and a deliberately moved heap layout"))
     print("| seed | runs | distinct rows | mean_delay |")
     print("|---:|---:|---:|---|")
     for seed, rows in sorted(out["rows"].items()):

@@ -1,0 +1,265 @@
+"""Warm start: the shared policy imitates the best baseline before it learns (docs/design.md,
+"Warm start").
+
+A traffic engineer's first question about a learned controller is whether it is at least as good
+as what the junction runs today. `warm_start.teacher` makes the run begin there: the teacher (a
+baseline controller, or `best` of max-pressure and actuated on one episode each) drives a few
+episodes of the run's own env, every signal's observation and the teacher's green at each decision
+are recorded, and the learner's network is trained on them before its first parameters go out:
+
+- A3C: cross-entropy of the policy on the teacher's green (behaviour cloning) plus the critic
+  regressed on the teacher's discounted return under the run's reward;
+- Ape-X: DQfD's large-margin loss (Hester et al. 2018), max_a[Q(s,a) + l (a != a_E)] - Q(s,a_E),
+  which makes the teacher's green the greedy one by a margin, plus Q(s, a_E) regressed on the
+  teacher's discounted return; the target network is then synced.
+
+The algorithm's optimizer starts fresh afterwards. The label of a decision is the green the teacher
+had shown at the end of the step (for max-pressure the green it asked for, unless min green held
+the current one; for actuated and network-program the green SUMO's program showed). Camera observations are stored as each decision's newest
+frame and re-stacked when sampled, so an hour of a 16-signal grid is ~180 MB, not 4x that.
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from .config import Config
+
+CANDIDATES = ("max-pressure", "actuated")  # what teacher "best" chooses from
+DEMO_ACTOR_ID = 10_000  # the demonstrations' seed stream: train_seed(seed, DEMO_ACTOR_ID + episode, ...)
+
+
+@dataclass
+class Episode:
+    """One teacher episode: per decision t, every signal's newest frame, the teacher's green and the reward."""
+
+    teacher: str
+    seed: int
+    frames: np.ndarray  # (T, K, *frame_shape)
+    actions: np.ndarray  # (T, K) int
+    rewards: np.ndarray  # (T, K) float
+    metrics: dict[str, Any] = field(default_factory=dict)  # the episode's row (mean_delay, ...)
+
+
+def demo_seeds(cfg: Config, n: int, first: int = 0) -> list[int]:
+    from .actor import train_seed
+    return [train_seed(cfg.train.seed, DEMO_ACTOR_ID + k, 0, cfg.train.eval_seed) for k in range(first, first + n)]
+
+
+def record(cfg: Config, teacher: str, seed: int, progress: Callable[[str], None] | None = None) -> Episode:
+    """One episode of `teacher` in the run's env (its observation, reward and timing; the teacher runs
+    by a baseline's rules, without the agent's safety limits, as in `evaluate`)."""
+    from .env import make_network_env
+    from .episodes import baseline_env, make_controller
+
+    controller = make_controller(teacher, cfg)
+    env_cfg = baseline_env(cfg.env)
+    with make_network_env(dataclasses.replace(cfg, env=env_cfg), program=controller.program) as env:
+        obs_space = env.observations[0]
+        newest = (lambda o: o[:, -1]) if obs_space.stacked else (lambda o: o)
+        obs, info = env.reset(seed=seed)
+        controller.reset(env)
+        frames, actions, rewards = [], [], []
+        t0 = time.monotonic()
+        while "episode_metrics" not in info:
+            act = controller.act(obs, info)
+            frames.append(newest(obs).copy())
+            obs, r, _, _, info = env.step(act)
+            # the green the teacher had shown by the end of the step: what its decision did (a request
+            # held back by min_green keeps the current green; SUMO's own programs are read this way)
+            actions.append(np.asarray(info["green"], np.int64).reshape(env.n_agents))
+            rewards.append(np.asarray(r, np.float64).reshape(env.n_agents))
+        row = {k: v for k, v in info["episode_metrics"].items() if k != "signals"}
+    if progress is not None:
+        progress(f"warm start: {teacher} on seed {seed}: {len(actions)} decisions x {len(actions[0])} signals, "
+                 f"network delay {row['mean_delay']:.2f} s/trip ({time.monotonic() - t0:.0f} s)")
+    return Episode(teacher, seed, np.stack(frames), np.stack(actions), np.stack(rewards), row)
+
+
+def choose_and_record(cfg: Config, record_fn: Callable[[list[tuple[str, int]]], list[Episode]],
+                      progress: Callable[[str], None] | None = None) -> tuple[str, list[Episode]]:
+    """The teacher and its demonstration episodes. `record_fn` runs a list of (teacher, seed) jobs
+    (in parallel processes, or one after another) and returns their episodes in order."""
+    ws = cfg.warm_start
+    seeds = demo_seeds(cfg, ws.episodes)
+    if ws.teacher != "best":
+        return ws.teacher, record_fn([(ws.teacher, s) for s in seeds])
+    trial = record_fn([(c, seeds[0]) for c in CANDIDATES])  # the same seed for every candidate
+    best = min(trial, key=lambda e: e.metrics["mean_delay"])
+    if progress is not None:
+        progress("warm start: teacher 'best' is " + best.teacher + " ("
+                 + ", ".join(f"{e.teacher} {e.metrics['mean_delay']:.2f}" for e in trial) + f" s/trip on seed {seeds[0]})")
+    return best.teacher, [best] + (record_fn([(best.teacher, s) for s in seeds[1:]]) if len(seeds) > 1 else [])
+
+
+def discounted(rewards: np.ndarray, gamma: float) -> np.ndarray:
+    """(T, K) -> (T, K): G_t = r_t + gamma G_{t+1}, G after the last decision 0 (the episode's end)."""
+    out = np.zeros_like(rewards, dtype=np.float64)
+    g = np.zeros(rewards.shape[1])
+    for t in range(rewards.shape[0] - 1, -1, -1):
+        g = rewards[t] + gamma * g
+        out[t] = g
+    return out
+
+
+class Demonstrations:
+    """The episodes as samples (episode, decision, signal), split into training and held-out decisions
+    (the last `holdout` share of each episode), with observations re-stacked on demand."""
+
+    def __init__(self, episodes: list[Episode], stack: int, stacked: bool, gamma: float, holdout: float):
+        self.episodes, self.stack, self.stacked = episodes, stack, stacked
+        self.returns = [discounted(e.rewards, gamma).astype(np.float32) for e in episodes]
+        train, held = [], []
+        for i, e in enumerate(episodes):
+            T, K = e.actions.shape
+            cut = T - int(round(holdout * T))
+            grid = np.stack(np.meshgrid(np.arange(T), np.arange(K), indexing="ij"), -1).reshape(-1, 2)
+            rows = np.column_stack([np.full(len(grid), i), grid])
+            train.append(rows[rows[:, 1] < cut])
+            held.append(rows[rows[:, 1] >= cut])
+        self.train = np.concatenate(train)
+        self.held = np.concatenate(held)
+
+    def batch(self, rows: np.ndarray) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(observations, signal index, teacher's green, discounted return) of these (episode, t, k) rows."""
+        obs, agents, acts, rets = [], [], [], []
+        for i, t, k in rows:
+            e = self.episodes[i]
+            if self.stacked:  # the env's rule: newest last, the first frame repeated at a reset
+                idx = np.maximum(np.arange(t - self.stack + 1, t + 1), 0)
+                obs.append(e.frames[idx, k])
+            else:
+                obs.append(e.frames[t, k])
+            agents.append(k)
+            acts.append(e.actions[t, k])
+            rets.append(self.returns[i][t, k])
+        return (torch.from_numpy(np.stack(obs)), torch.tensor(agents), torch.tensor(acts),
+                torch.tensor(rets, dtype=torch.float32))
+
+
+def _scores(model: nn.Module, obs: torch.Tensor, agents: torch.Tensor, takes_agent: bool):
+    out = model(obs, agents if takes_agent else None)
+    return out if isinstance(out, tuple) else (out, None)
+
+
+def pretrain(model: nn.Module, algo: str, demos: Demonstrations, mask: np.ndarray, cfg: Config,
+             progress: Callable[[str], None] | None = None) -> dict[str, float]:
+    """Train `model` on the demonstrations in place; returns the figures the run records:
+    agreement with the teacher on held-out and training decisions, the final losses, samples."""
+    from .algos.core import LOGIT_MASK, masked
+    from .models import takes_agent
+
+    ws = cfg.warm_start
+    gen = np.random.default_rng([cfg.train.seed, DEMO_ACTOR_ID])
+    mask_t = torch.from_numpy(np.asarray(mask, bool))
+    agent = takes_agent(model)
+    opt = torch.optim.Adam(model.parameters(), lr=ws.lr)
+    t0 = time.monotonic()
+    last: dict[str, float] = {}
+    model.train()
+    for u in range(ws.updates):
+        obs, ks, acts, rets = demos.batch(demos.train[gen.integers(0, len(demos.train), ws.batch_size)])
+        scores, values = _scores(model, obs, ks, agent)
+        m = mask_t[ks]
+        if algo == "a3c":
+            imitation = F.cross_entropy(masked(scores, m, LOGIT_MASK), acts)
+            value = 0.5 * (values.reshape(-1) - rets).pow(2).mean()
+        else:  # DQfD large margin on the Q values; Q(s, a_E) learns the teacher's return
+            q = scores
+            q_e = q.gather(1, acts[:, None])[:, 0]
+            bonus = ws.margin * (torch.arange(q.shape[1])[None, :] != acts[:, None]).float()
+            imitation = (masked(q + bonus, m).max(1).values - q_e).mean()
+            value = 0.5 * (q_e - rets).pow(2).mean()
+        loss = imitation + ws.value_weight * value
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 40.0)
+        opt.step()
+        last = {"imitation_loss": float(imitation.detach()), "value_loss": float(value.detach())}
+        if progress is not None and (u + 1) % max(1, ws.updates // 5) == 0:
+            progress(f"warm start: update {u + 1}/{ws.updates}: imitation loss {last['imitation_loss']:.3f}, "
+                     f"value loss {last['value_loss']:.3f} ({time.monotonic() - t0:.0f} s)")
+    model.eval()
+    return {**last, "agreement_held_out": agreement(model, demos, demos.held, mask_t, agent),
+            "agreement_train": agreement(model, demos, demos.train[:: max(1, len(demos.train) // 2000)], mask_t, agent),
+            "samples": int(len(demos.train)), "held_out_samples": int(len(demos.held)),
+            "seconds": round(time.monotonic() - t0, 1)}
+
+
+@torch.no_grad()
+def agreement(model: nn.Module, demos: Demonstrations, rows: np.ndarray, mask: torch.Tensor, takes_agent: bool) -> float:
+    """Share of these decisions where the network's greedy green is the teacher's."""
+    from .algos.core import masked
+    if len(rows) == 0:
+        return float("nan")
+    hits = 0
+    for start in range(0, len(rows), 256):
+        obs, ks, acts, _ = demos.batch(rows[start:start + 256])
+        scores, _ = _scores(model, obs, ks, takes_agent)
+        hits += int((masked(scores, mask[ks]).argmax(1) == acts).sum())
+    return hits / len(rows)
+
+
+def record_in_this_process(cfg: Config, progress: Callable[[str], None] | None = None
+                           ) -> Callable[[list[tuple[str, int]]], list[Episode]]:
+    return lambda jobs: [record(cfg, teacher, seed, progress) for teacher, seed in jobs]
+
+
+def _record_job(cfg_text: str, teacher: str, seed: int) -> Episode:  # a pool process: one simulation each
+    import tomllib
+
+    from .config import from_dict
+    torch.set_num_threads(1)
+    return record(from_dict(tomllib.loads(cfg_text), source="(from the learner)"), teacher, seed)
+
+
+def record_in_processes(cfg: Config, workers: int, progress: Callable[[str], None] | None = None
+                        ) -> Callable[[list[tuple[str, int]]], list[Episode]]:
+    """Jobs in up to `workers` fresh processes at a time (libsumo: one simulation per process)."""
+    import multiprocessing as mp
+
+    def run(jobs: list[tuple[str, int]]) -> list[Episode]:
+        text = cfg.to_toml()
+        with mp.get_context("spawn").Pool(min(workers, len(jobs)), maxtasksperchild=1) as pool:
+            out = pool.starmap(_record_job, [(text, teacher, seed) for teacher, seed in jobs])
+        if progress is not None:
+            for e in out:
+                progress(f"warm start: {e.teacher} on seed {e.seed}: {e.actions.shape[0]} decisions x "
+                         f"{e.actions.shape[1]} signals, network delay {e.metrics['mean_delay']:.2f} s/trip")
+        return out
+    return run
+
+
+def warm_start(cfg: Config, core: Any, algo: str, observation: Any, action_mask: np.ndarray,
+               record_fn: Callable[[list[tuple[str, int]]], list[Episode]],
+               progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Choose the teacher, record its episodes, train the core's network on them, give the core a
+    fresh optimizer (and Ape-X a synced target). Returns what the run's event records."""
+    teacher, episodes = choose_and_record(cfg, record_fn, progress)
+    gamma = cfg.a3c.gamma if algo == "a3c" else cfg.apex.gamma
+    demos = Demonstrations(episodes, observation.stack, observation.stacked, gamma, cfg.warm_start.holdout)
+    figures = pretrain(core.model, algo, demos, action_mask, cfg, progress)
+    from .algos.core import make_adam
+    lr = cfg.a3c.lr if algo == "a3c" else cfg.apex.lr
+    core.optimizer = make_adam(core.model.parameters(), lr)
+    if hasattr(core, "target"):
+        core.target.load_state_dict(core.model.state_dict())
+    teacher_delay = float(np.mean([e.metrics["mean_delay"] for e in episodes]))
+    out = {"teacher": teacher, "episodes": len(episodes), "seeds": [e.seed for e in episodes],
+           "teacher_mean_delay": round(teacher_delay, 4), **figures}
+    if progress is not None:
+        progress(f"warm start done: the network picks {teacher}'s green on {100 * figures['agreement_held_out']:.1f}% "
+                 f"of held-out decisions ({100 * figures['agreement_train']:.1f}% of training ones), "
+                 f"{figures['samples']} samples, {figures['seconds']:.0f} s")
+    return out
+
+
+__all__ = ["Episode", "Demonstrations", "record", "choose_and_record", "pretrain", "agreement", "warm_start",
+           "record_in_this_process", "record_in_processes", "demo_seeds", "discounted", "CANDIDATES"]

@@ -1,0 +1,54 @@
+"""Warm start (dist_tlc/warmstart.py): the shared policy imitates a baseline before it learns."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from dist_tlc import warmstart as ws
+from dist_tlc.algos import get_algo
+from dist_tlc.algos.core import Signals
+from dist_tlc.config import load_config
+from dist_tlc.models import takes_agent
+from dist_tlc.policy import build_policy
+from dist_tlc.wiring import network_spec
+
+
+def test_discounted_returns_by_hand():
+    r = np.array([[1.0, 0.0], [0.0, 2.0], [3.0, 0.0]])
+    g = ws.discounted(r, 0.5)
+    assert np.allclose(g[:, 0], [1 + 0.25 * 3, 1.5, 3.0]) and np.allclose(g[:, 1], [1.0, 2.0, 0.0])
+
+
+def test_stacks_are_rebuilt_as_the_env_stacks_them():
+    frames = np.arange(5 * 2 * 1, dtype=np.uint8).reshape(5, 2, 1)  # T=5 decisions, K=2 signals, 1 "pixel"
+    e = ws.Episode("t", 0, frames, np.zeros((5, 2), np.int64), np.zeros((5, 2)))
+    d = ws.Demonstrations([e], stack=3, stacked=True, gamma=0.9, holdout=0.0)
+    obs, agents, _, _ = d.batch(np.array([[0, 0, 1], [0, 1, 1], [0, 3, 0]]))
+    assert obs[0].reshape(-1).tolist() == [1, 1, 1]  # decision 0 of signal 1: its first frame fills the stack
+    assert obs[1].reshape(-1).tolist() == [1, 1, 3]  # then the newest frame last
+    assert obs[2].reshape(-1).tolist() == [2, 4, 6] and agents.tolist() == [1, 1, 0]
+
+
+@pytest.mark.sumo
+@pytest.mark.parametrize("algo", ["a3c", "apex"])
+def test_a_cloned_policy_picks_max_pressures_green_on_unseen_episodes(algo):
+    cfg = load_config("configs/grid2x2_baselines.toml", {
+        "env.observation": "traffic", "train.algo": algo, "warm_start.teacher": "max-pressure",
+        "warm_start.updates": 3000, "warm_start.episodes": 4, "warm_start.holdout": 0.0})
+    torch.manual_seed(0)
+    observation, mask = network_spec(cfg)
+    model = build_policy(cfg, observation.shape, mask.shape[1], mask.shape[0])
+    core = get_algo(algo).make_learner_core(cfg, model, Signals(observation, mask), torch.device("cpu"))
+    figures = ws.warm_start(cfg, core, algo, observation, mask, ws.record_in_this_process(cfg))
+    assert figures["teacher"] == "max-pressure" and figures["episodes"] == 4
+    unseen = [ws.record(cfg, "max-pressure", seed) for seed in (999001, 999002)]  # seeds it never saw
+    demos = ws.Demonstrations(unseen, observation.stack, observation.stacked, 0.9, 0.0)
+    agree = ws.agreement(core.model, demos, demos.train, torch.from_numpy(mask), takes_agent(core.model))
+    # keeping the current green would agree on every decision the teacher held: the clone must do far better
+    held = np.mean([np.mean(e.actions[1:] == e.actions[:-1]) for e in unseen])
+    assert held < 0.9, f"the teacher switches too rarely ({held:.2f} held) for agreement to mean anything"
+    assert agree >= 0.95, f"{algo}: the clone agrees with max-pressure on {agree:.3f} of unseen decisions"
+    if algo == "apex":  # the target network starts where the cloned network is
+        for a, b in zip(core.model.state_dict().values(), core.target.state_dict().values()):
+            assert torch.equal(a, b)
