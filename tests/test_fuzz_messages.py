@@ -90,6 +90,9 @@ class Sender:
             return {k: np.zeros(tuple(p.shape), np.float32) for k, p in self.learner.core.model.named_parameters()}
         batch = self.synthetic.next_batch()
         batch["frames"] = batch["frames"].astype(np.float32)  # the vector observation's frames
+        # the signal of each frame and transition, as ApexActorCore sends them (one signal here)
+        batch["frame_agents"] = np.zeros(len(batch["frame_serials"]), np.int64)
+        batch["agents"] = np.zeros(len(batch["actions"]), np.int64)
         return batch
 
     def message(self, kind: str | None = None, **meta: Any) -> Message:
@@ -189,6 +192,20 @@ def missing_array(s: Sender) -> list[bytes]:
     arrays = dict(msg.arrays)
     arrays.pop("priorities" if s.algo == "apex" else next(iter(arrays)))
     return [bytes(f) for f in encode(Message(msg.kind, RUN, ACTOR, msg.param_version, msg.meta, arrays))]
+
+
+def with_values(algo: str, **changes: Callable[[np.ndarray], np.ndarray]) -> Callable[[Sender], list[bytes] | None]:
+    """A valid work message of `algo` with some arrays' values changed (dtype and shape kept)."""
+    def make(s: Sender) -> list[bytes] | None:
+        if s.algo != algo:
+            return None
+        msg = s.message()
+        arrays = dict(msg.arrays)
+        for name, change in changes.items():
+            name = next(iter(arrays)) if name == "first" else name
+            arrays[name] = change(np.array(arrays[name], copy=True)).astype(arrays[name].dtype)
+        return [bytes(f) for f in encode(Message(msg.kind, RUN, ACTOR, msg.param_version, msg.meta, arrays))]
+    return make
 
 
 def extra_array(s: Sender) -> list[bytes]:
@@ -302,6 +319,18 @@ MALFORMED: list[tuple[str, str, Callable[[Sender], list[bytes] | None]]] = [
     ("array not in the layout", "arrays", extra_array),
     ("arrays over the kind's cap", "size", over_the_kind_cap),
     ("NaN / Inf in an array", "non_finite", nan_array),
+    # well-formed arrays whose values no actor sends: the core's checks
+    ("gradient of norm 1e20 (finite; Adam's moment would overflow)", "grad_norm",
+     with_values("a3c", first=lambda g: np.full_like(g, 1e20))),
+    ("gradient just over a3c.max_grad_norm", "grad_norm", with_values("a3c", first=lambda g: np.full(g.shape, 50.0))),
+    ("transition action the signal lacks", "out_of_range", with_values("apex", actions=lambda x: x + 2)),
+    ("transition action -1", "out_of_range", with_values("apex", actions=lambda x: x * 0 - 1)),
+    ("transition of a signal the run lacks", "out_of_range", with_values("apex", agents=lambda x: x + 1)),
+    ("frame of a signal the run lacks", "out_of_range", with_values("apex", frame_agents=lambda x: x + 1)),
+    ("transition discount 2", "out_of_range", with_values("apex", discounts=lambda x: x * 0 + 2)),
+    ("transition return 1e30", "out_of_range", with_values("apex", returns=lambda x: x * 0 + 1e30)),
+    ("transition priority 1e30", "out_of_range", with_values("apex", priorities=lambda x: x * 0 + 1e30)),
+    ("transition with more actions than agents", "shape", with_values("apex", actions=lambda x: np.append(x, 0))),
 ]
 
 

@@ -9,6 +9,7 @@ Gradient clipping: torch.nn.utils.clip_grad_norm_ (re-exported here as `clip_gra
 """
 from __future__ import annotations
 
+import math
 from collections import deque
 from typing import TYPE_CHECKING, Any
 
@@ -198,10 +199,16 @@ class A3CLearnerCore:
         self.stats: dict[str, deque[float]] = {}
 
     def on_message(self, msg: "Message") -> str | None:
-        """Apply one gradient; returns a drop reason, or None when applied."""
+        """Apply one gradient; returns a drop reason, or None when applied. An actor clips its
+        gradient to a3c.max_grad_norm, so a longer one is no actor's ("grad_norm"): applied, a
+        huge one (1e20 is finite) would overflow Adam's second moment and freeze those weights."""
         staleness = self.updates - msg.param_version
         if staleness > self.cfg.max_staleness or staleness < 0:
             return "stale" if staleness > 0 else "future_version"
+        with np.errstate(over="ignore"):  # float32 sums: an overflow is inf, which fails the comparison as it should
+            norm = math.sqrt(sum(float(np.dot(g.reshape(-1), g.reshape(-1))) for g in msg.arrays.values()))
+        if not norm <= self.cfg.max_grad_norm * 1.01:  # 1%: float32 rounding of two norms, far from an attack
+            return "grad_norm"
         try:
             if self.device.type == "cuda":
                 assign_grads_pinned(self.model, msg.arrays)

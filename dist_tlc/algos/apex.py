@@ -262,6 +262,7 @@ class ApexLearnerCore:
         self.optimizer = make_adam(self.model.parameters(), a.lr)
         mask = torch.from_numpy(np.asarray(signals.action_mask, bool)).to(device)
         self.mask = None if bool(mask.all()) else mask  # (K, A): each signal's greens, for the next-state max
+        self.greens = np.asarray(signals.action_mask, bool)  # (K, A): which actions each signal may send
         self.takes_agent = agent_rows(self.model, 1) is not None
         if signals.n_agents > MAX_SIGNALS:
             raise ConfigError(f"the scenario controls {signals.n_agents} signals; at most {MAX_SIGNALS} per simulation")
@@ -280,15 +281,20 @@ class ApexLearnerCore:
         self.inserted = 0  # transitions accepted into replay, for the replay-ratio cap
         self.stats: dict[str, deque[float]] = {}
 
+    VALUE_MAX = 1e15  # |return| and priority: finite, and far from float32's overflow once squared in the loss
+
     def on_message(self, msg: "Message") -> str | None:
-        """Each signal's frames and transitions go to replay as their own stream."""
+        """Each signal's frames and transitions go to replay as their own stream. A batch with a
+        value no actor of this run sends is dropped whole ("out_of_range"): a signal it does not
+        control, an action that signal does not have (the update would index past Q), a discount
+        outside [0, 1], a return or priority beyond VALUE_MAX."""
         a = msg.arrays
         try:
             frame_agents = a.get("frame_agents", np.zeros(len(a["frame_serials"]), np.int64))
             agents = a.get("agents", np.zeros(len(a["actions"]), np.int64))
+            if self._out_of_range(a, frame_agents, agents):
+                return "out_of_range"
             for k in np.unique(np.concatenate([frame_agents, agents])).tolist():
-                if not 0 <= k < MAX_SIGNALS:
-                    return "shape"
                 f, t = frame_agents == k, agents == k
                 self.inserted += self.replay.add(msg.actor_id * MAX_SIGNALS + k, a["frame_serials"][f], a["frames"][f],
                                                  a["obs_refs"][t], a["next_obs_refs"][t], a["actions"][t],
@@ -297,6 +303,20 @@ class ApexLearnerCore:
         except (KeyError, ValueError, IndexError):
             return "shape"
         return None
+
+    def _out_of_range(self, a: dict[str, np.ndarray], frame_agents: np.ndarray, agents: np.ndarray) -> bool:
+        k, n = self.greens.shape
+        if ((frame_agents.size and not 0 <= frame_agents.min() <= frame_agents.max() < k)
+                or (agents.size and not 0 <= agents.min() <= agents.max() < k)):
+            return True
+        actions = a["actions"]
+        if len(actions) != len(agents):
+            raise ValueError("actions and agents differ in length")  # the caller's "shape"
+        if actions.size and not (0 <= actions.min() <= actions.max() < n and self.greens[agents, actions].all()):
+            return True
+        d, big = a["discounts"], self.VALUE_MAX
+        return bool((d.size and not 0.0 <= d.min() <= d.max() <= 1.0)
+                    or np.abs(a["returns"]).max(initial=0.0) > big or np.abs(a["priorities"]).max(initial=0.0) > big)
 
     def beta(self, updates: int | None = None) -> float:
         """The importance-weight exponent of the update after `updates` (default: the current count)."""
