@@ -439,6 +439,7 @@ class NetworkEnv:
         self._halting = np.zeros(len(self.lanes))
         self._counts = np.zeros(len(self.lanes))
         self._on_incoming = {}
+        self._pending_signal: dict[str, int] = {}  # pending vehicle -> first signal on its route (-1: none)
         self._read_lanes()
         self._read_vehicles()
         self._ep = {"queue_sum": np.zeros(K), "seconds": 0, "reward_sum": np.zeros(K), "decisions": 0,
@@ -639,13 +640,32 @@ class NetworkEnv:
         self._corners = None
 
     def _pending_per_agent(self) -> np.ndarray:
-        """Vehicles due to depart that SUMO could not insert, by the signal their first road leads to."""
+        """Vehicles due to depart that SUMO could not insert, each charged to the first controlled
+        signal on its route: the one whose incoming road it would reach first, however many roads
+        (and uncontrolled junctions) lie between its entry and that signal. A vehicle whose route
+        meets no controlled signal is charged to none. Routes are read once per vehicle."""
         out = np.zeros(self.n_agents)
+        first = self._pending_signal
         for vid in libsumo.simulation.getPendingVehicles():
-            k = self._edge_owner.get(libsumo.vehicle.getRoute(vid)[0])
-            if k is not None:
+            k = first.get(vid)
+            if k is None:
+                k = first[vid] = self._first_signal(libsumo.vehicle.getRoute(vid))
+            if k >= 0:
                 out[k] += 1
         return out
+
+    def _first_signal(self, route: tuple[str, ...]) -> int:
+        """The first controlled signal on a route (-1: none). A <trip>/<flow from= to=> waiting to be
+        inserted may not be routed yet (its route is just its two ends): then SUMO's own router
+        gives the way it would take now."""
+        k = next((self._edge_owner[e] for e in route if e in self._edge_owner), -1)
+        if k < 0 and len(route) >= 2:
+            try:
+                route = libsumo.simulation.findRoute(route[0], route[-1]).edges
+            except libsumo.TraCIException:
+                return -1
+            k = next((self._edge_owner[e] for e in route if e in self._edge_owner), -1)
+        return k
 
     def _remember_demand(self) -> np.ndarray:
         self._last_demand = self._demand()
