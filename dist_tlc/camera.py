@@ -52,12 +52,15 @@ def stop_bars_for_lanes(lane_ends: dict[str, tuple[np.ndarray, np.ndarray, float
 
     lane_ends: lane id -> (end point, unit direction of travel, lane width). A lane with k links
     gets its stop line split into k side-by-side parts, in link order, so left/through/right
-    signals of one lane are all visible.
+    signals of one lane are all visible. A link index without a lane ('': a program index that no
+    connection uses, as in real city nets cut or edited after their programs were written) gets
+    no bar (an empty (0, 2) array, which the camera does not draw).
     """
     per_lane: dict[str, list[int]] = {}
     for i, lane in enumerate(link_lanes):
-        per_lane.setdefault(lane, []).append(i)
-    bars: list[np.ndarray] = [np.zeros((4, 2))] * len(link_lanes)
+        if lane:
+            per_lane.setdefault(lane, []).append(i)
+    bars: list[np.ndarray] = [np.zeros((0, 2))] * len(link_lanes)
     for lane, idx in per_lane.items():
         end, d, w = lane_ends[lane]
         left = np.array([-d[1], d[0]])  # left of the direction of travel
@@ -123,7 +126,8 @@ class Camera:
             if signal_state and self._bars:
                 by_level: dict[int, list[np.ndarray]] = {}
                 for bar, c in zip(self._bars, signal_state):
-                    by_level.setdefault(SIGNAL_LEVEL.get(c, 110), []).append(bar)
+                    if len(bar):  # a link index no connection uses has no bar
+                        by_level.setdefault(SIGNAL_LEVEL.get(c, 110), []).append(bar)
                 for level, polys in by_level.items():
                     cv2.fillPoly(img, polys, level, shift=_SHIFT)
             if len(self._with_bars) < 64:  # states shown under SUMO's own programs are few too

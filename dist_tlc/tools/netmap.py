@@ -41,6 +41,7 @@ FILLED_SIZE = 150.0  # marker area, points^2 (about 12 pt across), up to MAX_LAB
 HOLLOW_SIZE = 45.0  # beyond, both shrink as 1/sqrt(signals) so dense city nets stay readable
 PANEL_INCHES = 4.8  # width of one panel
 MAX_COLS = 3
+MAX_LABEL_CHARS = 18  # longer tls ids are shortened on the map (_short)
 
 # panel name -> tls id -> (column, row) of the marker's centre in the PNG, in pixels (row 0 = top)
 MapLayout = dict[str, dict[str, tuple[float, float]]]
@@ -149,6 +150,13 @@ def _sig2(v: float) -> str:
     return f"{float(f'{v:.2g}'):g}"
 
 
+def _short(tls: str) -> str:
+    """A marker's label: the tls id, cut to its first 15 characters and an ellipsis where longer than
+    18 (OSM city nets name joined signals "cluster_<id>_<id>_..." over hundreds of characters, which
+    would push the map out of its figure)."""
+    return tls if len(tls) <= MAX_LABEL_CHARS else tls[: MAX_LABEL_CHARS - 3] + "\u2026"
+
+
 def _draw_lanes(ax: Any, net: _Net) -> None:
     from matplotlib.collections import LineCollection
 
@@ -193,7 +201,7 @@ def _draw_signals(ax: Any, net: _Net, filled: Mapping[str, Any], cmap: Any = Non
         radius = math.sqrt(FILLED_SIZE) / 2
         for tls in net.tls_junctions:
             xy = net.tls_position(tls)
-            ax.annotate(tls, xy, xytext=(0, -radius - 1.5), textcoords="offset points", ha="center",
+            ax.annotate(_short(tls), xy, xytext=(0, -radius - 1.5), textcoords="offset points", ha="center",
                         va="top", fontsize=6, color="#444444", zorder=4)
             if values is not None and tls in values:
                 ax.annotate(_sig2(values[tls]), xy, xytext=(0, radius + 1.5), textcoords="offset points",

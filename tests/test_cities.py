@@ -1,0 +1,109 @@
+"""The real-city suite (launch/build_cities.py, docs/networks.md "Real cities"): every config of it
+loads, its env starts and steps one decision on the real libsumo, each signal has one program
+(the one the agents and the network-program baseline share), and the build is deterministic."""
+from __future__ import annotations
+
+import re
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers import load_launch_script
+
+from dist_tlc.config import load_config
+from dist_tlc.scenario import load_scenario
+
+pytestmark = pytest.mark.sumo
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIGS = ROOT / "configs"
+CITIES = ["fkk_in", "drt_district", "bs3d", "a10kw"]
+HELD_OUT = {"a10kw"}
+SIGNALS = {"fkk_in": 2, "drt_district": 9, "bs3d": 1, "a10kw": 2}
+
+
+def test_a_link_index_without_a_lane_gets_no_stop_bar():
+    """fkk_in's programs have link indices no connection uses (getControlledLinks gives [] there,
+    the env's link_in ''): the camera drew a bar per index and failed on the lane ''."""
+    from dist_tlc.camera import Camera, RoadGeometry, SIGNAL_LEVEL, stop_bars_for_lanes
+
+    ends = {"S_0": (np.array([0.0, -10.0]), np.array([0.0, 1.0]), 3.0)}
+    bars = stop_bars_for_lanes(ends, ["S_0", "", "S_0"])
+    assert [len(b) for b in bars] == [4, 0, 4]
+    cam = Camera(RoadGeometry((0.0, 0.0), [], np.zeros((0, 2)), bars), 100.0, 128)
+    frame = cam._background_for("GrG")
+    assert (frame == SIGNAL_LEVEL["G"]).any()
+    assert np.array_equal(cam._background_for("GGG"), frame), "the unused index draws nothing"
+
+
+@pytest.fixture(scope="module")
+def build_script():
+    return load_launch_script("build_cities")
+
+
+def test_the_script_builds_these_cities(build_script):
+    assert list(build_script.CITIES) == CITIES
+    assert set(build_script.HELD_OUT) == HELD_OUT
+
+
+@pytest.mark.parametrize("config", [f"{kind}_{c}" if kind != "baselines" else f"{c}_baselines"
+                                    for c in CITIES for kind in ("baselines", "a3c", "apex")])
+def test_every_city_config_starts_and_steps_one_decision(config: str) -> None:
+    from dist_tlc.env import make_network_env
+
+    name = next(c for c in CITIES if c in config)
+    # the window is the sumocfg's 07:00-08:00; one decision needs only delta_t of it
+    cfg = load_config(CONFIGS / f"{config}.toml", overrides={"scenario.end": 25200 + 2 * 5})
+    assert cfg.scenario.tls_ids == "all" and cfg.scenario.sumocfg.endswith(f"nets/{name}/{name}.sumocfg")
+    assert cfg.env.observation == ("vector" if "baselines" in config else "camera")
+    with make_network_env(cfg) as env:
+        assert env.n_agents == SIGNALS[name]
+        assert env.begin == 25200
+        obs, info = env.reset(seed=1000000)
+        assert np.isfinite(obs).all()
+        actions = np.argmax(info["action_mask"], axis=1)  # each signal's first green
+        obs, rewards, terminated, truncated, info = env.step(actions)
+        assert obs.shape[0] == SIGNALS[name] and np.isfinite(rewards).all() and not terminated
+
+
+@pytest.mark.parametrize("name", CITIES)
+def test_each_city_is_one_hour_of_routable_flows_and_one_program_a_signal(name: str) -> None:
+    folder = CONFIGS / "nets" / name
+    assert sorted(p.name for p in folder.iterdir()) == sorted(f"{name}.{ext}" for ext in ("net.xml", "rou.xml", "sumocfg"))
+    scenario = load_scenario(load_config(CONFIGS / f"{name}_baselines.toml").scenario)  # refuses unroutable trips
+    assert (scenario.begin, scenario.end) == (25200, 28800) and len(scenario.tls_ids) == SIGNALS[name]
+    programs: dict[str, int] = {}
+    for t in ET.parse(folder / f"{name}.net.xml").getroot().iter("tlLogic"):
+        programs[t.get("id")] = programs.get(t.get("id"), 0) + 1
+    assert set(programs.values()) == {1}, "several programs: the agents would read the first, SUMO run the last"
+    flows = list(ET.parse(folder / f"{name}.rou.xml").getroot().iter("flow"))
+    assert flows and all(re.fullmatch(r"exp\([0-9.e-]+\)", f.get("period")) for f in flows), "Poisson: new arrivals per seed"
+    begins = sorted({float(f.get("begin")) for f in flows})
+    assert begins == [25200 + 720 * i for i in range(5)], "5 intervals of 12 minutes from 07:00"
+    per_interval = [sum(float(f.get("period")[4:-1]) for f in flows if float(f.get("begin")) == b) for b in begins]
+    assert np.allclose(np.array(per_interval) / per_interval[0], [1, 1.5, 2, 1.5, 1], rtol=1e-4), "the peak profile"
+    cfg_text = (folder / f"{name}.sumocfg").read_text()
+    assert re.search(r"with SUMO \d+\.\d+", cfg_text), "the sumocfg says which SUMO built it"
+    marked = [p.name for p in CONFIGS.glob(f"*{name}*.toml") if "HELD OUT" in p.read_text()]
+    assert len(marked) == (3 if name in HELD_OUT else 0), marked
+
+
+def test_the_build_is_deterministic_and_matches_the_committed_files(tmp_path: Path, build_script) -> None:
+    """The smallest city built twice gives the same bytes; with the SUMO version the committed files
+    were built with, the same bytes as those."""
+    name = "a10kw"
+    first, second = tmp_path / "a", tmp_path / "b"
+    build_script.build(name, first)
+    build_script.build(name, second)
+    files = sorted(p.name for p in (first / name).iterdir())
+    assert files == [f"{name}.net.xml", f"{name}.rou.xml", f"{name}.sumocfg"]
+    for f in files:
+        assert (first / name / f).read_bytes() == (second / name / f).read_bytes(), f"{f} differs between two builds"
+    committed = CONFIGS / "nets" / name
+    version = re.search(r"with SUMO (\S+)", (committed / f"{name}.sumocfg").read_text()).group(1)
+    if version != build_script.sumo_version():
+        pytest.skip(f"the committed files were built with SUMO {version}, this is {build_script.sumo_version()}")
+    for f in files:
+        assert (first / name / f).read_bytes() == (committed / f).read_bytes(), \
+            f"configs/nets/{name}/{f} is not what launch/build_cities.py writes: rerun it"
