@@ -21,6 +21,8 @@ agents together), and an info dict of per-agent arrays (docs/design.md, "Network
 from __future__ import annotations
 
 import contextlib
+import itertools
+import logging
 import os
 import shutil
 import sys
@@ -32,6 +34,7 @@ from typing import Any, Iterator
 import numpy as np
 
 import libsumo
+import traci  # the extra envs' backend (libsumo imports it already)
 from libsumo import constants as tc
 
 from ..camera import Camera, RoadGeometry, stop_bars_for_lanes, vehicle_corners
@@ -39,6 +42,7 @@ from ..config import Config, EnvConfig
 from ..observations import Observation, SignalView, make_observation, observation_class
 from ..scenario import Scenario, load_scenario, network_layout
 from ..scenario.loader import teleport_time
+from ..scenario.netconvert import sumo_binary
 from .errors import SimulationError
 from .phases import PhaseMachine, green_phases, yellow_between
 from .rewards import StepMeasures, reward
@@ -59,17 +63,59 @@ _HALTING_SPEED = 0.1  # m/s: SUMO's halting threshold (SUMO_const_haltingSpeed),
 _ACTUATED_ID = "dist_tlc_actuated"
 _SUMO_DEFAULT_RNGS = 64  # SUMO's --thread-rngs default
 _MAX_VEHICLE_M = 30.0  # vehicles whose front is this far outside a frame cannot reach into it
-_owner: "NetworkEnv | None" = None  # libsumo holds one simulation per process
-_started = False
-_binary = "sumo"  # what libsumo.start runs: libsumo ignores it; traci (use_traci) starts this program
+# libsumo holds one simulation per process: the first env takes it (the slot), and while it is open
+# every further env runs its own `sumo` over TraCI (a child process and a socket; docs/python_api.md)
+_owner: "NetworkEnv | None" = None  # the env that holds the slot (None: free)
+_started = False  # the slot's simulation was started: the next owner loads its episode into it
+_binary = "sumo"  # what libsumo.start runs: libsumo ignores it; traci (use_traci, the extra envs) starts this program
+_labels = itertools.count()  # TraCI connection labels of the extra envs
+# a failed SUMO command / SUMO gone, raised by either backend (libsumo's classes are not traci's)
+_TRACI_ERRORS = (libsumo.TraCIException, traci.TraCIException)
+_SUMO_ERRORS = (*_TRACI_ERRORS, libsumo.FatalTraCIError, traci.FatalTraCIError)
+LOG = logging.getLogger("dist_tlc.env")
 
 
-def _controlled_junctions(tls: str, link_in: list[str]) -> list[str]:
+def _controlled_junctions(sumo: Any, tls: str, link_in: list[str]) -> list[str]:
     """The junctions a signal controls: libsumo lists them; TraCI has no such call, so there they
     are the junctions its controlled lanes lead into (the same set; callers do not rely on order)."""
-    if hasattr(libsumo.trafficlight, "getControlledJunctions"):
-        return list(libsumo.trafficlight.getControlledJunctions(tls))
-    return sorted({libsumo.edge.getToJunction(libsumo.lane.getEdgeID(lane)) for lane in link_in if lane})
+    if hasattr(sumo.trafficlight, "getControlledJunctions"):
+        return list(sumo.trafficlight.getControlledJunctions(tls))
+    return sorted({sumo.edge.getToJunction(sumo.lane.getEdgeID(lane)) for lane in link_in if lane})
+
+
+def _start_traci(args: list[str], label: str) -> Any:
+    """A SUMO child process of its own, over a TraCI connection: an env made while another holds
+    libsumo. One try on a free port: a SUMO that cannot load its files fails at once (traci.start
+    would try 60 more ports). The connection stays out of traci's module-level default."""
+    from sumolib.miscutils import getFreeSocketPort
+    cmd = _binary.split("\0")
+    cmd[0] = sumo_binary(cmd[0])
+    traci.start(cmd + args, port=getFreeSocketPort(), label=label, doSwitch=False)
+    return traci.getConnection(label)
+
+
+def _close_traci(conn: Any) -> None:
+    """End an extra env's connection and its SUMO process (SUMO writes its log out as it exits)."""
+    try:
+        conn.close()
+    except Exception:  # SUMO already gone or the socket broken: make sure the process ends too
+        proc = getattr(conn, "_process", None)
+        if proc is not None and proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def _say_traci_once(holder: "NetworkEnv") -> None:
+    global _said_traci
+    if not _said_traci:
+        _said_traci = True
+        LOG.warning("dist_tlc: libsumo runs one simulation per process and another env (%s) holds it: this env "
+                    "and any further one open beside it run their own SUMO over TraCI, %s; close the other env "
+                    "first to stay on libsumo", holder.scenario.net_file.name, _TRACI_COST)
+
+
+_said_traci = False
+_TRACI_COST = "slower (a socket round trip per SUMO call: about 2x the step time on the paper junction)"
 
 
 def use_traci(binary: str = "sumo-gui") -> None:
@@ -79,9 +125,7 @@ def use_traci(binary: str = "sumo-gui") -> None:
     global libsumo, _binary
     if _started:
         raise RuntimeError("use_traci() must come before the first simulation of the process")
-    import traci
-    from ..scenario.netconvert import sumo_binary
-    libsumo = traci  # noqa: F811 - the env's one handle on SUMO, rebound deliberately
+    libsumo = traci  # noqa: F811 - the slot's handle on SUMO, rebound deliberately (the extra envs run _binary too)
     path = sumo_binary(binary)
     if binary.startswith("sumo-gui"):
         if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
@@ -146,9 +190,16 @@ class NetworkEnv:
         global _owner
         if program not in PROGRAMS:
             raise ValueError(f"program {program!r}; expected one of {PROGRAMS}")
-        if _owner is not None:
-            raise RuntimeError("libsumo allows one simulation per process: close the other env first")
-        _owner = self
+        # this env's own handle on SUMO, bound once: libsumo (traci after use_traci) for the first env
+        # of the process, else a TraCI connection to a SUMO of its own (made by the first _start)
+        self._sumo: Any = None
+        self._label = ""  # the TraCI connection's label ("": the slot)
+        if _owner is None:
+            _owner = self
+            self._sumo = libsumo
+        else:
+            self._label = f"dist_tlc_env{next(_labels)}"
+            _say_traci_once(_owner)
         self.scenario, self.cfg, self.program = scenario, env_cfg, program
         self.begin, self.end = scenario.begin, scenario.end
         self.episode_seconds = int(round(self.end - self.begin))
@@ -208,18 +259,23 @@ class NetworkEnv:
         args = self._sumo_args(seed, network_load)
         try:
             with _stdout_to_log(self.workdir / "sumo.stdout"):  # SUMO prints its statistics at each load
-                if _started:
-                    libsumo.load(args)
+                if self._label:  # its own SUMO (the child process inherits this stdout)
+                    if self._sumo is None:
+                        self._sumo = _start_traci(args, self._label)
+                    else:
+                        self._sumo.load(args)
+                elif _started:
+                    self._sumo.load(args)
                 else:
-                    libsumo.start(_binary.split("\0") + args)
+                    self._sumo.start(_binary.split("\0") + args)
                     _started = True
-        except (libsumo.TraCIException, libsumo.FatalTraCIError) as e:
+        except _SUMO_ERRORS as e:
             raise SimulationError(f"SUMO could not load {self._files()}: {e or type(e).__name__}") from e
 
     def _read_static(self) -> None:
         self.agents: list[str] = list(self.scenario.tls_ids)
-        self._lane_shapes = shapes = {lane: np.array(libsumo.lane.getShape(lane), np.float64)
-                                      for lane in libsumo.lane.getIDList()}
+        self._lane_shapes = shapes = {lane: np.array(self._sumo.lane.getShape(lane), np.float64)
+                                      for lane in self._sumo.lane.getIDList()}
         # Same seed, same episode. A vehicle draws its randomness (driver imperfection, lane-change
         # and insertion choices) from its lane's generator, lane i using generator i mod --thread-rngs
         # (64 by default). Lanes that share a generator interleave their draws in the order SUMO
@@ -228,20 +284,20 @@ class NetworkEnv:
         # layout (address randomisation, PYTHONHASHSEED, what ran before). One generator per lane
         # makes each lane's stream its own (docs/design.md, "Same seed, same result").
         self._n_rngs = len(shapes)
-        self._lane_widths = {lane: libsumo.lane.getWidth(lane) for lane in shapes}
+        self._lane_widths = {lane: self._sumo.lane.getWidth(lane) for lane in shapes}
         self._edge_lanes: dict[str, list[str]] = {}  # normal edges only: internal ones start with ':'
         for lane in shapes:
             if not lane.startswith(":"):
-                self._edge_lanes.setdefault(libsumo.lane.getEdgeID(lane), []).append(lane)
+                self._edge_lanes.setdefault(self._sumo.lane.getEdgeID(lane), []).append(lane)
         self.signals: list[Signal] = []
         for tls in self.agents:
-            logic = libsumo.trafficlight.getAllProgramLogics(tls)[0]
+            logic = self._sumo.trafficlight.getAllProgramLogics(tls)[0]
             greens = green_phases([p.state for p in logic.phases])
-            links = libsumo.trafficlight.getControlledLinks(tls)
+            links = self._sumo.trafficlight.getControlledLinks(tls)
             link_in = [ls[0][0] if ls else "" for ls in links]
             link_out = [ls[0][1] if ls else "" for ls in links]
-            junctions = _controlled_junctions(tls, link_in)
-            pos = np.array([libsumo.junction.getPosition(j) for j in junctions], np.float64)
+            junctions = _controlled_junctions(self._sumo, tls, link_in)
+            pos = np.array([self._sumo.junction.getPosition(j) for j in junctions], np.float64)
             sig = Signal(tls, greens, junctions, tuple(pos.mean(axis=0)), link_in, link_out,
                          sorted({l for l in link_in if l}), sorted({l for l in link_out if l}),
                          PhaseMachine(greens, self.cfg.yellow_time, self.cfg.min_green, self.cfg.max_green,
@@ -286,8 +342,8 @@ class NetworkEnv:
         pts = np.concatenate(list(self._lane_shapes.values()))
         mid = (pts.min(axis=0) + pts.max(axis=0)) / 2
         self._ctx_junction = min((j for s in self.signals for j in s.junctions),
-                                 key=lambda j: float(np.hypot(*(np.array(libsumo.junction.getPosition(j)) - mid))))
-        c = np.array(libsumo.junction.getPosition(self._ctx_junction))
+                                 key=lambda j: float(np.hypot(*(np.array(self._sumo.junction.getPosition(j)) - mid))))
+        c = np.array(self._sumo.junction.getPosition(self._ctx_junction))
         self._radius = float(np.hypot(*(pts - c).T).max() + 10.0)
         self._centers = np.array([s.center for s in self.signals], np.float64)
         # frames need the vehicles' geometry: always for a camera observation, else once render() asked
@@ -333,7 +389,7 @@ class NetworkEnv:
             shape = shapes[lane]
             d = shape[-1] - shape[-2]
             ends[lane] = (shape[-1], d / (np.linalg.norm(d) or 1.0), widths[lane])
-        polys = [np.array(libsumo.junction.getShape(j), np.float64).reshape(-1, 2) for j in sig.junctions]
+        polys = [np.array(self._sumo.junction.getShape(j), np.float64).reshape(-1, 2) for j in sig.junctions]
         geometry = RoadGeometry(sig.center, lanes, polys[0], stop_bars_for_lanes(ends, sig.link_in), polys[1:])
         return Camera(geometry, self.cfg.fov_m, self.cfg.frame_size)
 
@@ -395,7 +451,9 @@ class NetworkEnv:
             except SimulationError:
                 pass
         if _owner is self:
-            _owner = None
+            _owner = None  # the next env made takes libsumo
+        elif self._sumo is not None:  # its own SUMO: ends here, writing out its last episode's log
+            _close_traci(self._sumo)
         if self._own_workdir:
             shutil.rmtree(self.workdir, ignore_errors=True)
 
@@ -417,20 +475,20 @@ class NetworkEnv:
         try:
             if self.program == "actuated":
                 for s in self.signals:
-                    libsumo.trafficlight.setProgram(s.tls_id, _ACTUATED_ID)
+                    self._sumo.trafficlight.setProgram(s.tls_id, _ACTUATED_ID)
             self._shown = [""] * K
             if self.program == "agent":
                 for k, s in enumerate(self.signals):
                     s.phase.reset(0)
                     self._shown[k] = s.phase.state()
-                    libsumo.trafficlight.setRedYellowGreenState(s.tls_id, self._shown[k])
+                    self._sumo.trafficlight.setRedYellowGreenState(s.tls_id, self._shown[k])
             self._subscribe_vehicles(final=False)
             for edge in self._unit_edges:
-                libsumo.edge.subscribe(edge, [_HALT])
+                self._sumo.edge.subscribe(edge, [_HALT])
             for lane in self._unit_lanes:
-                libsumo.lane.subscribe(lane, [_HALT])
-            libsumo.simulationStep()  # the first second: subscriptions now hold values
-        except (libsumo.TraCIException, libsumo.FatalTraCIError) as e:
+                self._sumo.lane.subscribe(lane, [_HALT])
+            self._sumo.simulationStep()  # the first second: subscriptions now hold values
+        except _SUMO_ERRORS as e:
             raise SimulationError(f"SUMO failed at the start of an episode (seed {seed}) of {self._files()}: "
                                   f"{e or type(e).__name__}") from e
         self._green_idx = np.zeros(K, np.int64)
@@ -475,14 +533,14 @@ class NetworkEnv:
         try:
             for second in range(self.cfg.delta_t):
                 if second == last:  # the episode ends after this second: its metrics need more
-                    self._subscribe_vehicles(final=libsumo.simulation.getTime() + 1 >= self.end)
+                    self._subscribe_vehicles(final=self._sumo.simulation.getTime() + 1 >= self.end)
                 if self.program == "agent":
                     for k, s in enumerate(self.signals):
                         state = s.phase.state()
                         if state != self._shown[k]:
-                            libsumo.trafficlight.setRedYellowGreenState(s.tls_id, state)
+                            self._sumo.trafficlight.setRedYellowGreenState(s.tls_id, state)
                             self._shown[k] = state
-                libsumo.simulationStep()
+                self._sumo.simulationStep()
                 if self.program == "agent":
                     for s in self.signals:
                         s.phase.advance(1)
@@ -490,7 +548,7 @@ class NetworkEnv:
                 seconds += 1
             self._read_vehicles()
             self._read_shown_states()
-        except (libsumo.TraCIException, libsumo.FatalTraCIError) as e:  # end the episode, keep the actor alive
+        except _SUMO_ERRORS as e:  # end the episode, keep the actor alive
             sim_error = str(e) or type(e).__name__
         # every halting vehicle waits one more second: the step's queue, second by second, per agent
         wait_added = (self._unit_halting[:seconds] @ self._unit_matrix.T).sum(axis=0)
@@ -520,7 +578,7 @@ class NetworkEnv:
         obs = self._new_batch()
         for k, o in enumerate(self.observations):  # each writes its observation into its slot: one copy
             o.step(self._view(k, greens[k]), out=obs[k])
-        truncated = bool(sim_error) or libsumo.simulation.getTime() >= self.end
+        truncated = bool(sim_error) or self._sumo.simulation.getTime() >= self.end
         info = self._info(switched, wait_added, forced)
         if sim_error:
             info["sim_error"] = sim_error
@@ -552,16 +610,16 @@ class NetworkEnv:
     def _subscribe_vehicles(self, final: bool) -> None:
         """Every vehicle in the network, for the coming simulated second only: SUMO evaluates a context
         subscription every step it is active, and we read it once per decision."""
-        now = libsumo.simulation.getTime()
+        now = self._sumo.simulation.getTime()
         wanted = _VEH_BASE + (_VEH_PICTURE if self._picture else []) + (_VEH_END if final else [])
-        libsumo.junction.subscribeContext(self._ctx_junction, tc.CMD_GET_VEHICLE_VARIABLE, self._radius,
+        self._sumo.junction.subscribeContext(self._ctx_junction, tc.CMD_GET_VEHICLE_VARIABLE, self._radius,
                                           wanted, now, now + 1)
 
     def _read_lanes(self, second: int = 0) -> None:
         """Halting vehicles per unit now, into row `second`, from one read per kind of unit."""
         halting = self._unit_halting[second]
         u = 0
-        for names, domain in ((self._unit_edges, libsumo.edge), (self._unit_lanes, libsumo.lane)):
+        for names, domain in ((self._unit_edges, self._sumo.edge), (self._unit_lanes, self._sumo.lane)):
             if names:
                 res = domain.getAllSubscriptionResults()
                 for name in names:
@@ -574,7 +632,7 @@ class NetworkEnv:
         """The vehicles of the last context subscription as arrays (one pass over SUMO's results),
         and from them each lane's vehicle count and each agent's delay D_t (the accumulated waiting
         seconds of the vehicles on its incoming lanes)."""
-        vehicles = libsumo.junction.getContextSubscriptionResults(self._ctx_junction)
+        vehicles = self._sumo.junction.getContextSubscriptionResults(self._ctx_junction)
         vs = list(vehicles.values())
         self._veh = vs
         self._veh_ids = list(vehicles)
@@ -630,7 +688,7 @@ class NetworkEnv:
         """Positions, headings and sizes of the vehicles of the last read, one call each (render() of
         an env whose observation has no frames; from the next decision on they come with the read)."""
         ids = self._veh_ids
-        v = libsumo.vehicle
+        v = self._sumo.vehicle
         pos = np.array([v.getPosition(i) for i in ids], np.float64).reshape(-1, 2)
         self._veh_x, self._veh_y = pos[:, 0], pos[:, 1]
         self._veh_angle = np.array([v.getAngle(i) for i in ids], np.float64)
@@ -646,10 +704,10 @@ class NetworkEnv:
         meets no controlled signal is charged to none. Routes are read once per vehicle."""
         out = np.zeros(self.n_agents)
         first = self._pending_signal
-        for vid in libsumo.simulation.getPendingVehicles():
+        for vid in self._sumo.simulation.getPendingVehicles():
             k = first.get(vid)
             if k is None:
-                k = first[vid] = self._first_signal(libsumo.vehicle.getRoute(vid))
+                k = first[vid] = self._first_signal(self._sumo.vehicle.getRoute(vid))
             if k >= 0:
                 out[k] += 1
         return out
@@ -661,8 +719,8 @@ class NetworkEnv:
         k = next((self._edge_owner[e] for e in route if e in self._edge_owner), -1)
         if k < 0 and len(route) >= 2:
             try:
-                route = libsumo.simulation.findRoute(route[0], route[-1]).edges
-            except libsumo.TraCIException:
+                route = self._sumo.simulation.findRoute(route[0], route[-1]).edges
+            except _TRACI_ERRORS:
                 return -1
             k = next((self._edge_owner[e] for e in route if e in self._edge_owner), -1)
         return k
@@ -688,7 +746,7 @@ class NetworkEnv:
     def _read_shown_states(self) -> None:
         """Under SUMO's own programs, read once per decision which state each signal shows."""
         if self.program != "agent":
-            self._shown = [libsumo.trafficlight.getRedYellowGreenState(s.tls_id) for s in self.signals]
+            self._shown = [self._sumo.trafficlight.getRedYellowGreenState(s.tls_id) for s in self.signals]
 
     def _current_greens(self) -> np.ndarray:
         if self.program == "agent":
@@ -723,7 +781,8 @@ class NetworkEnv:
                           can_switch=bool(s.phase.can_switch()) if agent else self._shown_for[k] >= self.cfg.min_green)
 
     def _info(self, switched: np.ndarray, wait_added: np.ndarray, forced: np.ndarray) -> dict[str, Any]:
-        return {"sim_time": libsumo.simulation.getTime(), "queue": (self._in_matrix @ self._halting).astype(np.int64),
+        return {"sim_time": self._sumo.simulation.getTime(),
+                "queue": (self._in_matrix @ self._halting).astype(np.int64),
                 "delay": self._delay.copy(), "wait_added": wait_added, "green": self._current_greens(),
                 "switched": switched, "forced": forced, "demand": self._remember_demand(),
                 "action_pressures": self.action_pressures(),
@@ -733,8 +792,8 @@ class NetworkEnv:
         """Per-episode metrics (docs/design.md, Definitions), network-wide, plus one dict per signal."""
         def param(key: str) -> float:  # one of SUMO's simulation statistics, 0 where it has none
             try:
-                return float(libsumo.simulation.getParameter("", key))
-            except (libsumo.TraCIException, ValueError):
+                return float(self._sumo.simulation.getParameter("", key))
+            except (*_TRACI_ERRORS, ValueError):
                 return 0.0
 
         def stat(name: str) -> float:
@@ -753,9 +812,9 @@ class NetworkEnv:
         collisions = int(param("stats.safety.collisions"))
         # Vehicles due to depart that SUMO could not insert because their lane is full back to its
         # start: a spill-back the waiting time above cannot see (they are not in the network yet).
-        pending = list(libsumo.simulation.getPendingVehicles())
-        now = libsumo.simulation.getTime()
-        pending_delay = sum(max(0.0, libsumo.vehicle.getDepartDelay(p)) for p in pending)
+        pending = list(self._sumo.simulation.getPendingVehicles())
+        now = self._sumo.simulation.getTime()
+        pending_delay = sum(max(0.0, self._sumo.vehicle.getDepartDelay(p)) for p in pending)
         delay = ((stat("timeLoss") + stat("departDelay")) * finished
                  + sum(v.get(tc.VAR_TIMELOSS, 0.0) + max(0.0, v.get(tc.VAR_DEPART_DELAY, 0.0)) for v in running)
                  + pending_delay)
