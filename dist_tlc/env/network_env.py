@@ -155,8 +155,8 @@ def _stdout_to_log(path: Path) -> Iterator[None]:
 
 
 def make_network_env(cfg: Config, program: str = "agent", workdir: Path | None = None,
-                     sumo_log_dir: Path | None = None) -> "NetworkEnv":
-    return NetworkEnv(load_scenario(cfg.scenario), cfg.env, program, workdir, sumo_log_dir)
+                     sumo_log_dir: Path | None = None, tripinfo_dir: Path | None = None) -> "NetworkEnv":
+    return NetworkEnv(load_scenario(cfg.scenario), cfg.env, program, workdir, sumo_log_dir, tripinfo_dir)
 
 
 @dataclass
@@ -186,7 +186,7 @@ class NetworkEnv:
     metadata = {"render_modes": ["rgb_array"]}
 
     def __init__(self, scenario: Scenario, env_cfg: EnvConfig, program: str = "agent", workdir: Path | None = None,
-                 sumo_log_dir: Path | None = None):
+                 sumo_log_dir: Path | None = None, tripinfo_dir: Path | None = None):
         global _owner
         if program not in PROGRAMS:
             raise ValueError(f"program {program!r}; expected one of {PROGRAMS}")
@@ -211,6 +211,11 @@ class NetworkEnv:
         self.sumo_log_dir = None if sumo_log_dir is None else Path(sumo_log_dir)
         if self.sumo_log_dir is not None:
             self.sumo_log_dir.mkdir(parents=True, exist_ok=True)
+        # SUMO's tripinfo of each episode (seed<N>.xml, vehicles still running at the end included);
+        # None: none written (a tripinfo device costs about a quarter of a step)
+        self.tripinfo_dir = None if tripinfo_dir is None else Path(tripinfo_dir)
+        if self.tripinfo_dir is not None:
+            self.tripinfo_dir.mkdir(parents=True, exist_ok=True)
         self._next_seed = 0
         self._closed = False
         self.seed = 0
@@ -237,6 +242,9 @@ class NetworkEnv:
                 # (--tripinfo-output), which costs ~25% of a step here; SUMO prints them at each load
                 "--duration-log.statistics", "true",
                 "--begin", f"{self.begin:g}", "--step-length", "1"]
+        if self.tripinfo_dir is not None and not network_load:
+            args += ["--tripinfo-output", str(self.tripinfo_dir / f"seed{seed}.xml"),
+                     "--tripinfo-output.write-unfinished", "true"]
         if getattr(self, "_n_rngs", 0) > _SUMO_DEFAULT_RNGS:
             args += ["--thread-rngs", str(self._n_rngs)]  # one random stream per lane: see _read_static
         extra = list(self.scenario.extra_args)
@@ -443,9 +451,9 @@ class NetworkEnv:
         if self._closed:
             return
         self._closed = True
-        if self.sumo_log_dir is not None and _owner is self:
-            # SUMO writes an episode's log out when the next one loads: load the network once more
-            # so that the last episode's seed<N>.log is complete
+        if (self.sumo_log_dir is not None or self.tripinfo_dir is not None) and _owner is self:
+            # SUMO writes an episode's log (and tripinfo) out when the next one loads: load the network
+            # once more so that the last episode's seed<N>.log / seed<N>.xml is complete
             try:
                 self._start(seed=0, network_load=True)
             except SimulationError:
@@ -498,6 +506,7 @@ class NetworkEnv:
         self._counts = np.zeros(len(self.lanes))
         self._on_incoming = {}
         self._pending_signal: dict[str, int] = {}  # pending vehicle -> first signal on its route (-1: none)
+        self._seen: set[tuple[int, str]] = set()  # (agent, vehicle) seen on its incoming lanes this episode
         self._read_lanes()
         self._read_vehicles()
         self._ep = {"queue_sum": np.zeros(K), "seconds": 0, "reward_sum": np.zeros(K), "decisions": 0,
@@ -656,6 +665,7 @@ class NetworkEnv:
             waiting = np.array([v[tc.VAR_ACCUMULATED_WAITING_TIME] for v in vs], np.float64)
             # bincount adds in the vehicles' order (SUMO's), so a sum is the same float however many agents
             self._delay = np.bincount(owner[mine], weights=waiting[mine], minlength=self.n_agents)
+            self._seen.update(zip(owner[mine].tolist(), itertools.compress(self._veh_ids, mine)))  # delay/vehicle
             if self._lane_rule:
                 self._track_progress(lane, mine)
         else:
@@ -821,7 +831,11 @@ class NetworkEnv:
         ep = self._ep
         seconds = max(ep["seconds"], 1)
         decisions = max(ep["decisions"], 1)
+        # per signal: halted seconds on its incoming lanes per vehicle a decision's read saw there
+        served = np.bincount(np.array([k for k, _ in self._seen], np.int64), minlength=self.n_agents)
         signals = [{"tls_id": s.tls_id, "mean_queue": float(ep["queue_sum"][k] / seconds),
+                    "delay_per_vehicle": float(ep["queue_sum"][k] / served[k]) if served[k] else 0.0,
+                    "vehicles": int(served[k]),
                     "mean_reward": float(ep["reward_sum"][k] / decisions), "switches": int(ep["switches"][k]),
                     "forced_switches": int(ep["forced"][k]),
                     "green_share": (ep["green_steps"][k, : s.n_greens] / decisions).tolist()}
