@@ -13,7 +13,7 @@ import json
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, Iterable, Sequence, get_type_hints
+from typing import Any, Iterable, Sequence, get_origin, get_type_hints
 
 
 class ConfigError(ValueError):
@@ -27,7 +27,9 @@ class ConfigError(ValueError):
 
 
 def doc(text: str, default: Any) -> Any:
-    """A dataclass field with a one-line docstring kept in its metadata."""
+    """A dataclass field with a one-line docstring kept in its metadata (a list default: a fresh copy each)."""
+    if isinstance(default, list):
+        return field(default_factory=lambda: list(default), metadata={"doc": text})
     return field(default=default, metadata={"doc": text})
 
 
@@ -47,6 +49,7 @@ class ScenarioConfig:
     begin: float = doc("first simulated second of an episode (a time of day: 28800 = 8:00); -1: the sumocfg's <begin>, else 0", -1.0)
     end: float = doc("last simulated second of an episode; -1: begin + episode_seconds if that is set (not 1000), else the sumocfg's <end> if at most 24 h after begin, else begin + episode_seconds (docs/design.md, Time window)", -1.0)
     skip_unroutable: bool = doc("files: drop the trips/flows/vehicles that cannot be routed for their vehicle class (a logged warning says how many; the scenario then uses a filtered copy of the route file) instead of refusing the route file", False)
+    sumo_args: list[str] = doc("more SUMO options for every episode, as on SUMO's command line (sumo-rl's additional_sumo_cmd): [\"--collision.action\", \"warn\", \"--scale\", \"1.5\"]; a string is split at spaces. Options SUMO does not know, the ones dist_tlc sets itself (seed, step length, logs, begin/end, time-to-teleport: env.time_to_teleport) and outputs (dist-tlc evaluate --tripinfo DIR) are refused; one given in the sumocfg too is taken from here (docs/design.md, 'A sumocfg's other options')", [])
 
     def validate(self) -> None:
         _choice("scenario.kind", self.kind, ("paper", "files"))
@@ -55,6 +58,9 @@ class ScenarioConfig:
         _positive("scenario.episode_seconds", self.episode_seconds)
         _positive("scenario.arm_length", self.arm_length)
         _positive("scenario.speed_limit", self.speed_limit)
+        if self.sumo_args and not self.sumo_args[0].startswith("-"):
+            raise ConfigError(f"scenario.sumo_args = {self.sumo_args!r}: expected SUMO options as on its command "
+                              "line, starting with an option ('--scale', '1.5')", "scenario.sumo_args")
         if self.kind == "files" and not (self.sumocfg or (self.net_file and self.route_file)):
             raise ConfigError("scenario.kind = 'files' needs scenario.sumocfg, or both scenario.net_file "
                               "and scenario.route_file")
@@ -236,6 +242,11 @@ class TrainConfig:
     log_every_seconds: float = doc("seconds between progress lines on the terminal", 5.0)
     device: str = doc("learner device: 'auto' (CUDA when available), 'cpu' or 'cuda'", "auto")
     runs_dir: str = doc("parent folder of run directories", "runs")
+    plugins: list[str] = doc("Python modules to import before the config is validated, in every process of a run "
+                             "(learner, actors, evaluators) and in evaluate and report: where your own "
+                             "register_reward / register_observation / register_controller calls live. Each a module "
+                             "name importable there (on PYTHONPATH: \"my_rewards\") or a .py file (relative to the "
+                             "config file: \"my_rewards.py\"); docs/python_api.md, 'Your own reward'", [])
     tensorboard: str = doc("also write the run's curves as TensorBoard scalars to RUN_DIR/tensorboard: 'auto' (when "
                            "the tensorboard package is installed), true, or false (`dist-tlc tensorboard RUN_DIR` "
                            "writes them afterwards from the CSVs)", "auto")
@@ -327,6 +338,9 @@ class Config:
     source: str = field(default="", metadata={"doc": "file the config was read from (not a TOML key)"})
 
     def validate(self) -> "Config":
+        # first: a plug-in registers the names that env.reward / env.observation are checked against
+        base = Path(self.source).parent if self.source and Path(self.source).is_file() else None
+        import_plugins(self.train.plugins, base)
         for f in fields(self):
             section = getattr(self, f.name)
             if dataclasses.is_dataclass(section):
@@ -420,6 +434,67 @@ def from_dict(data: dict[str, Any], source: str = "", given_by: dict[str, str] |
         return cfg.validate()
     except ConfigError as e:
         raise blamed(e) from None
+
+
+def plugin_file(entry: str, base: Path | None = None) -> Path | None:
+    """The file a train.plugins entry names (relative to `base`, else the working directory), or None
+    for a module name."""
+    if not (entry.endswith(".py") or "/" in entry or "\\" in entry):
+        return None
+    path = Path(entry).expanduser()
+    return path if path.is_absolute() else (base or Path.cwd()) / path
+
+
+def import_plugins(plugins: Sequence[str], base: Path | None = None) -> None:
+    """Import each train.plugins entry once per process (a module name, or a .py file relative to
+    `base`): its register_* calls run before anything looks a name up. A module that cannot be found
+    or fails to import is a ConfigError naming it (and, for a failure, the file and line)."""
+    import importlib
+    import importlib.util
+    import sys
+    import traceback
+    for entry in plugins:
+        path = plugin_file(entry, base)
+        try:
+            if path is None:
+                importlib.import_module(entry)
+                continue
+            path = path.resolve()
+            if not path.is_file():
+                raise ConfigError(f"train.plugins: {entry!r}: no such file {path}", "train.plugins")
+            name = path.stem
+            loaded = sys.modules.get(name)
+            if loaded is not None:
+                if Path(getattr(loaded, "__file__", "") or "").resolve() == path:
+                    continue  # imported already in this process
+                raise ConfigError(f"train.plugins: {entry!r}: a module named {name!r} is already imported from "
+                                  f"{getattr(loaded, '__file__', None) or 'elsewhere'}; rename the file",
+                                  "train.plugins")
+            spec = importlib.util.spec_from_file_location(name, path)
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[name] = module  # as `import name` would: a second import finds it
+            try:
+                spec.loader.exec_module(module)
+            except BaseException:
+                del sys.modules[name]
+                raise
+        except ConfigError:
+            raise
+        except ModuleNotFoundError as e:
+            if path is None and e.name is not None and entry.startswith(e.name):
+                raise ConfigError(f"train.plugins: no module {entry!r} here (sys.path: the working directory, "
+                                  f"PYTHONPATH and the installed packages); put its folder on PYTHONPATH, or give "
+                                  f"the file: \"path/to/{entry.replace('.', '/')}.py\" (relative to the config file)",
+                                  "train.plugins") from None
+            raise _plugin_failed(entry, e, traceback) from e
+        except Exception as e:
+            raise _plugin_failed(entry, e, traceback) from e
+
+
+def _plugin_failed(entry: str, e: Exception, traceback: Any) -> ConfigError:
+    frames = traceback.extract_tb(e.__traceback__)
+    at = f" at {frames[-1].filename}:{frames[-1].lineno}" if frames else ""
+    return ConfigError(f"train.plugins: importing {entry!r} failed{at}: {type(e).__name__}: {e}", "train.plugins")
 
 
 def _dotted(data: dict[str, Any], key: str) -> Any:
@@ -532,9 +607,23 @@ def _resolve_paths(cfg: Config, base: Path) -> None:
     if sc.route_file:
         parts = [p.strip() for p in sc.route_file.split(",") if p.strip()]
         sc.route_file = ",".join(p if Path(p).is_absolute() else str((base / p).resolve()) for p in parts)
+    if sc.sumo_args:  # file options of scenario.sumo_args, as SUMO reads them
+        from .scenario.loader import resolve_sumo_args
+        sc.sumo_args = resolve_sumo_args(sc.sumo_args, base)
+    # a plug-in file too: the run's saved config.toml (what actors and evaluators read) names it absolutely
+    cfg.train.plugins = [str(path.resolve()) if (path := plugin_file(p, base)) is not None else p
+                         for p in cfg.train.plugins]
 
 
 def _coerce(name: str, value: Any, expected: type) -> Any:
+    if get_origin(expected) is list:  # list[str]: a TOML array of strings, or one string split at spaces
+        if isinstance(value, str):
+            import shlex
+            return shlex.split(value)
+        if isinstance(value, list) and all(isinstance(v, str) for v in value):
+            return list(value)
+        raise ConfigError(f"{name} must be a list of strings, got {type(value).__name__} {value!r}", name,
+                          "a list of strings")
     if expected is bool:
         if isinstance(value, bool):
             return value
@@ -554,6 +643,8 @@ def _coerce(name: str, value: Any, expected: type) -> Any:
 
 
 def _toml_value(value: Any) -> str:
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, str):

@@ -57,13 +57,18 @@ class Scenario:
 
 
 def load_scenario(cfg: ScenarioConfig) -> Scenario:
+    given = sumo_args_options(cfg.sumo_args)  # scenario.sumo_args, checked against SUMO's own option table
+    given_additional = [str(_existing(Path(a), "additional file (scenario.sumo_args)"))
+                        for a in given.pop("additional-files", "").split(",") if a]
     if cfg.kind == "paper":
         if cfg.arrival_rate <= 0:
             raise ScenarioError("scenario.arrival_rate = 0: the paper scenario would have no traffic")
         net = paper.paper_network(cfg.arm_length, cfg.speed_limit)
         begin = max(cfg.begin, 0.0)
         end = cfg.end if cfg.end >= 0 else begin + cfg.episode_seconds
-        return Scenario(net_file=net, tls_ids=[paper.TLS_ID], generated=cfg, begin=begin, end=end)
+        extra = ["--additional-files", ",".join(given_additional)] if given_additional else []
+        return Scenario(net_file=net, tls_ids=[paper.TLS_ID], generated=cfg, begin=begin, end=end,
+                        extra_args=extra + [arg for name, value in given.items() for arg in (f"--{name}", value)])
     sumocfg: _SumoConfig | None = None
     if cfg.sumocfg:
         sumocfg = _read_sumocfg(Path(cfg.sumocfg))
@@ -79,11 +84,17 @@ def load_scenario(cfg: ScenarioConfig) -> Scenario:
     tls = _pick_signals(net, tls_ids, cfg.tls_ids, cfg.tls_id)
     roots = [_check_routes(r, edges) for r in routes]
     _check_departures(routes, roots, begin, end, cfg.sumocfg or cfg.route_file)
+    additional = [*additional, *map(Path, given_additional)]
     extra_roots = [_parse(a) for a in additional]  # vehicle types may live there
     routes = _check_routability(net, net_root, routes, roots, cfg.skip_unroutable, extra_roots)
     extra = ["--additional-files", ",".join(map(str, additional))] if additional else []
-    if sumocfg is not None:
-        extra += [arg for name, value in sumocfg.passed.items() for arg in (f"--{name}", value)]
+    passed = dict(sumocfg.passed) if sumocfg is not None else {}
+    overridden = [f"{name} {passed[name]} -> {value}" for name, value in given.items()
+                  if name in passed and passed[name] != value]
+    if overridden:
+        _say_once(f"{sumocfg.path}: scenario.sumo_args overrides its " + ", ".join(overridden))
+    passed.update(given)  # a key you set wins over the sumocfg (SUMO refuses an option given twice)
+    extra += [arg for name, value in passed.items() for arg in (f"--{name}", value)]
     return Scenario(net_file=net, tls_ids=tls, route_files=routes, begin=begin, end=end, extra_args=extra,
                     sumocfg=sumocfg.path if sumocfg else None,
                     time_to_teleport=sumocfg.time_to_teleport if sumocfg else None)
@@ -291,6 +302,90 @@ def _read_sumocfg(path: Path) -> _SumoConfig:
         _say_once(f"{path}: " + "; ".join(said))
     return _SumoConfig(path, net, [_existing(base / r, f"route file named in {path}") for r in routes], additional,
                        time_of("begin"), time_of("end"), time_of("time-to-teleport"), passed)
+
+
+_BOOL_WORDS = {"true", "false", "on", "off", "yes", "no", "1", "0", "x", "-"}
+# options that have a dist_tlc key of their own: scenario.sumo_args names it instead
+_KEYS_FOR = {"net-file": "scenario.net_file or scenario.sumocfg", "route-files": "scenario.route_file or scenario.sumocfg",
+             "begin": "scenario.begin", "end": "scenario.end", "time-to-teleport": "env.time_to_teleport"}
+
+
+def parse_sumo_args(args: list[str]) -> list[tuple[str, str, str]]:
+    """scenario.sumo_args as SUMO reads a command line: (option as SUMO names it, value, its type)
+    per option; '--name=value', a boolean option without a value (true) and synonyms are read as
+    SUMO reads them. An option SUMO does not know, or one missing its value, is a ScenarioError."""
+    names, info = sumo_options()
+    out: list[tuple[str, str, str]] = []
+    i = 0
+    while i < len(args):
+        token = args[i]
+        if not token.startswith("-") or token in ("-", "--"):
+            raise ScenarioError(f"scenario.sumo_args: {token!r} is not an option (after "
+                                f"{args[i - 1] if i else 'nothing'!r}); give each option with its value: "
+                                "[\"--scale\", \"1.5\"]")
+        name, eq, value = token.lstrip("-").partition("=")
+        if names and name not in names:
+            raise ScenarioError(f"scenario.sumo_args: {token} is not an option of SUMO (`sumo --help` lists them)")
+        name = names.get(name, name)
+        kind = info.get(name, ("", ""))[1]
+        i += 1
+        if not eq:
+            if kind == "BOOL":
+                if i < len(args) and args[i].lower() in _BOOL_WORDS:
+                    value, i = args[i], i + 1
+                else:
+                    value = "true"
+            elif i < len(args):
+                value, i = args[i], i + 1
+            else:
+                raise ScenarioError(f"scenario.sumo_args: {token} needs a value")
+        out.append((name, value, kind))
+    return out
+
+
+def sumo_args_options(args: list[str]) -> dict[str, str]:
+    """scenario.sumo_args checked: {option: value} for SUMO, or a ScenarioError naming the first one
+    dist_tlc cannot pass: one it sets itself for every episode (SUMO refuses an option given twice),
+    one a dist_tlc key holds (it names the key), or an output (every episode of every actor would
+    write over the same file; `dist-tlc evaluate --tripinfo DIR` writes trip info per episode)."""
+    if not args:
+        return {}
+    _, info = sumo_options()
+    out: dict[str, str] = {}
+    for name, value, kind in parse_sumo_args(args):
+        section = info.get(name, ("", ""))[0]
+        if name in _KEYS_FOR:
+            raise ScenarioError(f"scenario.sumo_args: --{name} has a dist_tlc key: set {_KEYS_FOR[name]}")
+        if name in _DIST_TLC_SETS or section in _DIST_TLC_SECTIONS:
+            raise ScenarioError(f"scenario.sumo_args: dist_tlc sets --{name} itself (seed per episode, 1 s steps, "
+                                "its own log and statistics; docs/design.md, 'A sumocfg's other options')")
+        if section in _OUTPUT_SECTIONS or name.endswith("-output"):
+            raise ScenarioError(f"scenario.sumo_args: --{name} is an output, which every episode of every actor "
+                                "would write over; `dist-tlc evaluate --tripinfo DIR` writes SUMO's trip info per "
+                                "episode, `--sumo-log DIR` its messages")
+        if name in out and name != "additional-files":
+            raise ScenarioError(f"scenario.sumo_args: --{name} is given twice (SUMO refuses that too)")
+        if kind == "FILE" or name == "additional-files":
+            value = ",".join(str(Path(v.strip()).expanduser().resolve()) for v in value.split(",") if v.strip())
+        out[name] = f"{out[name]},{value}" if name in out else value
+    return out
+
+
+def resolve_sumo_args(args: list[str], base: Path) -> list[str]:
+    """scenario.sumo_args with each file option's relative paths made relative to `base` (the config
+    file's folder), as the config's other paths are; the list as it was if it does not parse (the
+    scenario's loading names the problem)."""
+    try:
+        parsed = parse_sumo_args(args)
+    except ScenarioError:
+        return list(args)
+    out: list[str] = []
+    for name, value, kind in parsed:
+        if kind == "FILE" or name == "additional-files":
+            value = ",".join(v.strip() if Path(v.strip()).expanduser().is_absolute() else str((base / v.strip()).resolve())
+                             for v in value.split(",") if v.strip())
+        out += [f"--{name}", value]
+    return out
 
 
 def _read_network(net: Path, root: ET.Element) -> tuple[set[str], list[str]]:
