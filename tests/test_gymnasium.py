@@ -2,9 +2,9 @@
 ids, seeding, the episode metrics' own info key, Gymnasium's RecordEpisodeStatistics (CleanRL wraps
 every env in it) and Stable-Baselines3 PPO through SubprocVecEnv. Real libsumo.
 
-Gymnasium's checker is run with skip_render_check / skip_close_check: those parts build a second
-env while the first is open, and libsumo holds one simulation per process (docs/python_api.md);
-render and close are checked here directly."""
+Gymnasium's checker runs with its defaults: its render and close checks build a second env from
+the spec while the first is open, which then runs over TraCI (docs/python_api.md; more in
+tests/test_multi_env.py)."""
 from __future__ import annotations
 
 import gymnasium
@@ -22,7 +22,7 @@ def test_gymnasiums_checker_passes(observation):
     env = gymnasium.make("dist_tlc/Paper-v0", observation=observation, episode_seconds=100, render_mode="rgb_array")
     try:
         assert isinstance(env.unwrapped, gymnasium.Env)
-        check_env(env.unwrapped, skip_render_check=True, skip_close_check=True)
+        check_env(env.unwrapped)  # every check: the render modes' and close's envs come beside this one
         env.reset(seed=1)
         picture = env.render()
         assert picture.shape == (128, 128, 3) and picture.dtype == np.uint8
