@@ -142,3 +142,26 @@ def test_pettingzoos_api_test_beside_an_open_single_agent_env():
     finally:
         single.close()
     assert np.array_equal(np.stack(mine), np.stack(reference))
+
+
+def test_a_traci_envs_logs_and_tripinfo_are_complete_at_close_as_libsumos_are(tmp_path):
+    from dist_tlc.config import load_config
+    from dist_tlc.env import make_network_env
+    cfg = load_config("configs/smoke.toml", {"scenario.episode_seconds": 60})
+    envs = [make_network_env(cfg, sumo_log_dir=tmp_path / f"log{i}", tripinfo_dir=tmp_path / f"trip{i}")
+            for i in range(2)]
+    try:
+        assert envs[1]._sumo is not network_env.libsumo
+        for env in envs:
+            env.reset(seed=8)
+            while "episode_metrics" not in env.step(np.zeros(1, np.int64))[4]:
+                pass
+    finally:
+        for env in envs:
+            env.close()
+
+    def trips(i: int) -> str:
+        text = (tmp_path / f"trip{i}" / "seed8.xml").read_text()
+        return text[text.index("<tripinfos"):]  # after the header, which names each file and the backend
+    assert trips(0).count("<tripinfo ") > 0 and trips(1) == trips(0)
+    assert "Simulation ended at time" in (tmp_path / "log1" / "seed8.log").read_text()

@@ -1,5 +1,6 @@
 """Watching an agent: evaluate --video (what the agents see, as a video) and the TraCI backend
-that --gui drives sumo-gui through (checked here with the plain `sumo` program: same episodes)."""
+that --gui drives sumo-gui through (checked here with the plain `sumo` program: same episodes),
+which is also what an env made beside another open one runs on (tests/test_multi_env.py)."""
 from __future__ import annotations
 
 import json
@@ -22,7 +23,14 @@ if sys.argv[1] == "traci":
     from dist_tlc.env.network_env import use_traci
     use_traci("sumo")
 cfg = load_config("grid2x2_baselines", {"scenario.episode_seconds": 300})
+if sys.argv[1] == "second":  # another env holds libsumo: the episode's env runs its own sumo over TraCI
+    from dist_tlc.env import make_network_env, network_env
+    holder = make_network_env(cfg)
+    holder.reset(seed=3)
 row = evaluate(cfg, "max-pressure", 1, 1000000)[0]
+if sys.argv[1] == "second":
+    assert network_env._said_traci and holder._sumo is network_env.libsumo, "the episode ran over TraCI"
+    holder.close()
 print(json.dumps({k: row[k] for k in ("mean_waiting_time", "mean_delay", "vehicles_finished", "switches", "signals")}))
 """
 
@@ -35,9 +43,10 @@ def run_episode(backend: str) -> dict:
 
 
 def test_the_traci_backend_runs_the_same_episode_as_libsumo():
-    fast, socket = run_episode("libsumo"), run_episode("traci")
+    fast, socket, second = run_episode("libsumo"), run_episode("traci"), run_episode("second")
     assert fast["vehicles_finished"] > 0
     assert socket == fast
+    assert second == fast, "a second env of the process (TraCI beside an open libsumo env) runs the same episode"
 
 
 def test_gui_without_a_display_is_one_clear_error():
