@@ -120,7 +120,7 @@ CITIES: dict[str, City] = {
     "bs3d": City("tools/game/bs3d/bs.net.xml", "bs3d: Braunschweig, 1 signal",
                  "Braunschweig, one junction and the streets around it",
                  boundary=(470.0, 440.0, 870.0, 840.0), roads_only=True, rebuild_programs=True,
-                 rate_per_hour=1400.0, flows=40, min_distance=150.0),
+                 rate_per_hour=1000.0, flows=40, min_distance=150.0),
     "a10kw": City("tools/game/A10KW/osm.net.xml", "a10kw (held out): A10 junction Koenigs Wusterhausen, 2 signals",
                   "the ramp ends of the A10 junction Koenigs Wusterhausen (south of Berlin)",
                   boundary=(1450.0, 2120.0, 1950.0, 2800.0), roads_only=True, remove_types="highway.motorway",
