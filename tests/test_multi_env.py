@@ -165,3 +165,28 @@ def test_a_traci_envs_logs_and_tripinfo_are_complete_at_close_as_libsumos_are(tm
         return text[text.index("<tripinfos"):]  # after the header, which names each file and the backend
     assert trips(0).count("<tripinfo ") > 0 and trips(1) == trips(0)
     assert "Simulation ended at time" in (tmp_path / "log1" / "seed8.log").read_text()
+
+
+def test_a_traci_env_whose_sumo_cannot_start_is_one_clear_error_and_leaves_no_process(monkeypatch):
+    import subprocess
+    import time
+
+    from dist_tlc.env import SimulationError
+    started = []
+    real_popen = subprocess.Popen
+
+    def popen(*a, **kw):
+        started.append(real_popen(*a, **kw))
+        return started[-1]
+    holder = paper()
+    try:
+        args = network_env.NetworkEnv._sumo_args
+        monkeypatch.setattr(network_env.NetworkEnv, "_sumo_args", lambda *a, **kw: args(*a, **kw) + ["--no-such", "1"])
+        monkeypatch.setattr(subprocess, "Popen", popen)
+        t = time.perf_counter()
+        with pytest.raises(SimulationError, match="SUMO could not load"):
+            paper()
+        assert time.perf_counter() - t < 10, "no minute of retries"
+        assert len(started) == 1 and started[0].poll() is not None, "one sumo, started once, gone"
+    finally:
+        holder.close()

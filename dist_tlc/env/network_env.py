@@ -21,10 +21,12 @@ agents together), and an info dict of per-agent arrays (docs/design.md, "Network
 from __future__ import annotations
 
 import contextlib
+import io
 import itertools
 import logging
 import os
 import shutil
+import subprocess
 import sys
 import tempfile
 from dataclasses import dataclass, field
@@ -85,13 +87,23 @@ def _controlled_junctions(sumo: Any, tls: str, link_in: list[str]) -> list[str]:
 
 def _start_traci(args: list[str], label: str) -> Any:
     """A SUMO child process of its own, over a TraCI connection: an env made while another holds
-    libsumo. One try on a free port: a SUMO that cannot load its files fails at once (traci.start
-    would try 60 more ports). The connection stays out of traci's module-level default."""
+    libsumo. traci.start would wait 1 s before its second try to connect (SUMO is not listening
+    yet when it tries first) and start SUMO again on 60 more ports when SUMO cannot load its files;
+    here: tries every 10 ms for up to 60 s while SUMO loads, and one clear error if SUMO exits. The
+    connection stays out of traci's module-level default (no switch)."""
     from sumolib.miscutils import getFreeSocketPort
     cmd = _binary.split("\0")
     cmd[0] = sumo_binary(cmd[0])
-    traci.start(cmd + args, port=getFreeSocketPort(), label=label, doSwitch=False)
-    return traci.getConnection(label)
+    port = getFreeSocketPort()
+    proc = subprocess.Popen(cmd + args + ["--remote-port", str(port)])
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):  # traci prints each retry
+            return traci.connect(port, numRetries=6000, proc=proc, waitBetweenRetries=0.01, label=label)
+    except BaseException:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+        raise
 
 
 def _close_traci(conn: Any) -> None:
@@ -115,7 +127,7 @@ def _say_traci_once(holder: "NetworkEnv") -> None:
 
 
 _said_traci = False
-_TRACI_COST = "slower (a socket round trip per SUMO call: about 2x the step time on the paper junction)"
+_TRACI_COST = "which is slower (a socket round trip per SUMO call: about 3x libsumo's step time on the paper junction)"
 
 
 def use_traci(binary: str = "sumo-gui") -> None:
