@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
@@ -37,7 +38,8 @@ def run_episodes(env: Any, controller: Controller, seeds: Sequence[int], progres
 
     The controller acts for every controlled signal at once (a NetworkEnv; a SignalEnv is run
     through its `network`). `watch(net, info)` sees every decision, after reset and after each
-    step (tools/video.py records from it). A row holds the network-wide metrics, "signals" (one dict per signal:
+    step, with the step's rewards added to a copy of its info as "reward" (K,) (tools/video.py
+    records from it, tools/outputs.py writes the per-decision CSV). A row holds the network-wide metrics, "signals" (one dict per signal:
     queue, green shares, switches) and, for a one-signal network, that signal's "green_share"."""
     net = getattr(env, "network", env)
     rows: list[dict[str, Any]] = []
@@ -47,9 +49,9 @@ def run_episodes(env: Any, controller: Controller, seeds: Sequence[int], progres
         if watch is not None:
             watch(net, info)
         while "episode_metrics" not in info:
-            obs, _, terminated, truncated, info = net.step(controller.act(obs, info))
+            obs, rewards, terminated, truncated, info = net.step(controller.act(obs, info))
             if watch is not None:
-                watch(net, info)
+                watch(net, {**info, "reward": rewards})
             if on_step is not None:  # e.g. the in-training evaluator's heartbeat
                 on_step()
             if (terminated or truncated) and "episode_metrics" not in info:  # pragma: no cover - env contract
@@ -90,10 +92,12 @@ def limits_set(env: EnvConfig) -> list[str]:
 def evaluate(cfg: Config, controller_spec: str | Controller, episodes: int, seed: int,
              progress: Progress | None = None,
              watch: Callable[[Any, dict[str, Any]], None] | None = None,
-             sumo_log_dir: Path | None = None, guard_baselines: bool = False) -> list[dict[str, Any]]:
+             sumo_log_dir: Path | None = None, guard_baselines: bool = False,
+             tripinfo_dir: Path | None = None) -> list[dict[str, Any]]:
     """Run `episodes` episodes with scenario seeds seed .. seed+episodes-1 in one env (SUMO's
-    messages of each, warnings included, in sumo_log_dir/seed<N>.log when given). A baseline runs
-    without the agent's safety limits (`baseline_env`) unless guard_baselines."""
+    messages of each, warnings included, in sumo_log_dir/seed<N>.log when given; SUMO's tripinfo of
+    each in tripinfo_dir/seed<N>.xml when given). A baseline runs without the agent's safety limits
+    (`baseline_env`) unless guard_baselines."""
     from .env import make_network_env  # imports libsumo
 
     if episodes < 1:
@@ -104,7 +108,7 @@ def evaluate(cfg: Config, controller_spec: str | Controller, episodes: int, seed
         cfg = dataclasses.replace(cfg, env=env_config)
     elif is_baseline(controller) and not guard_baselines:
         cfg = dataclasses.replace(cfg, env=baseline_env(cfg.env))
-    with make_network_env(cfg, program=controller.program, sumo_log_dir=sumo_log_dir) as env:
+    with make_network_env(cfg, program=controller.program, sumo_log_dir=sumo_log_dir, tripinfo_dir=tripinfo_dir) as env:
         return run_episodes(env, controller, [seed + k for k in range(episodes)], progress, watch=watch)
 
 
@@ -241,33 +245,78 @@ def format_table(rows_by_controller: dict[str, list[dict]]) -> str:
     return "\n".join([fmt(header), rule, *map(fmt, body), *([""] + notes if notes else [])])
 
 
+def natural_key(name: str) -> list:
+    """Sort key that puts '2' before '10' (and 'J2' before 'J10'): digit runs compare as numbers."""
+    return [(0, int(part), "") if part.isdigit() else (1, 0, part) for part in re.split(r"(\d+)", name) if part]
+
+
+# HCM signalised-intersection level of service by control delay per vehicle (s): A up to 10, ... F over 80
+LOS_THRESHOLDS = ((10.0, "A"), (20.0, "B"), (35.0, "C"), (55.0, "D"), (80.0, "E"))
+
+
+def level_of_service(delay_s: float) -> str:
+    """HCM's letter for a delay per vehicle: A <= 10 s, B <= 20, C <= 35, D <= 55, E <= 80, F above."""
+    return next((letter for limit, letter in LOS_THRESHOLDS if delay_s <= limit), "F")
+
+
 def signal_means(rows: list[dict], key: str = "mean_queue") -> dict[str, float]:
-    """tls id -> the mean over episodes of one per-signal metric (completed episodes only)."""
+    """tls id -> the mean over episodes of one per-signal metric (completed episodes only; episodes
+    from before the metric existed are left out)."""
     by: dict[str, list[float]] = {}
     for r in completed(rows):
         for s in r.get("signals", []):
-            by.setdefault(s["tls_id"], []).append(float(s[key]))
-    return {tls: sum(v) / len(v) for tls, v in by.items()}
+            if key in s:
+                by.setdefault(s["tls_id"], []).append(float(s[key]))
+    return {tls: sum(v) / len(v) for tls, v in sorted(by.items(), key=lambda kv: natural_key(kv[0]))}
+
+
+# the per-signal figures, one column each (signal_rows, the CSV of evaluate --csv and the report)
+SIGNAL_COLUMNS = ("controller", "signal", "episodes", "mean_queue", "delay_per_vehicle", "los", "vehicles",
+                  "switches", "forced_switches", "mean_reward", "green_share")
+
+
+def signal_rows(rows_by_controller: dict[str, list[dict]]) -> list[dict[str, Any]]:
+    """One dict per (controller, signal): the mean over its completed episodes of each per-signal
+    metric, its level of service (from delay_per_vehicle) and its green shares ('41/59%'); signals in
+    natural order ('2' before '10')."""
+    out = []
+    for name, rows in rows_by_controller.items():
+        per: dict[str, list[dict]] = {}
+        for r in completed(rows):
+            for s in r.get("signals", []):
+                per.setdefault(s["tls_id"], []).append(s)
+        for tls in sorted(per, key=natural_key):
+            eps = per[tls]
+
+            def mean(key: str) -> float | str:
+                values = [float(e[key]) for e in eps if key in e]
+                return sum(values) / len(values) if values else ""
+            delay = mean("delay_per_vehicle")
+            out.append({"controller": name, "signal": tls, "episodes": len(eps), "mean_queue": mean("mean_queue"),
+                        "delay_per_vehicle": delay, "los": level_of_service(delay) if delay != "" else "",
+                        "vehicles": mean("vehicles"), "switches": mean("switches"),
+                        "forced_switches": mean("forced_switches"), "mean_reward": mean("mean_reward"),
+                        "green_share": _shares([{"green_share": e["green_share"]} for e in eps if "green_share" in e])})
+    return out
 
 
 def format_signal_table(rows_by_controller: dict[str, list[dict]]) -> str:
-    """Per controlled signal: mean queue on its incoming lanes and its green shares, one column per
-    controller ('' when the rows hold one signal: the main table says it all)."""
-    ids = sorted({s["tls_id"] for rows in rows_by_controller.values() for r in completed(rows)
-                  for s in r.get("signals", [])})
+    """Per controlled signal, one column per controller: mean queue on its incoming lanes, delay per
+    vehicle and level of service (A-F), and its green shares ('' when the rows hold one signal: the
+    main table says it all). Signals in natural order."""
+    table = signal_rows(rows_by_controller)
+    ids = sorted({r["signal"] for r in table}, key=natural_key)
     if len(ids) < 2:
         return ""
-    queue = {name: signal_means(rows) for name, rows in rows_by_controller.items()}
-    shares: dict[str, dict[str, str]] = {}
-    for name, rows in rows_by_controller.items():
-        per: dict[str, list[list[float]]] = {}
-        for r in completed(rows):
-            for s in r.get("signals", []):
-                per.setdefault(s["tls_id"], []).append(s["green_share"])
-        shares[name] = {tls: _shares([{"green_share": g} for g in gs]) for tls, gs in per.items()}
-    header = ["signal", *(f"{name}: queue (green shares)" for name in rows_by_controller)]
-    body = [[tls, *(f"{queue[n][tls]:.2f} ({shares[n][tls]})" if tls in queue[n] else "-" for n in rows_by_controller)]
-            for tls in ids]
+    cell = {(r["controller"], r["signal"]): r for r in table}
+
+    def text(r: dict | None) -> str:
+        if r is None:
+            return "-"
+        delay = f", {r['delay_per_vehicle']:.1f} s {r['los']}" if r["delay_per_vehicle"] != "" else ""
+        return f"{r['mean_queue']:.2f}{delay} ({r['green_share']})"
+    header = ["signal", *(f"{name}: queue, delay/veh LOS (green shares)" for name in rows_by_controller)]
+    body = [[tls, *(text(cell.get((n, tls))) for n in rows_by_controller)] for tls in ids]
     widths = [max(len(line[i]) for line in [header, *body]) for i in range(len(header))]
     fmt = lambda cells: "| " + " | ".join(c.ljust(w) if i == 0 else c.rjust(w)  # noqa: E731
                                          for i, (c, w) in enumerate(zip(cells, widths))) + " |"

@@ -5,6 +5,8 @@
   dist-tlc evaluate --controller checkpoint:runs/grid,actuated --episodes 5     # on the run's own config
   dist-tlc evaluate --controller checkpoint:runs/grid/checkpoints/best.pt --seed 1001000 --episodes 50
   dist-tlc evaluate --config grid4x4_baselines --controller max-pressure --map queues.png --json rows.json
+  dist-tlc evaluate --config grid4x4_baselines --controller actuated --csv signals.csv --tripinfo trips/ \
+      --decisions-csv decisions.csv       # per-signal figures, SUMO's tripinfo per episode, every decision
 
 Controllers: fixed-time, network-program (the network file's own programs), actuated (SUMO's),
 max-pressure[:GREENS], random[:SEED], checkpoint:PATH (a .pt file or a run directory, its newest
@@ -12,7 +14,8 @@ checkpoint; RUN/checkpoints/best.pt is the evaluated policy that scored best dur
 Without --config, a checkpoint is evaluated on the config it was trained with.
 
 Every controller runs the same seeds (default: from train.eval_seed, which training never uses).
-Progress goes to stderr, the table to stdout, rows (one per episode) to --json. A bad config
+Progress goes to stderr, the table to stdout, rows (one per episode) to --json, the per-signal
+figures (queue, delay per vehicle and level of service A-F, switches, green shares) to --csv. A bad config
 or scenario (SUMO refusing it included) is one line on stderr and exit code 2. An episode cut
 short by a SUMO error is left out of the table, named under it, and makes the exit code 1.
 """
@@ -116,6 +119,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=None,
                     help="first scenario seed (default: train.eval_seed, which training never uses)")
     ap.add_argument("--json", type=Path, help="write the rows (a list of dicts) to this file")
+    ap.add_argument("--csv", type=Path, metavar="OUT.csv",
+                    help="write the per-signal figures to this CSV: one row per controller and signal, the mean over "
+                         "episodes of its queue, delay per vehicle, level of service (A-F), vehicles, switches, reward "
+                         "and green shares")
+    ap.add_argument("--decisions-csv", type=Path, metavar="OUT.csv",
+                    help="write every decision to this CSV, one row per decision per signal (like sumo-rl's "
+                         "out_csv_name): time, green, switched, queue, waiting seconds added, delay, reward, and the "
+                         "network's totals")
+    ap.add_argument("--tripinfo", type=Path, metavar="DIR",
+                    help="keep SUMO's tripinfo of every episode in DIR/<controller>/seed<N>.xml (vehicles still running "
+                         "at the end included); a tripinfo device slows SUMO by about a quarter")
     ap.add_argument("--map", type=Path, metavar="OUT.png",
                     help="draw the network with each controlled junction coloured by its mean queue, one panel "
                          "per controller")
@@ -177,6 +191,14 @@ def main(argv: list[str] | None = None) -> int:
                  else f"by {'its' if len(baselines) == 1 else 'their'} own rules, without the agent's safety limits "
                       f"({', '.join(limits_set(cfg.env))}), as in the report; --guard-baselines runs them under it"),
               file=sys.stderr)
+    decisions = None
+    if args.decisions_csv:
+        from dist_tlc.tools.outputs import DecisionLog
+        try:
+            decisions = DecisionLog(args.decisions_csv)
+        except OSError as e:
+            return fail(f"--decisions-csv {args.decisions_csv}: {e}")
+    from dist_tlc.tools.outputs import watchers
     rows_by_controller: dict[str, list[dict]] = {}
     for controller in controllers:
         started = time.perf_counter()
@@ -193,9 +215,11 @@ def main(argv: list[str] | None = None) -> int:
             key += "'"
         try:
             rows_by_controller[key] = evaluate(cfg, controller, args.episodes, seed, progress,
-                                               watch=videos.get(controller.name),
+                                               watch=watchers(videos.get(controller.name),
+                                                              decisions.watch(key) if decisions else None),
                                                sumo_log_dir=args.sumo_log / file_safe(key) if args.sumo_log else None,
-                                               guard_baselines=args.guard_baselines)
+                                               guard_baselines=args.guard_baselines,
+                                               tripinfo_dir=args.tripinfo / file_safe(key) if args.tripinfo else None)
         except (ScenarioError, SimulationError, ValueError) as e:  # the user's files, SUMO refusing them, or a
             # controller that does not fit the junction (max-pressure:0+5 on a 4-phase signal)
             return fail(e)
@@ -205,6 +229,15 @@ def main(argv: list[str] | None = None) -> int:
         print("\nper signal, mean over episodes:\n" + signals)
     if args.json:  # first: the rows are the result, and a map or video that fails must not lose them
         args.json.write_text(json.dumps([r for rows in rows_by_controller.values() for r in rows], indent=1))
+    if args.csv:
+        from dist_tlc.tools.outputs import write_signal_csv
+        write_signal_csv(args.csv, rows_by_controller)
+        print(f"per-signal figures: {args.csv}", file=sys.stderr)
+    if decisions is not None:
+        decisions.close()
+        print(f"decisions: {args.decisions_csv} ({decisions.rows} rows)", file=sys.stderr)
+    if args.tripinfo:
+        print(f"tripinfo: {args.tripinfo}/<controller>/seed<N>.xml", file=sys.stderr)
     if args.map:
         from dist_tlc.tools.netmap import draw_network_map
         try:

@@ -791,6 +791,8 @@ def network_md(runs: list[Run], baselines: Baselines, specs: Sequence[str], k: i
     body.append(["episodes with gridlock signs", *(f"{len(gridlock_signs(rows))} / {len(rows)}" for _, rows, _ in cols)])
     header = ["metric (mean ± std)", *(f"{n} (n = {len({r['epoch'] for r in rows}) if a else len(rows)} "
                                        f"{'epochs' if a else 'episodes'})" for n, rows, a in cols)]
+    from ..episodes import format_signal_table
+    per_signal = format_signal_table({name: [{**r, "signals": _signals(r)} for r in rows] for name, rows, _ in cols})
     text = ["## Network results", "",
             f"Every controlled signal of {_shown_path(nets[0].cfg.scenario.sumocfg or nets[0].cfg.scenario.net_file) or 'the network'} "
             f"({len(_signals(nets[0].rows[0]))} signals). Agents: over their last {k} evaluated epochs (one value per "
@@ -798,6 +800,13 @@ def network_md(runs: list[Run], baselines: Baselines, specs: Sequence[str], k: i
             "their own rules (no max_red / max_green). Network delay = time loss + depart delay per trip, "
             "counting trips still running and vehicles never inserted (docs/design.md).", "",
             _md_table(header, body), ""]
+    if per_signal:
+        text += ["### Per signal", "",
+                 "Mean over the same episodes: queue (halting vehicles on the signal's incoming lanes), delay per "
+                 "vehicle (seconds halted there per vehicle that used them) with its level of service (HCM's "
+                 "thresholds A <= 10 s, B <= 20, C <= 35, D <= 55, E <= 80, F above; from halted time, which is "
+                 "below HCM's control delay: docs/design.md, Definitions), and the share of decisions on each green. "
+                 "As CSV: [signals.csv](signals.csv).", "", per_signal, ""]
     base_means = {n: mean_std(float(r["mean_delay"]) for r in rows if _num(r.get("mean_delay")) is not None)[0]
                   for n, rows, a in cols if not a}
     files: list[str] = []
@@ -839,6 +848,22 @@ def network_md(runs: list[Run], baselines: Baselines, specs: Sequence[str], k: i
         except (RuntimeError, ValueError, OSError) as e:  # a map is a bonus: say why there is none
             text += [f"(no map: {e})", ""]
     return "\n".join(text), files
+
+
+def write_signals_csv(runs: list[Run], baselines: Baselines, specs: Sequence[str], k: int, path: Path) -> None:
+    """signals.csv: per controller (each run over its last k evaluated epochs' episodes, each baseline
+    over its episodes on that run's seeds) and signal, the mean per-signal figures (episodes.SIGNAL_COLUMNS)."""
+    from .outputs import write_signal_csv
+    cols: dict[str, list[dict]] = {}
+    for run in runs:
+        cols[run.name] = [{**r, "signals": _signals(r)} for r in _rows_of_epochs(run, last_k(run, k))]
+        key = baseline_key(run.cfg, run.seeds)
+        for spec in specs:
+            rows = baselines.rows.get(key, {}).get(spec, [])
+            name = spec if spec not in cols else f"{spec} ({run.name})"
+            if rows and name not in cols:
+                cols[name] = [{**r, "signals": _signals(r)} for r in rows]
+    write_signal_csv(path, cols)
 
 
 def _network_plots(nets: list[Run], base_means: dict[str, float], out: Path) -> list[str]:
@@ -902,6 +927,7 @@ def make_report(run_dirs: Sequence[str | Path], out: str | Path, last_k: int = 1
     write_epochs_csv(runs, ms, out / "epochs.csv")
     images = plot_all(ms, out)
     net_text, net_files = network_md(runs, bl, specs, last_k, out)
+    write_signals_csv(runs, bl, specs, last_k, out / "signals.csv")
     if net_text:
         (out / "network.md").write_text(net_text)
     command = command or f"dist_tlc.report.make_report({[str(p) for p in run_dirs]!r}, {str(out)!r}, last_k={last_k}, " \
@@ -922,10 +948,11 @@ def make_report(run_dirs: Sequence[str | Path], out: str | Path, last_k: int = 1
     captions = {"reward.png": "Average reward (paper Fig. 3)", "delay.png": "Average delay per vehicle (paper Fig. 4)",
                 "queue.png": "Average queue length (paper Fig. 5)", "delay_vs_time.png": "Delay against wall-clock time"}
     report += [f"![{captions[f]}]({f})\n" for f in images]
-    report += ["Per-epoch numbers: [epochs.csv](epochs.csv); Table 1 as CSV: [table1.csv](table1.csv).", ""]
+    report += ["Per-epoch numbers: [epochs.csv](epochs.csv); Table 1 as CSV: [table1.csv](table1.csv); per signal "
+               "(queue, delay per vehicle, level of service A-F, switches, green shares): [signals.csv](signals.csv).", ""]
     (out / "report.md").write_text("\n".join(report))
     return {"methods": ms, "runs": runs, "baselines": bl,
-            "files": ["table1.md", "table1.csv", "learning.md", "epochs.csv", *images, "report.md",
+            "files": ["table1.md", "table1.csv", "learning.md", "epochs.csv", "signals.csv", *images, "report.md",
                       *(["network.md", *net_files] if net_text else [])]}
 
 
