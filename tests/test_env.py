@@ -148,15 +148,16 @@ def test_network_program_runs_the_plan_in_the_net_file():
     assert all(b - a == 9 for a, b in zip(changes, changes[1:])), "45 s apart: 9 decisions of 5 s"
 
 
-def test_agent_program_rejects_none_and_a_second_env_in_the_process():
+def test_agent_program_rejects_none_and_a_second_env_in_the_process_runs_over_traci():
+    from dist_tlc.env import network_env
     with make(cfg_with()) as env:
         env.reset(seed=0)
         with pytest.raises(ValueError, match="actuated"):
             env.step(None)
-        with pytest.raises(RuntimeError, match="one simulation per process"):
-            make(cfg_with())
-    with make(cfg_with()):  # closing the first frees the simulator
-        pass
+        with make(cfg_with()) as second:  # libsumo is taken: its own sumo (tests/test_multi_env.py)
+            assert env.network._sumo is network_env.libsumo and second.network._sumo is not network_env.libsumo
+    with make(cfg_with()) as env:  # closing the first frees libsumo
+        assert env.network._sumo is network_env.libsumo
 
 
 def test_teleports_split_into_blocked_vehicles_and_collisions():

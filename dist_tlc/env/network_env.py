@@ -1,6 +1,8 @@
-"""NetworkEnv: the controlled signals of one SUMO network as agents of one libsumo simulation.
+"""NetworkEnv: the controlled signals of one SUMO network as agents of one SUMO simulation.
 
-The only module (with signal_env.py, its one-agent view) that imports libsumo. All agents decide
+The only module (with signal_env.py, its one-agent view) that imports libsumo. The first env of a
+process runs on libsumo (one simulation per process); an env made while it is open runs its own
+`sumo` over TraCI, slower, with the same episodes (docs/design.md). All agents decide
 together every `delta_t` simulated seconds; each has its own phase machine (yellow on a switch,
 min green, optional max green and max red), observation, reward and action mask over a common
 padded action count. Signals the scenario does not control keep their own programs.

@@ -9,8 +9,8 @@
 
 Every agent's observation space is the network's (frames, or vectors padded to the network's
 most lanes and greens); its action space is Discrete(its own number of greens). Episodes end for
-all agents together (truncation at the episode's end time). One simulation per process, as
-libsumo allows: close one env before making the next.
+all agents together (truncation at the episode's end time). Several envs in one process work: the
+first runs on libsumo, any made while it is open over TraCI, slower (docs/python_api.md).
 """
 from __future__ import annotations
 
