@@ -8,7 +8,9 @@
 
 Each city is a folder configs/nets/<name>/ holding <name>.net.xml, <name>.rou.xml and
 <name>.sumocfg (paths relative to it), written from the files under `sumo.SUMO_HOME` by SUMO's own
-programs (netconvert, randomTrips.py, which validates with duarouter); nothing is copied by hand.
+programs (netconvert, randomTrips.py, duarouter); nothing is copied by hand. Every signal keeps
+exactly one program in the network file: dist_tlc's agents read the first program of a signal,
+SUMO runs the last one loaded (the network-program baseline).
 Beside each folder the script writes configs/<name>_baselines.toml (vector observations, for the
 baseline controllers), configs/a3c_<name>.toml and configs/apex_<name>.toml (the settings of
 a3c_grid4x4.toml / apex_grid4x4.toml, read from those files, with the scenario swapped):
@@ -31,19 +33,21 @@ a3c_grid4x4.toml / apex_grid4x4.toml, read from those files, with the scenario s
   only, as above). The game gives the signal 4 programs of one green each (the player switches
   programs); it gets netconvert's static default program instead.
 - a10kw (HELD OUT: not to be tuned on): tools/game/A10KW/osm.net.xml, the A10 (Berliner Ring)
-  junction Koenigs Wusterhausen, 2 signals at the ramp ends, cut to 500 x 850 m around them
+  junction Koenigs Wusterhausen, 2 signals at the ramp ends, cut to 500 x 680 m around them
   without the motorway itself (its ramps enter and leave at the fringe), roads only. The game's
   programs hold each green for 10000 s (the player switches); netconvert's static default programs
   replace them.
 
 Demand, every city: one hour, 07:00-08:00 (the sumocfg's <time> window [25200, 28800)), Poisson
 flows `<flow period="exp(RATE)" from= to=>` between fringe edges, routed by SUMO at insertion:
-randomTrips.py (--seed 42, --fringe-factor max, edges weighted by lanes and speed, at least
---min-distance.fringe apart, pairs checked with duarouter: an unroutable one dropped, and
-one from an edge under 20 m) draws the origin-destination
-pairs and splits the insertion rate evenly over them, in 5 intervals of 12 minutes at 1, 1.5, 2, 1.5 and
-1 times the city's base rate (build_networks.PEAK_FACTORS, as grid4x4_peak). SUMO draws the
-arrivals from the episode's seed, so every seed gives other arrivals.
+randomTrips.py (--seed 42, --fringe-factor max, edges weighted by lanes and speed squared, at
+least --min-distance.fringe apart) draws the origin-destination pairs; duarouter checks each, and an
+unroutable one is dropped, as is one that starts on an edge under 20 m; the insertion rate is split
+evenly over the pairs left, in 5 intervals of 12 minutes at 1, 1.5, 2, 1.5 and 1 times the city's
+base rate (build_networks.PEAK_FACTORS, as grid4x4_peak). SUMO draws the arrivals from the
+episode's seed, so every seed gives other arrivals. The base rates were chosen with the baselines
+(docs/networks.md): the network's own program clearly worse than SUMO's actuated controller, and
+actuated without a teleport or a vehicle left outside.
 
 Deterministic: the same SUMO version writes the same bytes (the date netconvert writes into the
 network's header comment is taken out). tests/test_cities.py builds the smallest city twice.
