@@ -59,32 +59,89 @@ def test_gui_without_a_display_is_one_clear_error():
         "OUT.mp4 records what the agents see)"]
 
 
-def test_video_has_one_frame_per_decision_with_every_signal(tmp_path):
+# what browsers play: H.264 or VP9 (MP4 or WebM), VP8 (WebM); never MPEG-4 Part 2 ('mp4v', 'FMP4')
+BROWSER_FOURCCS = {"avc1", "h264", "H264", "VP90", "vp09", "VP80"}
+
+
+def decode(path: Path) -> tuple[list[np.ndarray], str]:
+    """Every frame of a video file as OpenCV decodes it, and the stream's fourcc ('' for a GIF)."""
     import cv2
-    out = tmp_path / "grid.mp4"
-    proc = subprocess.run([sys.executable, "-m", "dist_tlc", "evaluate", "--config", "grid2x2_baselines",
-                           "--controller", "max-pressure", "--episodes", "2", "--video", str(out),
-                           "--set", "scenario.episode_seconds=100"], cwd=ROOT, capture_output=True, text=True,
-                          timeout=300)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    cap = cv2.VideoCapture(str(out))
+    cap = cv2.VideoCapture(str(path))
+    assert cap.isOpened(), f"OpenCV cannot open {path}"
+    code = int(cap.get(cv2.CAP_PROP_FOURCC))
+    fourcc = "".join(chr((code >> 8 * i) & 255) for i in range(4)) if code else ""
     frames = []
     while True:
         ok, f = cap.read()
         if not ok:
             break
         frames.append(f)
+    return frames, fourcc
+
+
+def record(tmp_path: Path, name: str, seconds: int = 100) -> tuple[subprocess.CompletedProcess, Path]:
+    out = tmp_path / name
+    proc = subprocess.run([sys.executable, "-m", "dist_tlc", "evaluate", "--config", "grid2x2_baselines",
+                           "--controller", "max-pressure", "--episodes", "2", "--video", str(out),
+                           "--set", f"scenario.episode_seconds={seconds}"], cwd=ROOT, capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return proc, out
+
+
+def test_video_has_one_frame_per_decision_with_every_signal_in_a_format_browsers_play(tmp_path):
+    proc, out = record(tmp_path, "grid.mp4")
+    frames, fourcc = decode(out)
+    # H.264 where this OpenCV has an encoder for it, else VP9 in the same .mp4: never mp4v
+    assert fourcc in BROWSER_FOURCCS, f"{out} is {fourcc!r}, which browsers do not play"
     # the first episode only: the reset picture and one per 5 s decision of its 100 s
     assert len(frames) == 1 + 100 // 5
     h, w, _ = frames[0].shape
     assert (w, h) == (2 * 240, 28 + 2 * (240 + 22)), "a 2x2 tiling of the four signals' pictures"
-    assert f"video: {out} (21 frames of max-pressure's first episode)" in proc.stderr
+    codec = "H.264" if fourcc in ("avc1", "h264", "H264") else "VP9"
+    assert f"video: {out} ({codec}, 21 frames of max-pressure's first episode)" in proc.stderr
     # traffic moves: late frames differ from the first
     assert np.abs(frames[-1].astype(int) - frames[0].astype(int)).mean() > 0.1
+    # OpenCV's probing of encoders it lacks does not reach the user's terminal
+    assert "h264_v4l2m2m" not in proc.stderr and "Could not open codec" not in proc.stderr
+
+
+def test_webm_is_vp9_and_gif_an_animated_gif_with_every_frame(tmp_path):
+    proc, webm = record(tmp_path, "grid.webm", seconds=50)
+    frames, fourcc = decode(webm)
+    assert fourcc in ("VP90", "VP80") and len(frames) == 11
+    proc, gif = record(tmp_path, "grid.gif", seconds=50)
+    frames_gif, _ = decode(gif)
+    assert gif.read_bytes()[:6] == b"GIF89a" and len(frames_gif) == 11
+    assert f"video: {gif} (animated GIF, 11 frames" in proc.stderr
+    # the same pictures (a palette of 256 colours per frame: close, not equal)
+    assert np.abs(frames_gif[-1].astype(int) - frames[-1].astype(int)).mean() < 8
+
+
+def test_without_an_encoder_the_video_falls_back_to_an_animated_gif(tmp_path, monkeypatch):
+    """An OpenCV build with no encoder for the suffix (some have neither H.264 nor VP9): the episode
+    is written as OUT.gif beside the name asked for, and the recorder says so."""
+    from dist_tlc.tools import video
+    monkeypatch.setitem(video.CODECS, ".mp4", [("ZZZZ", "no such codec")])
+
+    class Net:
+        n_agents, agents = 1, ["C"]
+
+        def render(self, k):
+            return np.full((128, 128), 40 * self.t, np.uint8)
+    net = Net()
+    rec = video.VideoRecorder(tmp_path / "run.mp4", "test", fps=4)
+    for t in range(5):
+        net.t = t
+        rec(net, {"sim_time": 5.0 * t, "queue": [t], "green": [0], **({"episode_metrics": {}} if t == 4 else {})})
+    assert rec.path == tmp_path / "run.gif" and not (tmp_path / "run.mp4").exists()
+    assert rec.codec.startswith("animated GIF: this OpenCV has no no such codec encoder for .mp4")
+    frames, _ = decode(rec.path)
+    assert len(frames) == 5
 
 
 def test_video_refuses_an_unknown_container(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "dist_tlc", "evaluate", "--config", "smoke", "--controller",
-                           "actuated", "--episodes", "1", "--video", str(tmp_path / "x.gif")], cwd=ROOT,
+                           "actuated", "--episodes", "1", "--video", str(tmp_path / "x.mov")], cwd=ROOT,
                           capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2 and "write .mp4 or .avi" in proc.stderr
+    assert proc.returncode == 2 and "write .mp4, .webm or .gif (browsers play them) or .avi" in proc.stderr

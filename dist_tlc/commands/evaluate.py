@@ -137,7 +137,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="override a config value, e.g. --set scenario.episode_seconds=600")
     ap.add_argument("--video", type=Path, metavar="OUT.mp4",
                     help="record each controller's first episode: every signal's camera picture per decision, with "
-                         "its green and queue (OUT_<controller>.mp4 for several controllers)")
+                         "its green and queue (OUT_<controller>.mp4 for several controllers); .mp4 (H.264, else VP9), "
+                         ".webm (VP9) and .gif play in browsers, .avi is Motion-JPEG")
     ap.add_argument("--video-fps", type=float, default=4.0, help="decisions per second of video (default 4)")
     ap.add_argument("--gui", action="store_true",
                     help="run the episodes in SUMO's own window (sumo-gui over TraCI; needs a display)")
@@ -249,7 +250,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"map: {args.map}", file=sys.stderr)
     for name, video in videos.items():
         video.close()
-        print(f"video: {video.path} ({video.frames} frames of {name}'s first episode)", file=sys.stderr)
+        print(f"video: {video.path} ({video.codec}, {video.frames} frames of {name}'s first episode)", file=sys.stderr)
     cut = [r for rows in rows_by_controller.values() for r in cut_short(rows)]
     if cut:  # the table left them out; a script must not take the run for a clean one either
         print(f"error: {len(cut)} episode(s) cut short by a SUMO error and left out of the table; first: "
