@@ -204,7 +204,7 @@ def test_verdict_passes_a_clean_soak():
 
 
 def test_verdict_fails_on_exit_code_lost_update_and_missing_comeback():
-    assert verdict(_summary(exit_code=1))[0] == ["train.py exited with code 1"]
+    assert verdict(_summary(exit_code=1))[0] == ["train exited with code 1"]
     bad = update_accounting({"steps": 5000, "episodes": 25, "updates": 300, "contributions": {"0": 150, "1": 152}},
                             "a3c", {"steps": 5000, "updates": 300, "dropped": {}})
     assert verdict(_summary(updates=bad))[0] == ["2 applied updates not accounted for (sum(contributions) - updates)"]

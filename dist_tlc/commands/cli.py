@@ -5,6 +5,7 @@
     dist-tlc report runs/a3c-camera-... --out report/
     dist-tlc compare rows.json --against actuated
     dist-tlc bench env | grid | a3c | apex | scale
+    dist-tlc soak --config a3c_tuned --minutes 30 --kill-evaluator --kill-learner-at 10,20 --out runs/soak
     dist-tlc tensorboard runs/a3c-camera-...
     dist-tlc keys keys/
 
@@ -22,6 +23,7 @@ SUBCOMMANDS = {
     "report": "Table 1, learning speed, figures (and the network section) of training runs",
     "compare": "the per-episode tail of evaluate --json rows (median, worst, gridlock signs)",
     "bench": "environment and trainer benchmarks",
+    "soak": "a long run with actors, evaluators and the learner SIGKILLed on a schedule: restarts, lost work, memory",
     "tensorboard": "a run's curves as TensorBoard scalars, from its CSVs (runs write them live when tensorboard is installed)",
     "keys": "CURVE keys for a learner bound to a non-loopback address",
     "configs": "list the shipped configs (usable by name with --config)",

@@ -1,7 +1,7 @@
 """Soak benchmark: one long training run with actors SIGKILLed at random times (issue 6, item 7),
 and the learner itself SIGKILLed at set times and resumed from its last checkpoint (issue 15).
 
-    raw = Soak(cmd, run_dir, out, schedule, seed=0).run()   # sample, kill, wait for train.py
+    raw = Soak(cmd, run_dir, out, schedule, seed=0).run()   # sample, kill, wait for train
     summary = analyze(raw, run_dir)                         # restarts, updates, memory, throughput
     write_outputs(raw, summary, out)                        # soak.json, soak.md, soak.png
 
@@ -22,10 +22,10 @@ What is measured, and why:
   The memory verdict is reported, not part of the exit code (RSS depends on the allocator).
 - Throughput. Decisions/s from metrics.csv's cumulative train/steps, interpolated, over the 60 s
   before and after each kill; the "after" window includes the restart, which is the point.
-- Learner kills (`learner_kills`, soak times). SIGKILL to the learner process alone (train.py:
+- Learner kills (`learner_kills`, soak times). SIGKILL to the learner process alone (train:
   a crash, no final checkpoint). Its actors and evaluators must notice (they poll their parent)
   and exit on their own; one still alive after `orphan_wait_s` is a failure (it is SIGKILLed).
-  Then `resume_cmd` (train.py --resume RUN_DIR) starts the next segment. A kill waits until the
+  Then `resume_cmd` (train --resume RUN_DIR) starts the next segment. A kill waits until the
   running segment has written a checkpoint (without one a resume has nothing to start from). What a learner kill
   costs by design is what was done since the last checkpoint: "rolled back" = the updates and
   decisions of the last metrics.csv row before the kill less those of the checkpoint the resume
@@ -38,7 +38,7 @@ What is measured, and why:
 metrics.csv times are seconds since the learner started; they are put on the soak's clock with
 the file's modification time at the moment a new row appeared (the row was written then).
 
-Processes are looked for only among the descendants of the train.py this soak started, never by
+Processes are looked for only among the descendants of the train this soak started, never by
 name machine-wide: another run with the same process names may be on the machine.
 """
 from __future__ import annotations
@@ -260,7 +260,7 @@ def clock_lag(observations: Sequence[tuple[float, float]]) -> float | None:
 def segment_times(rows: Sequence[dict[str, float]], starts: Sequence[int],
                   clock_obs: Sequence[Sequence[float]]) -> list[float]:
     """Soak time of every metrics.csv row. Rows from index starts[k] on belong to segment k (one
-    train.py process; a resumed learner counts time_s on from its checkpoint, so each segment has
+    train process; a resumed learner counts time_s on from its checkpoint, so each segment has
     its own lag). An observation is (soak time the file was written, time_s of its last row[,
     segment]); a segment without observations uses the previous segment's lag (else 0)."""
     bounds = list(starts) or [0]
@@ -557,15 +557,15 @@ def _final_state(run_dir: Path) -> tuple[dict | None, int | None, str, int, int 
 
 
 def verdict(s: dict[str, Any]) -> tuple[list[str], list[str]]:
-    """(failures, warnings). Failures set the exit code: train.py failed, an applied update is
+    """(failures, warnings). Failures set the exit code: train failed, an applied update is
     lost, a killed actor never came back, or the books cannot be checked at all."""
     fail, warn = [], []
     if s["timed_out"]:
-        fail.append("train.py ran past its time budget and was killed")
+        fail.append("train ran past its time budget and was killed")
     if s["interrupted"]:
         fail.append("the soak was interrupted")
     if s["exit_code"] != 0:
-        fail.append(f"train.py exited with code {s['exit_code']}")
+        fail.append(f"train exited with code {s['exit_code']}")
     if s["done"] is None:
         fail.append("no final 'done' event in events.jsonl (the learner did not finish normally)")
     u = s["updates"]
@@ -602,7 +602,7 @@ def verdict(s: dict[str, Any]) -> tuple[list[str], list[str]]:
             warn.append(f"{name} RSS grew by {c['growth'] / MIB:.0f} MiB after the warm-up "
                         f"(limit {c['limit'] / MIB:.0f} MiB)")
     if s["orphans"]:
-        warn.append(f"{len(s['orphans'])} process(es) outlived train.py: {s['orphans']}")
+        warn.append(f"{len(s['orphans'])} process(es) outlived train: {s['orphans']}")
     if s["kills_done"] < s["kills_planned"]:
         warn.append(f"{s['kills_planned'] - s['kills_done']} planned kill(s) not done (no actor alive in time)")
     return fail, warn
@@ -610,7 +610,7 @@ def verdict(s: dict[str, Any]) -> tuple[list[str], list[str]]:
 
 # ----------------------------------------------------------------- the run
 class Soak:
-    """Starts train.py in its own process group, samples its processes, kills actors on schedule.
+    """Starts train in its own process group, samples its processes, kills actors on schedule.
 
     One loop, `tick_s` apart: read the process table (cheap) to see new pids and to kill on time;
     every `sample_s` also RSS and metrics.csv. A killed victim's replacement is usually up within
@@ -620,7 +620,7 @@ class Soak:
                  duration_s: float, quiet_tail_s: float, kill_evaluator: bool = False, sample_s: float = 5.0,
                  tick_s: float = 0.5, grace_s: float = 300.0, settings: dict[str, Any] | None = None,
                  echo: Callable[[str], None] = print, learner_schedule: Sequence[float] = (),
-                 resume_cmd: list[str] | None = None, orphan_wait_s: float = 30.0):
+                 resume_cmd: list[str] | None = None, orphan_wait_s: float = 30.0, env: dict[str, str] | None = None):
         if learner_schedule and not resume_cmd:
             raise SoakError("learner kills need the command that resumes the run (resume_cmd)")
         self.cmd, self.run_dir, self.out, self.schedule = cmd, Path(run_dir), Path(out), schedule
@@ -629,6 +629,7 @@ class Soak:
         self.duration_s, self.quiet_tail_s, self.kill_evaluator = duration_s, quiet_tail_s, kill_evaluator
         self.sample_s, self.tick_s, self.grace_s = sample_s, tick_s, grace_s
         self.echo = echo
+        self.env = env  # the training run's environment (None: this process's)
         self.raw: dict[str, Any] = {"format": FORMAT, "command": cmd, "cwd": os.getcwd(), "run_dir": str(run_dir),
                                     "seed": seed, "schedule": schedule, "settings": settings or {},
                                     "learner_schedule": sorted(learner_schedule), "resume_command": resume_cmd,
@@ -657,7 +658,7 @@ class Soak:
         return tree
 
     def _sample(self, tree: list[ProcInfo], t: float) -> None:
-        root = tree[0].pid if tree else -1  # train.py is the learner, also before it names itself
+        root = tree[0].pid if tree else -1  # train is the learner, also before it names itself
         procs = [{"pid": p.pid, "name": p.name, "rss": rss_of(p.pid),
                   "role": "learner" if p.pid == root else
                   role_of(p.name, "" if p.name.startswith("dtlc-") else cmdline_of(p.pid))}
@@ -704,9 +705,9 @@ class Soak:
         return True
 
     def _start(self, cmd: list[str], t: float, log: Any) -> subprocess.Popen:
-        """One train.py process (a segment), in its own process group."""
+        """One train process (a segment), in its own process group."""
         rows = len(read_metrics(self.run_dir / "metrics.csv"))
-        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, process_group=0)
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, process_group=0, env=self.env)
         self.raw["segments"].append({"t": round(t, 2), "pid": proc.pid, "metrics_rows": rows, "command": cmd})
         self._metrics_stamp = None
         return proc
@@ -767,7 +768,7 @@ class Soak:
         self.raw["started_at"] = time.strftime("%Y-%m-%d %H:%M:%S %Z")
         proc = self._start(self.cmd, 0.0, log)
         self.raw["train_pid"] = proc.pid
-        self._say(0.0, f"started train.py (pid {proc.pid}); {len(self.schedule)} kills planned"
+        self._say(0.0, f"started train (pid {proc.pid}); {len(self.schedule)} kills planned"
                        + (f", learner kills at {', '.join(f'{x:.0f}' for x in self.learner_schedule)} s"
                           if self.learner_schedule else "")
                        + f"; its output goes to {self.out / 'train_output.txt'}")
@@ -788,7 +789,7 @@ class Soak:
                         proc = self._start(self.resume_cmd, t, log)
                         k["resumed_t"] = round(t, 2)
                         extra_s += t - k["t"] + self.grace_s  # downtime + redoing what the checkpoint lacked
-                        self._say(t, f"  resumed: train.py --resume (pid {proc.pid})")
+                        self._say(t, f"  resumed: train --resume (pid {proc.pid})")
                         continue
                 if pending and t >= pending[0]:
                     if t > self.duration_s - self.quiet_tail_s:
@@ -803,14 +804,14 @@ class Soak:
                     self._save()
                     next_minute += 60.0
                 if t > self.duration_s + self.grace_s + extra_s:
-                    self._say(t, "train.py is past its budget + grace; stopping it")
+                    self._say(t, "train is past its budget + grace; stopping it")
                     self.raw["timed_out"] = True
                     _stop_group(proc)
                     break
                 time.sleep(self.tick_s)
         except KeyboardInterrupt:
             self.raw["interrupted"] = True
-            self._say(time.monotonic() - t_start, "interrupted: stopping train.py (SIGINT: it checkpoints)")
+            self._say(time.monotonic() - t_start, "interrupted: stopping train (SIGINT: it checkpoints)")
             _stop_group(proc)
         finally:
             proc.wait()
@@ -818,13 +819,13 @@ class Soak:
         self.raw["exit_code"] = proc.returncode
         self.raw["wall_s"] = round(time.monotonic() - t_start, 2)
         self.raw["orphans"] = _reap_orphans(tree, proc.pid)
-        self._say(self.raw["wall_s"], f"train.py exited with code {proc.returncode}")
+        self._say(self.raw["wall_s"], f"train exited with code {proc.returncode}")
         self._save()
         return self.raw
 
 
 def _stop_group(proc: subprocess.Popen, wait_s: float = 60.0) -> None:
-    """SIGINT to train.py's group (the learner writes a final checkpoint), SIGKILL if it lingers."""
+    """SIGINT to train's group (the learner writes a final checkpoint), SIGKILL if it lingers."""
     try:
         os.killpg(proc.pid, signal.SIGINT)
         proc.wait(wait_s)
@@ -835,7 +836,7 @@ def _stop_group(proc: subprocess.Popen, wait_s: float = 60.0) -> None:
 
 
 def _reap_orphans(last_tree: Iterable[ProcInfo], root: int, wait_s: float = 15.0, poll_s: float = 0.5) -> list[str]:
-    """Children of train.py still alive after it exited (reparented, so found by pid + name):
+    """Children of train still alive after it exited (reparented, so found by pid + name):
     given `wait_s` to exit on their own (looked at every `poll_s`), then SIGKILLed. A non-empty
     list is a trainer bug."""
     left = [p for p in last_tree if p.pid != root and p.state != "Z"]
@@ -892,7 +893,7 @@ def render_md(raw: dict[str, Any], s: dict[str, Any]) -> str:
     lines += [f"- failure: {f}" for f in s["failures"]] + [f"- warning: {w}" for w in s["warnings"]]
     lines += ["", "| | |", "|---|---|",
               f"| minutes (soak wall clock) | {s['minutes']:.1f} |",
-              f"| train.py exit code | {s['exit_code']} |",
+              f"| train exit code | {s['exit_code']} |",
               f"| kills (planned) | {s['kills_done']} ({s['kills_planned']}) |",
               f"| restarts seen in log | {s['restarts_logged']}"
               f"{': ' + ', '.join(f'{k}: {v}' for k, v in sorted(by_who.items())) if by_who else ''} |",
@@ -951,7 +952,7 @@ def render_md(raw: dict[str, Any], s: dict[str, Any]) -> str:
         lines += ["Restarts that were not our kills: " + "; ".join(
             f"{r['name']} at {r['t'] / 60:.2f} min ({r['why']})" for r in s["other_restarts"]) + ".", ""]
     if s.get("learner_kills"):
-        lines += ["## Learner kills (SIGKILL, then train.py --resume)", "",
+        lines += ["## Learner kills (SIGKILL, then train --resume)", "",
                   "| # | at (min) | learner RSS MiB | children exited on their own (s) | left alive | resumed from | "
                   "down (s) | rolled back: updates / decisions | replay before / refilled after (s) | "
                   "decisions/s before / after |", "|---:|---:|---:|---:|---|---|---:|---|---|---|"]
