@@ -77,6 +77,11 @@ class EnvConfig:
     frame_size: int = doc("camera frames are frame_size x frame_size pixels", 128)
     frame_stack: int = doc("number of most recent frames in an observation", 4)
     fov_m: float = doc("camera half-width in metres around the junction centre", 100.0)
+    engine: str = doc("how the env runs SUMO: 'libsumo' (in the process, fastest; the first env of a process, "
+                      "further ones over TraCI) or 'isolated' (every episode in a fresh `sumo` process of its own "
+                      "with address randomisation off, over TraCI: about 2-3x slower per decision, and an episode "
+                      "is then a function of its files, config and seed alone, even where SUMO's own decisions "
+                      "depend on memory addresses; docs/design.md, 'Same seed, same result')", "libsumo")
     time_to_teleport: int = doc("SUMO --time-to-teleport: seconds a blocked vehicle waits before it is teleported (-1 never)", 300)
     max_green: int = doc("a green with waiting vehicles at another green is ended after this many seconds (0: no limit)", 0)
     all_red: int = doc("seconds of red on every link after each yellow, before the next green (clearance: vehicles "
@@ -110,6 +115,7 @@ class EnvConfig:
             raise ConfigError(f"env.max_green ({self.max_green}) must be 0 or at least env.min_green ({self.min_green})")
         _range("env.neighbour_reward_weight", self.neighbour_reward_weight, 0.0, 10.0)
         _range("env.pending_weight", self.pending_weight, 0.0, 1e6)
+        _choice("env.engine", self.engine, ("libsumo", "isolated"))
 
 
 @dataclass

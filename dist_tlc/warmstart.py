@@ -153,6 +153,17 @@ def pretrain(model: nn.Module, algo: str, demos: Demonstrations, mask: np.ndarra
              progress: Callable[[str], None] | None = None) -> dict[str, float]:
     """Train `model` on the demonstrations in place; returns the figures the run records:
     agreement with the teacher on held-out and training decisions, the final losses, samples."""
+    import os
+    threads = torch.get_num_threads()
+    torch.set_num_threads(max(threads, os.cpu_count() or 1))  # nothing else runs yet: every core
+    try:
+        return _pretrain(model, algo, demos, mask, cfg, progress)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _pretrain(model: nn.Module, algo: str, demos: Demonstrations, mask: np.ndarray, cfg: Config,
+              progress: Callable[[str], None] | None) -> dict[str, float]:
     from .algos.core import LOGIT_MASK, masked
     from .models import takes_agent
 

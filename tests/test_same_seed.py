@@ -59,3 +59,41 @@ def test_fresh_processes_hash_seeds_and_memory_layouts_give_one_row_per_seed(tmp
     last = rows[12][0]
     assert last["vehicles_finished"] > 0 and last["vehicles_unfinished"] > 0, "too little traffic to show a difference"
     assert not out["differ"], f"{network}, {controller}: rows differ across processes: {out['differ']}"
+
+
+def _sumo_child(env):
+    proc = getattr(env._sumo, "_process", None)
+    assert proc is not None, "an isolated env drives a SUMO process of its own"
+    return proc
+
+
+def test_isolated_engine_runs_each_episode_in_a_fresh_sumo_without_address_randomisation(tmp_path):
+    """env.engine = "isolated": SUMO's own address-dependent decisions (docs/reliability.md) cannot
+    move an episode, because each one runs in a new SUMO process whose address layout is fixed."""
+    from dist_tlc.env import make_network_env
+    cfg = load_config(city_like(tmp_path, seconds=120), {"env.engine": "isolated"})
+    from dist_tlc.baselines import MaxPressure
+    rows, pids = [], []
+    with make_network_env(cfg) as env:
+        for seed in (11, 12):
+            obs, info = env.reset(seed=seed)
+            proc = _sumo_child(env)
+            pids.append(proc.pid)
+            personality = int(open(f"/proc/{proc.pid}/personality").read(), 16)
+            assert personality & 0x0040000, "the SUMO process runs with ADDR_NO_RANDOMIZE"
+            controller = MaxPressure()
+            controller.reset(env)
+            while "episode_metrics" not in info:
+                obs, _, _, _, info = env.step(controller.act(obs, info))
+            rows.append(info["episode_metrics"])
+        last = _sumo_child(env)
+    assert pids[0] != pids[1], "every episode has a SUMO process of its own"
+    assert last.poll() is not None, "closing the env ends its SUMO"
+    with make_network_env(cfg) as env:  # seed 12 alone, in a new env
+        obs, info = env.reset(seed=12)
+        controller = MaxPressure()
+        controller.reset(env)
+        while "episode_metrics" not in info:
+            obs, _, _, _, info = env.step(controller.act(obs, info))
+    assert info["episode_metrics"] == rows[1]
+    assert rows[1]["vehicles_finished"] > 0

@@ -108,6 +108,45 @@ def _start_traci(args: list[str], label: str) -> Any:
         raise
 
 
+# the isolated engine's launcher: address randomisation off for this process and what it executes
+# (the personality survives exec), then SUMO itself; a Python child, so no preexec_fn in a parent
+# that may run threads (zmq, torch)
+_NO_ASLR = ("import ctypes, os, sys\n"
+            "try:\n    ctypes.CDLL(None).personality(0x0040000)  # ADDR_NO_RANDOMIZE\n"
+            "except (OSError, AttributeError):\n    pass  # not Linux: randomisation stays on\n"
+            "os.execv(sys.argv[1], sys.argv[1:])")
+
+
+def _start_isolated(args: list[str], label: str, workdir: Path) -> Any:
+    """One episode's own SUMO for env.engine = "isolated": a fresh process with address randomisation
+    off, run in the env's workdir with the network and route files under fixed names there, so that
+    its memory layout depends on nothing but its inputs (not on where the files are, nor on what the
+    driving process did), over a TraCI connection."""
+    from sumolib.miscutils import getFreeSocketPort
+    args = list(args)
+    for flag, stem in (("-n", "net"), ("-r", "routes")):
+        i = args.index(flag) + 1
+        names = []
+        for k, path in enumerate(args[i].split(",")):
+            link = workdir / f"{stem}{k}.xml"
+            if link.is_symlink() or link.exists():
+                link.unlink()
+            link.symlink_to(Path(path).resolve())
+            names.append(link.name)
+        args[i] = ",".join(names)
+    port = getFreeSocketPort()
+    cmd = [sys.executable, "-c", _NO_ASLR, sumo_binary("sumo"), *args, "--remote-port", str(port)]
+    proc = subprocess.Popen(cmd, cwd=workdir)
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):  # traci prints each retry
+            return traci.connect(port, numRetries=6000, proc=proc, waitBetweenRetries=0.01, label=label)
+    except BaseException:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+        raise
+
+
 def _close_traci(conn: Any) -> None:
     """End an extra env's connection and its SUMO process (SUMO writes its log out as it exits)."""
     try:
@@ -208,7 +247,10 @@ class NetworkEnv:
         # of the process, else a TraCI connection to a SUMO of its own (made by the first _start)
         self._sumo: Any = None
         self._label = ""  # the TraCI connection's label ("": the slot)
-        if _owner is None:
+        self._isolated = env_cfg.engine == "isolated"  # a fresh SUMO process per episode (_start_isolated)
+        if self._isolated:
+            self._label = f"dist_tlc_iso{next(_labels)}"
+        elif _owner is None:
             _owner = self
             self._sumo = libsumo
         else:
@@ -281,7 +323,12 @@ class NetworkEnv:
         args = self._sumo_args(seed, network_load)
         try:
             with _stdout_to_log(self.workdir / "sumo.stdout"):  # SUMO prints its statistics at each load
-                if self._label:  # its own SUMO (the child process inherits this stdout)
+                if self._isolated:  # every load a fresh SUMO of its own
+                    if self._sumo is not None:
+                        _close_traci(self._sumo)
+                        self._sumo = None
+                    self._sumo = _start_isolated(args, self._label, self.workdir)
+                elif self._label:  # its own SUMO (the child process inherits this stdout)
                     if self._sumo is None:
                         self._sumo = _start_traci(args, self._label)
                     else:
