@@ -1,5 +1,5 @@
 """Episodes of any controller on given seeds: the one episode loop, the controller-spec registry,
-summaries and the comparison table. The library behind `launch/evaluate.py` and the report; the
+summaries and the comparison table. The library behind `dist-tlc evaluate` and the report; the
 in-training evaluator process (`evaluator.py`) runs the same loop with its live network.
 
 A row is {"controller", "seed", every metric of the env's info["episode_metrics"] (docs/design.md,

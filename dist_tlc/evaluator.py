@@ -1,6 +1,6 @@
 """The in-training evaluator (paper protocol): when the learner asks for epoch k, run the greedy
 policy of that epoch's parameters for `eval_episodes` episodes on the held-out evaluation seeds
-and send the rows back. The episodes are `episodes.run_episodes`, the loop `launch/evaluate.py`
+and send the rows back. The episodes are `episodes.run_episodes`, the loop `dist-tlc evaluate`
 runs, so training-time rows carry the same columns. Runs as its own process (one of
 `train.evaluators`, each with its own id, broadcast channel and simulation), or shares the
 actor's env in the debug mode.

@@ -8,9 +8,9 @@
 """
 from __future__ import annotations
 
-import importlib.util
 import json
 import logging
+import sys
 
 import numpy as np
 import pytest
@@ -238,8 +238,7 @@ def test_a_checkpoint_of_another_network_names_both_before_any_episode(tmp_path,
 
 def test_map_without_matplotlib_fails_before_evaluating(tmp_path, capsys, monkeypatch):
     from dist_tlc.commands import evaluate as cmd
-    real = importlib.util.find_spec
-    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "matplotlib" else real(name, *a))
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # `import matplotlib` raises ImportError
     rc = cmd.main(["--config", str(one_junction(tmp_path)), "--controller", "fixed-time", "--episodes", "1",
                    "--map", str(tmp_path / "m.png"), "--json", str(tmp_path / "rows.json")])
     one_line(capsys, rc, "--map", "needs matplotlib", "nothing was evaluated")

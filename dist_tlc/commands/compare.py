@@ -46,7 +46,7 @@ def read_rows(path: Path, metric: str) -> list[dict]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("json", type=Path, help="rows written by launch/evaluate.py --json")
+    ap.add_argument("json", type=Path, help="rows written by dist-tlc evaluate --json")
     ap.add_argument("--against", required=True, help="the reference controller's name, as in the rows")
     ap.add_argument("--metric", default="mean_waiting_time")
     args = ap.parse_args(argv)

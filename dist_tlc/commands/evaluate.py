@@ -159,9 +159,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.episodes < 1:
         ap.error(f"--episodes must be >= 1, got {args.episodes}")
     if args.map:
-        import importlib.util
-        if importlib.util.find_spec("matplotlib") is None:
-            return fail(f"--map {args.map} needs matplotlib (pip install matplotlib); nothing was evaluated")
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            return fail(f"--map {args.map} needs matplotlib (pip install matplotlib; a dependency of dist_tlc); "
+                        "nothing was evaluated")
     try:
         if args.gui:
             from dist_tlc.env.network_env import use_traci

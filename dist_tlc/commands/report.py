@@ -34,8 +34,16 @@ def main(argv: list[str] | None = None) -> int:
                     help="use only the epochs each run evaluated within its first M minutes of wall-clock "
                          "(compares runs of different lengths at one budget)")
     args = ap.parse_args(argv)
+    try:  # before any baseline episode: a report without its figures is not one
+        import matplotlib  # noqa: F401
+    except ImportError:
+        print("error: dist-tlc report draws its figures with matplotlib, which is not installed: pip install "
+              "matplotlib (a dependency of dist_tlc; from a checkout, pip install -e '.[plot]'); nothing was evaluated",
+              file=sys.stderr)
+        return 2
     specs = [] if args.baselines.strip().lower() == "none" else [s for s in args.baselines.split(",") if s.strip()]
-    command = shlex.join([sys.executable, *(sys.argv if argv is None else ["launch/report.py", *argv])])
+    # what was typed: `python launch/report.py ...` from a checkout, else the dist-tlc command
+    command = shlex.join([sys.executable, *sys.argv] if argv is None else ["dist-tlc", "report", *argv])
     try:
         result = make_report(args.run_dirs, args.out, last_k=args.last_k, baselines=specs,
                              baseline_json=args.baseline_json, command=f"{command}  (in {os.getcwd()})",

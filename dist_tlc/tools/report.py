@@ -331,7 +331,7 @@ def _default_evaluate(cfg: Config, spec: str, episodes: int, seed: int) -> list[
 
 def read_given_baselines(path: Path) -> tuple[dict, list[dict]]:
     """--baseline-json: a baselines.json cache ({"entries": ...}) or a list of rows
-    (`launch/evaluate.py --json`). Returns (cache entries, rows)."""
+    (`dist-tlc evaluate --json`). Returns (cache entries, rows)."""
     try:
         data = json.loads(Path(path).read_text())
     except (OSError, json.JSONDecodeError) as e:
@@ -341,7 +341,7 @@ def read_given_baselines(path: Path) -> tuple[dict, list[dict]]:
     if isinstance(data, list) and all(isinstance(r, dict) and "controller" in r and "seed" in r for r in data):
         return {}, data
     raise ReportError(f"--baseline-json {path}: expected a baselines.json cache or a list of rows "
-                      "with 'controller' and 'seed' (launch/evaluate.py --json)")
+                      "with 'controller' and 'seed' (dist-tlc evaluate --json)")
 
 
 @dataclass
@@ -667,7 +667,7 @@ def plot_all(ms: list[Method], out: Path) -> list[str]:
     try:
         import matplotlib
     except ImportError:
-        raise ReportError("the report's plots need matplotlib: pip install -e '.[plot]'") from None
+        raise ReportError("the report's plots need matplotlib: pip install matplotlib") from None
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

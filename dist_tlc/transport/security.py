@@ -115,7 +115,7 @@ def generate_client_keys(directory: str | os.PathLike, name: str, overwrite: boo
 def _load(path: Path, want_secret: bool) -> tuple[bytes, bytes | None]:
     if not path.is_file():
         raise FileNotFoundError(f"CURVE key file not found: {path} "
-                                "(generate keys with `python launch/keys.py DIR`)")
+                                "(generate keys with `dist-tlc keys DIR`)")
     public, secret = zmq.auth.load_certificate(path)
     if want_secret and not secret:
         raise ValueError(f"{path} holds no secret key; expected a .key_secret file")

@@ -64,7 +64,7 @@ def check_bind_policy(host: str, curve: ServerKeys | None, allow_insecure: bool,
     if not allow_insecure:
         raise InsecureBindError(
             f"refusing to bind {host!r} without encryption: anyone who can reach it could inject "
-            "gradients or read weights. Generate CURVE keys with `python launch/keys.py DIR` and "
+            "gradients or read weights. Generate CURVE keys with `dist-tlc keys DIR` and "
             "pass them, or pass --insecure (allow_insecure=True) on a trusted network.")
     log.warning("binding %s WITHOUT CURVE encryption or authentication (--insecure)", host)
 
