@@ -293,7 +293,7 @@ class TransportConfig:
     host: str = doc("address the learner binds; anything but loopback needs CURVE keys or insecure = true", "127.0.0.1")
     data_port: int = doc("learner port for actor -> learner messages (0: pick a free one)", 0)
     param_port: int = doc("learner port for parameter broadcasts (0: pick a free one)", 0)
-    keys_dir: str = doc("folder with CURVE keys made by `python launch/keys.py DIR` ('' : no encryption)", "")
+    keys_dir: str = doc("folder with CURVE keys made by `dist-tlc keys DIR` ('' : no encryption)", "")
     insecure: bool = doc("allow binding a non-loopback address without CURVE keys (logs a warning)", False)
     heartbeat_seconds: float = doc("actors send a heartbeat this often", 2.0)
     actor_timeout_seconds: float = doc("an actor silent this long is restarted by the launcher", 60.0)
