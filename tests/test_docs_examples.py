@@ -5,7 +5,9 @@ its sumo-rl table names exist. README's "Your own network" runs too: its four co
 the shipped 2x2 grid's files, with the budgets cut down."""
 from __future__ import annotations
 
+import csv
 import re
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -46,3 +48,47 @@ def test_example_runs(index, tmp_path):
     proc = subprocess.run([sys.executable, str(script)], cwd=ROOT, capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, f"example {index} of {PAGE.name} failed:\n{BLOCKS[index]}\n{proc.stderr[-3000:]}"
     assert proc.stdout.strip() or "learn" in BLOCKS[index], "the example prints what it shows"
+
+
+README = ROOT / "README.md"
+
+
+def readme_section(title: str) -> str:
+    text = README.read_text()
+    start = text.index(f"## {title}\n")
+    end = text.find("\n## ", start + 1)
+    return text[start:end if end >= 0 else None]
+
+
+@pytest.mark.slow
+def test_readmes_your_own_network_runs_its_four_commands(tmp_path):
+    """The section's config, with the files it names copied from the shipped 2x2 grid (net and route
+    file, as sumo-rl's networks come), and its commands as written; only the budgets are cut: 120 s
+    episodes, 1 episode per evaluation, 15 s of training."""
+    section = readme_section("Your own network")
+    (config,) = re.findall(r"```toml\n(.*?)```", section, flags=re.S)
+    (commands,) = re.findall(r"```bash\n(.*?)```", section, flags=re.S)
+    grid = ROOT / "configs" / "nets" / "grid2x2"
+    (tmp_path / "my.net.xml").write_text((grid / "grid2x2.net.xml").read_text())
+    (tmp_path / "my.rou.xml").write_text((grid / "grid2x2.rou.xml").read_text())
+    assert "episode_seconds = 1800" in config
+    (tmp_path / "my.toml").write_text(config.replace("episode_seconds = 1800", "episode_seconds = 120"))
+    lines = [line for line in commands.strip().splitlines() if line.strip()]
+    assert len(lines) == 4 and all(line.startswith("dist-tlc ") for line in lines)
+    for line in lines:
+        line = re.sub(r"--episodes \d+", "--episodes 1", line.replace("--max-minutes 30", "--max-minutes 0.25"))
+        args = shlex.split(line)[1:]
+        proc = subprocess.run([sys.executable, "-m", "dist_tlc", *args], cwd=tmp_path, capture_output=True,
+                              text=True, timeout=300)
+        assert proc.returncode == 0, f"{line}\n{proc.stderr[-3000:]}"
+    assert list((tmp_path / "runs" / "mine" / "checkpoints").glob("*.pt"))
+    with open(tmp_path / "mine.csv") as f:
+        table = list(csv.DictReader(f))
+    assert {r["signal"] for r in table} == {"A0", "A1", "B0", "B1"}
+    assert {r["controller"] for r in table} >= {"actuated", "max-pressure"} and len(table) == 12
+    import cv2
+    cap = cv2.VideoCapture(str(tmp_path / "mine.mp4"))
+    frames = 0
+    while cap.read()[0]:
+        frames += 1
+    assert frames == 1 + 120 // 5
