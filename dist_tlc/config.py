@@ -252,7 +252,7 @@ class TrainConfig:
                              "(learner, actors, evaluators) and in evaluate and report: where your own "
                              "register_reward / register_observation / register_controller calls live. Each a module "
                              "name importable there (on PYTHONPATH: \"my_rewards\") or a .py file (relative to the "
-                             "config file: \"my_rewards.py\"); docs/python_api.md, 'Your own reward'", [])
+                             "config file: \"my_rewards.py\"); docs/python_api.md, 'Your own reward, observation or controller'", [])
     tensorboard: str = doc("also write the run's curves as TensorBoard scalars to RUN_DIR/tensorboard: 'auto' (when "
                            "the tensorboard package is installed), true, or false (`dist-tlc tensorboard RUN_DIR` "
                            "writes them afterwards from the CSVs)", "auto")
