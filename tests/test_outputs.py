@@ -147,6 +147,7 @@ def test_signals_are_listed_in_natural_order():
 
 
 # ------------------------------------------------------------------------------ scenario.sumo_args
+@pytest.mark.sumo  # SUMO's option table (sumo --save-template)
 def test_sumo_args_refuse_what_dist_tlc_sets_outputs_and_unknown_options():
     cases = {("--seed", "3"): "dist_tlc sets --seed itself",
              ("--step-length", "0.5"): "dist_tlc sets --step-length itself",
@@ -167,6 +168,7 @@ def test_sumo_args_refuse_what_dist_tlc_sets_outputs_and_unknown_options():
         load_config(SMOKE, {"scenario.sumo_args": ["2"]})
 
 
+@pytest.mark.sumo  # SUMO's option table (sumo --save-template)
 def test_sumo_args_read_as_sumo_reads_them_and_win_over_the_sumocfg(tmp_path):
     net = ROOT / "configs" / "nets" / "grid2x2"
     (tmp_path / "g.sumocfg").write_text(
