@@ -93,11 +93,12 @@ def evaluate(cfg: Config, controller_spec: str | Controller, episodes: int, seed
              progress: Progress | None = None,
              watch: Callable[[Any, dict[str, Any]], None] | None = None,
              sumo_log_dir: Path | None = None, guard_baselines: bool = False,
-             tripinfo_dir: Path | None = None) -> list[dict[str, Any]]:
+             tripinfo_dir: Path | None = None, engine: str | None = None) -> list[dict[str, Any]]:
     """Run `episodes` episodes with scenario seeds seed .. seed+episodes-1 in one env (SUMO's
     messages of each, warnings included, in sumo_log_dir/seed<N>.log when given; SUMO's tripinfo of
     each in tripinfo_dir/seed<N>.xml when given). A baseline runs without the agent's safety limits
-    (`baseline_env`) unless guard_baselines."""
+    (`baseline_env`) unless guard_baselines. engine: env.engine for these episodes, whatever the
+    config or a trained policy's own config says ("isolated": the same rows in any process)."""
     from .env import make_network_env  # imports libsumo
 
     if episodes < 1:
@@ -108,6 +109,8 @@ def evaluate(cfg: Config, controller_spec: str | Controller, episodes: int, seed
         cfg = dataclasses.replace(cfg, env=env_config)
     elif is_baseline(controller) and not guard_baselines:
         cfg = dataclasses.replace(cfg, env=baseline_env(cfg.env))
+    if engine is not None:
+        cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, engine=engine))
     with make_network_env(cfg, program=controller.program, sumo_log_dir=sumo_log_dir, tripinfo_dir=tripinfo_dir) as env:
         return run_episodes(env, controller, [seed + k for k in range(episodes)], progress, watch=watch)
 

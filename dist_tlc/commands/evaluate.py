@@ -145,6 +145,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sumo-log", type=Path, metavar="DIR",
                     help="keep SUMO's messages, warnings included, in DIR/<controller>/seed<N>.log (why a vehicle "
                          "teleported: a jam or a collision; emergency braking); SUMO's warnings also reach stderr")
+    ap.add_argument("--engine", choices=("isolated", "libsumo"), default="isolated",
+                    help="isolated (default): every episode in a fresh sumo process with address randomisation off, "
+                         "so a seed gives the same row in any process, the report's included (docs/design.md, 'Same "
+                         "seed, same result'); libsumo: in this process, 2-3x faster, rows may differ across processes "
+                         "where SUMO's own decisions depend on memory addresses (--gui always runs sumo-gui)")
     ap.add_argument("--guard-baselines", action="store_true",
                     help="run the baselines under the config's env.max_red / env.max_green too (by default a baseline "
                          "runs by its own rules, without the agent's safety limits, as in the report)")
@@ -222,7 +227,8 @@ def main(argv: list[str] | None = None) -> int:
                                                               decisions.watch(key) if decisions else None),
                                                sumo_log_dir=args.sumo_log / file_safe(key) if args.sumo_log else None,
                                                guard_baselines=args.guard_baselines,
-                                               tripinfo_dir=args.tripinfo / file_safe(key) if args.tripinfo else None)
+                                               tripinfo_dir=args.tripinfo / file_safe(key) if args.tripinfo else None,
+                                               engine="libsumo" if args.gui else args.engine)
         except (ScenarioError, SimulationError, ValueError) as e:  # the user's files, SUMO refusing them, or a
             # controller that does not fit the junction (max-pressure:0+5 on a 4-phase signal)
             return fail(e)

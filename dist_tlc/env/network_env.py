@@ -526,6 +526,13 @@ class NetworkEnv:
         if self._own_workdir:
             shutil.rmtree(self.workdir, ignore_errors=True)
 
+    def __getstate__(self) -> dict[str, Any]:
+        """A copy for another process (a vector env's get_attr): its attributes, not its simulation
+        (the libsumo module or a TraCI connection cannot travel; the copy cannot step)."""
+        state = self.__dict__.copy()
+        state["_sumo"] = None
+        return state
+
     def __enter__(self) -> "NetworkEnv":
         return self
 

@@ -299,7 +299,9 @@ def fingerprint(cfg: Config) -> dict[str, Any]:
 
 
 def baseline_key(cfg: Config, seeds: Sequence[int]) -> str:
-    return cfg.fingerprint(BASELINE_PARTS, extra={"seeds": list(seeds)})
+    # "engine": the baselines run on the isolated engine (baseline_cfg): rows cached from libsumo
+    # episodes (before it existed) are not reused
+    return cfg.fingerprint(BASELINE_PARTS, extra={"seeds": list(seeds), "engine": "isolated"})
 
 
 def controller_name(spec: str, cfg: Config) -> str:
@@ -315,9 +317,11 @@ def controller_name(spec: str, cfg: Config) -> str:
 def baseline_cfg(cfg: Config) -> Config:
     """The run's config observing vectors (baselines ignore observations, and frames are slow to
     draw), without the agent's safety limits (max_green, max_red): a baseline runs by its own rules,
-    as `dist-tlc evaluate` runs it (episodes.baseline_env)."""
+    as `dist-tlc evaluate` runs it (episodes.baseline_env), and on the isolated engine, as
+    `dist-tlc evaluate` does by default, so the report's rows are evaluate's."""
     from ..episodes import baseline_env
-    return dataclasses.replace(cfg, env=dataclasses.replace(baseline_env(cfg.env), observation="vector"))
+    return dataclasses.replace(cfg, env=dataclasses.replace(baseline_env(cfg.env), observation="vector",
+                                                            engine="isolated"))
 
 
 def _default_evaluate(cfg: Config, spec: str, episodes: int, seed: int) -> list[dict]:
