@@ -207,6 +207,12 @@ class WarmStartConfig:
     margin: float = doc("Ape-X: the large margin l of DQfD's loss max_a[Q(s,a) + l*(a != a_E)] - Q(s,a_E)", 0.8)
     holdout: float = doc("share of the demonstration decisions (the last ones of each episode) kept out of training "
                          "to measure the agreement with the teacher", 0.1)
+    keep_weight: float = doc("after the warm start, keep imitating while learning: every keep_every updates the "
+                             "learner takes one step of the imitation loss on the demonstrations, weighted this much "
+                             "at first and linearly less until keep_updates (0: pure RL from the warm start). It "
+                             "holds the policy near the teacher while its reward finds better decisions", 0.0)
+    keep_every: int = doc("learner updates between two imitation steps (keep_weight)", 4)
+    keep_updates: int = doc("learner updates after which the imitation weight has decayed to 0", 20000)
 
     def validate(self) -> None:
         if self.teacher and self.teacher != "best":
@@ -221,6 +227,9 @@ class WarmStartConfig:
         _range("warm_start.value_weight", self.value_weight, 0.0, 100.0)
         _range("warm_start.margin", self.margin, 0.0, 100.0)
         _range("warm_start.holdout", self.holdout, 0.0, 0.5)
+        _range("warm_start.keep_weight", self.keep_weight, 0.0, 100.0)
+        _positive("warm_start.keep_every", self.keep_every)
+        _positive("warm_start.keep_updates", self.keep_updates)
 
 
 @dataclass

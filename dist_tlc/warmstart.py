@@ -144,6 +144,92 @@ class Demonstrations:
                 torch.tensor(rets, dtype=torch.float32))
 
 
+def losses(model: nn.Module, algo: str, batch: tuple, mask: torch.Tensor, takes_agent: bool,
+           margin: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """(imitation, value) losses of a demonstration batch: A3C, the policy's cross-entropy on the
+    teacher's green and the critic's squared error on its return; Ape-X, DQfD's large margin and
+    Q(s, a_E)'s squared error on the return."""
+    from .algos.core import LOGIT_MASK, masked
+    obs, ks, acts, rets = batch
+    scores, values = _scores(model, obs, ks, takes_agent)
+    m = mask[ks]
+    if algo == "a3c":
+        return (F.cross_entropy(masked(scores, m, LOGIT_MASK), acts),
+                0.5 * (values.reshape(-1) - rets).pow(2).mean())
+    q_e = scores.gather(1, acts[:, None])[:, 0]
+    bonus = margin * (torch.arange(scores.shape[1])[None, :] != acts[:, None]).float()
+    return (masked(scores + bonus, m).max(1).values - q_e).mean(), 0.5 * (q_e - rets).pow(2).mean()
+
+
+class KeepImitating:
+    """warm_start.keep_weight: after the warm start, every keep_every learner updates one step of the
+    imitation loss on the demonstrations (its own Adam), weighted keep_weight x (1 - updates /
+    keep_updates): the policy stays near the teacher while RL moves it where its reward says.
+    Installed around the core's update entry (A3C: each applied gradient; Ape-X: each update)."""
+
+    def __init__(self, core: Any, algo: str, demos: Demonstrations, mask: np.ndarray, cfg: Config):
+        from .models import takes_agent
+        self.core, self.algo, self.demos, self.ws = core, algo, demos, cfg.warm_start
+        self.mask = torch.from_numpy(np.asarray(mask, bool))
+        self.agent = takes_agent(core.model)
+        self.opt = torch.optim.Adam(core.model.parameters(), lr=cfg.warm_start.lr * 0.2)
+        self.gen = np.random.default_rng([cfg.train.seed, DEMO_ACTOR_ID, 1])
+        self.steps = 0
+        self.last_loss = float("nan")
+        self._seen = core.updates
+
+    def weight(self) -> float:
+        return self.ws.keep_weight * max(0.0, 1.0 - self.core.updates / self.ws.keep_updates)
+
+    def after_update(self) -> None:
+        if self.core.updates - self._seen < self.ws.keep_every:
+            return
+        self._seen = self.core.updates
+        w = self.weight()
+        if w <= 0:
+            return
+        batch = self.demos.batch(self.demos.train[self.gen.integers(0, len(self.demos.train), self.ws.batch_size)])
+        imitation, _ = losses(self.core.model, self.algo, batch, self.mask, self.agent, self.ws.margin)
+        self.opt.zero_grad(set_to_none=True)
+        (w * imitation).backward()
+        torch.nn.utils.clip_grad_norm_(self.core.model.parameters(), 40.0)
+        self.opt.step()
+        self.core.model.zero_grad(set_to_none=True)  # the algorithm's own step starts from clean grads
+        self.steps += 1
+        self.last_loss = float(imitation.detach())
+
+    def install(self) -> None:
+        """Wrap the core's entry points so that after_update runs after each of its updates."""
+        core = self.core
+        if self.algo == "a3c":
+            inner = core.on_message
+
+            def on_message(msg):
+                why = inner(msg)
+                if why is None:
+                    self.after_update()
+                return why
+            core.on_message = on_message
+        else:
+            inner_update = core.update
+
+            def update():
+                did = inner_update()
+                if did:
+                    self.after_update()
+                return did
+            core.update = update
+        inner_metrics = core.metrics
+
+        def metrics():
+            out = inner_metrics()
+            out["warm_start/keep_weight"] = self.weight()
+            out["warm_start/keep_steps"] = float(self.steps)
+            out["warm_start/imitation_loss"] = self.last_loss  # nan before the first step
+            return out
+        core.metrics = metrics
+
+
 def _scores(model: nn.Module, obs: torch.Tensor, agents: torch.Tensor, takes_agent: bool):
     out = model(obs, agents if takes_agent else None)
     return out if isinstance(out, tuple) else (out, None)
@@ -164,7 +250,6 @@ def pretrain(model: nn.Module, algo: str, demos: Demonstrations, mask: np.ndarra
 
 def _pretrain(model: nn.Module, algo: str, demos: Demonstrations, mask: np.ndarray, cfg: Config,
               progress: Callable[[str], None] | None) -> dict[str, float]:
-    from .algos.core import LOGIT_MASK, masked
     from .models import takes_agent
 
     ws = cfg.warm_start
@@ -176,18 +261,8 @@ def _pretrain(model: nn.Module, algo: str, demos: Demonstrations, mask: np.ndarr
     last: dict[str, float] = {}
     model.train()
     for u in range(ws.updates):
-        obs, ks, acts, rets = demos.batch(demos.train[gen.integers(0, len(demos.train), ws.batch_size)])
-        scores, values = _scores(model, obs, ks, agent)
-        m = mask_t[ks]
-        if algo == "a3c":
-            imitation = F.cross_entropy(masked(scores, m, LOGIT_MASK), acts)
-            value = 0.5 * (values.reshape(-1) - rets).pow(2).mean()
-        else:  # DQfD large margin on the Q values; Q(s, a_E) learns the teacher's return
-            q = scores
-            q_e = q.gather(1, acts[:, None])[:, 0]
-            bonus = ws.margin * (torch.arange(q.shape[1])[None, :] != acts[:, None]).float()
-            imitation = (masked(q + bonus, m).max(1).values - q_e).mean()
-            value = 0.5 * (q_e - rets).pow(2).mean()
+        batch = demos.batch(demos.train[gen.integers(0, len(demos.train), ws.batch_size)])
+        imitation, value = losses(model, algo, batch, mask_t, agent, ws.margin)
         loss = imitation + ws.value_weight * value
         opt.zero_grad(set_to_none=True)
         loss.backward()
@@ -262,6 +337,8 @@ def warm_start(cfg: Config, core: Any, algo: str, observation: Any, action_mask:
     core.optimizer = make_adam(core.model.parameters(), lr)
     if hasattr(core, "target"):
         core.target.load_state_dict(core.model.state_dict())
+    if cfg.warm_start.keep_weight > 0:
+        KeepImitating(core, algo, demos, action_mask, cfg).install()
     teacher_delay = float(np.mean([e.metrics["mean_delay"] for e in episodes]))
     out = {"teacher": teacher, "episodes": len(episodes), "seeds": [e.seed for e in episodes],
            "teacher_mean_delay": round(teacher_delay, 4), **figures}

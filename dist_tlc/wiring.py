@@ -198,6 +198,8 @@ def _warm_start(cfg: Config, learner: Learner, rundir: RunDir, resume: Resume | 
         f"{cfg.warm_start.updates} updates (before the first parameters go out; counts in the run's time)")
     figures = warmstart.warm_start(cfg, learner.core, cfg.train.algo, observation, mask, record, say)
     rundir.event("warm_start", time_s=round(learner.elapsed, 2), **figures)
+    if cfg.train.eval_every_episodes:  # epoch 0: the warm-started policy itself, before any RL
+        learner.request_eval(new_epoch=True)
 
 
 def run_debug(cfg: Config, rundir: RunDir, resume: Resume | dict[str, Any] | None = None,

@@ -52,3 +52,35 @@ def test_a_cloned_policy_picks_max_pressures_green_on_unseen_episodes(algo):
     if algo == "apex":  # the target network starts where the cloned network is
         for a, b in zip(core.model.state_dict().values(), core.target.state_dict().values()):
             assert torch.equal(a, b)
+
+
+def test_keep_imitating_steps_every_k_updates_and_fades_out():
+    """warm_start.keep_weight: one imitation step every keep_every updates of the core, weighted
+    keep_weight x (1 - updates / keep_updates), none once the weight is 0; it lowers the imitation
+    loss on demonstrations the network has not learned yet."""
+    from dist_tlc.algos.core import Signals as Sig
+    cfg = load_config(None, {"env.observation": "vector", "warm_start.teacher": "max-pressure",
+                             "warm_start.keep_weight": 2.0, "warm_start.keep_every": 3,
+                             "warm_start.keep_updates": 300, "warm_start.batch_size": 32, "warm_start.lr": 0.02})
+    torch.manual_seed(0)
+    observation, mask = network_spec(cfg)
+    model = build_policy(cfg, observation.shape, mask.shape[1], mask.shape[0])
+    core = get_algo("a3c").make_learner_core(cfg, model, Sig(observation, mask), torch.device("cpu"))
+    rng = np.random.default_rng(0)
+    frames = rng.random((200, 1, *observation.shape)).astype(np.float32)
+    actions = (frames[:, :, 0] > frames[:, :, 1]).astype(np.int64)  # a rule the network can learn
+    demos = ws.Demonstrations([ws.Episode("t", 0, frames, actions, np.zeros((200, 1)))], 1, False, 0.9, 0.0)
+    keep = ws.KeepImitating(core, "a3c", demos, mask, cfg)
+    mask_t = torch.from_numpy(mask)
+    before = float(ws.losses(core.model, "a3c", demos.batch(demos.train), mask_t, False, 0.8)[0])
+    for u in range(1, 151):  # the core's own updates, as applied gradients would count them
+        core.updates = u
+        keep.after_update()
+    assert keep.steps == 50, keep.steps
+    assert keep.weight() == pytest.approx(2.0 * (1 - 150 / 300))
+    after = float(ws.losses(core.model, "a3c", demos.batch(demos.train), mask_t, False, 0.8)[0])
+    assert after < before - 0.05, (before, after)
+    core.updates = 300  # faded out: no more steps
+    keep._seen = 296
+    keep.after_update()
+    assert keep.steps == 50 and keep.weight() == 0.0
