@@ -60,6 +60,7 @@ class SignalView:
     pressures: np.ndarray | None = None
     elapsed: float = 0.0  # seconds the current green has been shown (under SUMO's programs: since it last changed, in decisions)
     can_switch: bool = True  # min green is over and no yellow is running: a request would be served
+    pending: float = 0.0  # vehicles that cannot enter the network and would reach this signal first
 
 
 class Observation:
@@ -188,21 +189,26 @@ class TrafficVectorObservation(Observation):
     """What the classical controllers read, as one vector per signal: halting vehicles and all vehicles
     per incoming lane (/20), each green's pressure (vehicles in - out over its movements, /20: what
     max-pressure maximises), the one-hot current green, the seconds it has been shown (/60, capped
-    at 2) and whether a switch would be served now (min green over, no yellow). Padded like the
-    vector to the network's most lanes and greens. A policy that sees this can imitate max-pressure
-    exactly (warm_start), and can count what a 100 m camera cannot see on long approaches."""
+    at 2), whether a switch would be served now (min green over, no yellow), and the vehicles that
+    cannot enter the network whose way leads here first (/20, capped at 5: the spill-back no
+    approach shows). Padded like the vector to the network's most lanes and greens. A policy that
+    sees this can imitate max-pressure closely (warm_start), and sees what a 100 m camera cannot:
+    long approaches and entries that are full."""
+
+    uses_pending = True
 
     def frame_shape_for(self) -> tuple[int, ...]:
-        return (2 * self.n_lanes + 2 * self.n_actions + 2,)
+        return (2 * self.n_lanes + 2 * self.n_actions + 3,)
 
     def frame(self, view: SignalView) -> np.ndarray:
         L, A = self.n_lanes, self.n_actions
-        out = np.zeros(2 * L + 2 * A + 2, np.float32)
+        out = np.zeros(2 * L + 2 * A + 3, np.float32)
         out[: len(view.halting)] = view.halting / 20.0
         out[L: L + len(view.counts)] = view.counts / 20.0
         if view.pressures is not None:
             out[2 * L: 2 * L + len(view.pressures)] = view.pressures / 20.0
         out[2 * L + A + view.green] = 1.0
-        out[-2] = min(view.elapsed / 60.0, 2.0)
-        out[-1] = float(view.can_switch)
+        out[-3] = min(view.elapsed / 60.0, 2.0)
+        out[-2] = float(view.can_switch)
+        out[-1] = min(view.pending / 20.0, 5.0)
         return out

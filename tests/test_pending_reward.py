@@ -60,3 +60,20 @@ def test_vehicles_that_cannot_enter_cost_the_first_signal_on_their_route(tmp_pat
     assert pending.max() >= 5, f"the held road must spill back past its entry (pending at most {pending.max()})"
     scale = load_config(cfg).env.reward_scale
     assert np.allclose(weighted, plain - 5.0 * pending * scale), "reward = the plain reward - weight x pending"
+
+
+def test_the_traffic_observation_shows_the_signal_its_locked_out_vehicles(tmp_path):
+    from dist_tlc.env import make_network_env
+    cfg = load_config(_net(tmp_path), {"env.observation": "traffic"})
+    with make_network_env(cfg) as env:
+        s = env.signals[0]
+        main = next(g for g, state in enumerate(s.greens)
+                    if any(s.link_in[i].startswith("U_J") and c in "Gg" for i, c in enumerate(state)))
+        obs, _ = env.reset(seed=1)
+        assert obs[0, -1] == 0.0
+        seen = []
+        for _ in range(80):
+            obs, *_ = env.step(np.array([1 - main]))
+            seen.append((obs[0, -1], min(env._pending_now[0] / 20.0, 5.0)))
+        assert all(a == pytest.approx(b) for a, b in seen)
+        assert max(a for a, _ in seen) >= 0.25, "the held road's locked-out vehicles show in the last feature"

@@ -417,6 +417,7 @@ class NetworkEnv:
         self._centers = np.array([s.center for s in self.signals], np.float64)
         # frames need the vehicles' geometry: always for a camera observation, else once render() asked
         self._picture = observation_class(self.cfg.observation).uses_camera
+        self._sees_pending = bool(getattr(observation_class(self.cfg.observation), "uses_pending", False))
         n_lanes = max(len(s.incoming) for s in self.signals)
         self.observations: list[Observation] = [make_observation(self.cfg, n_lanes, self.n_actions)
                                                 for _ in self.signals]
@@ -574,6 +575,7 @@ class NetworkEnv:
         self._counts = np.zeros(len(self.lanes))
         self._on_incoming = {}
         self._pending_signal: dict[str, int] = {}  # pending vehicle -> first signal on its route (-1: none)
+        self._pending_now = np.zeros(self.n_agents)  # vehicles waiting to enter, by the first signal on their way
         self._seen: set[tuple[int, str]] = set()  # (agent, vehicle) seen on its incoming lanes this episode
         self._read_lanes()
         self._read_vehicles()
@@ -636,8 +638,11 @@ class NetworkEnv:
         r = np.array([reward(self.cfg.reward, StepMeasures(float(self._delay[k]), float(prev[k]), int(queue_now[k]),
                                                            float(wait_added[k]), float(pressure[k])))
                       for k in range(K)])
-        if self.cfg.pending_weight:  # spill-back past the network's edge: vehicles that cannot get in
-            r = r - self.cfg.pending_weight * self._pending_per_agent()
+        # spill-back past the network's edge: vehicles that cannot get in, by the first signal on their way
+        self._pending_now = (self._pending_per_agent() if self.cfg.pending_weight or self._sees_pending
+                             else np.zeros(K))
+        if self.cfg.pending_weight:
+            r = r - self.cfg.pending_weight * self._pending_now
         r = r * self.cfg.reward_scale
         if self.cfg.neighbour_reward_weight and K > 1:
             r = r + self.cfg.neighbour_reward_weight * np.array(
@@ -856,7 +861,8 @@ class NetworkEnv:
         return SignalView(self._halting[idx], self._counts[idx], int(green), self.n_actions, lambda: self._frame(k),
                           pressures=self._pressure[k] @ self._counts,
                           elapsed=float(s.phase.green_elapsed) if agent else float(self._shown_for[k]),
-                          can_switch=bool(s.phase.can_switch()) if agent else self._shown_for[k] >= self.cfg.min_green)
+                          can_switch=bool(s.phase.can_switch()) if agent else self._shown_for[k] >= self.cfg.min_green,
+                          pending=float(self._pending_now[k]))
 
     def _info(self, switched: np.ndarray, wait_added: np.ndarray, forced: np.ndarray) -> dict[str, Any]:
         return {"sim_time": self._sumo.simulation.getTime(),
