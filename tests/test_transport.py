@@ -301,7 +301,7 @@ def test_bad_actor_address_is_a_clear_error():
 
 @pytest.mark.parametrize("host", ["0.0.0.0", "*", "10.1.2.3"])
 def test_non_loopback_bind_without_keys_refused(host):
-    with pytest.raises(InsecureBindError, match=r"launch/keys\.py") as e:
+    with pytest.raises(InsecureBindError, match=r"dist-tlc keys") as e:
         LearnerEndpoint(RUN, host=host)
     assert "--insecure" in str(e.value)
 

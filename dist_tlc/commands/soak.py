@@ -44,7 +44,7 @@ def train_env() -> dict[str, str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--config", help="TOML config for the run (required unless --reanalyze)")
     ap.add_argument("--out", required=True, type=Path, metavar="RUN_DIR", help="run directory to create")
     ap.add_argument("--minutes", type=float, default=30.0, help="the run's --max-minutes (default 30)")

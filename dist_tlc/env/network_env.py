@@ -147,6 +147,16 @@ def _start_isolated(args: list[str], label: str, workdir: Path) -> Any:
         raise
 
 
+def _sumo_errors(args: list[str]) -> str:
+    """The error lines a SUMO child wrote to its --log before it quit (its own words for what failed)."""
+    try:
+        log = Path(args[args.index("--log") + 1])
+        lines = [ln.strip() for ln in log.read_text(errors="replace").splitlines() if ln.startswith("Error:")]
+    except (ValueError, IndexError, OSError):
+        return ""
+    return "; ".join(lines[-3:])
+
+
 def _close_traci(conn: Any) -> None:
     """End an extra env's connection and its SUMO process (SUMO writes its log out as it exits)."""
     try:
@@ -338,8 +348,11 @@ class NetworkEnv:
                 else:
                     self._sumo.start(_binary.split("\0") + args)
                     _started = True
+                if self._label:  # over TraCI SUMO reads the files after the connection: make it say so now
+                    self._sumo.simulation.getTime()
         except _SUMO_ERRORS as e:
-            raise SimulationError(f"SUMO could not load {self._files()}: {e or type(e).__name__}") from e
+            why = _sumo_errors(args) if self._label else ""
+            raise SimulationError(f"SUMO could not load {self._files()}: {why or e or type(e).__name__}") from e
 
     def _read_static(self) -> None:
         self.agents: list[str] = list(self.scenario.tls_ids)
