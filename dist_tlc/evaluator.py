@@ -37,7 +37,7 @@ class EvaluationAbandoned(Exception):
 
 class Evaluator:
     def __init__(self, cfg: Config, model: nn.Module, env: Any, transport: ActorTransport, run_id: str,
-                 env_free: Callable[[], bool] = lambda: True, last_epoch: int = 0, evaluator_id: int = EVALUATOR_ID,
+                 env_free: Callable[[], bool] = lambda: True, last_epoch: int = -1, evaluator_id: int = EVALUATOR_ID,
                  incarnation: int | None = None):
         """last_epoch: epochs up to it were answered before (a resumed debug run) and are ignored.
         evaluator_id: EVALUATOR_ID or below (events.evaluator_id); the id its messages carry.

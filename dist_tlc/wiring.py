@@ -183,12 +183,12 @@ def _seed_everything(seed: int) -> None:
 
 # ----------------------------------------------------------------- debug: one process
 def _warm_start(cfg: Config, learner: Learner, rundir: RunDir, resume: Resume | None, workers: int,
-                echo: bool) -> None:
+                echo: bool) -> bool:
     """warm_start.teacher on a fresh run: record the teacher (in `workers` processes; 0: in this one,
     before any other simulation of the process) and train the learner's network on it before its
     first parameters go out (dist_tlc/warmstart.py). A resumed run continues from its checkpoint."""
     if not cfg.warm_start.teacher or resume is not None:
-        return
+        return False
     from . import warmstart
     say = lambda line: rundir.log(line, echo=echo)  # noqa: E731
     record = (warmstart.record_in_this_process(cfg, say) if workers == 0
@@ -198,7 +198,12 @@ def _warm_start(cfg: Config, learner: Learner, rundir: RunDir, resume: Resume | 
         f"{cfg.warm_start.updates} updates (before the first parameters go out; counts in the run's time)")
     figures = warmstart.warm_start(cfg, learner.core, cfg.train.algo, observation, mask, record, say)
     rundir.event("warm_start", time_s=round(learner.elapsed, 2), **figures)
-    if cfg.train.eval_every_episodes:  # epoch 0: the warm-started policy itself, before any RL
+    return True
+
+
+def _evaluate_the_warm_start(cfg: Config, learner: Learner, warm: bool) -> None:
+    """Epoch 0: the warm-started policy itself, before any RL (once the evaluator exists)."""
+    if warm and cfg.train.eval_every_episodes:
         learner.request_eval(new_epoch=True)
 
 
@@ -212,20 +217,22 @@ def run_debug(cfg: Config, rundir: RunDir, resume: Resume | dict[str, Any] | Non
     hub = InProcHub(run_id, limits=message_limits(cfg))
     learner = _restored_learner(  # one evaluator, in-process
         lambda state: make_learner(cfg, hub.learner_side(), rundir, run_id, state, echo, evaluators=1), rundir, resume)
-    _warm_start(cfg, learner, rundir, resume, 0, echo)  # before the actor's simulation: one per process
+    warm = _warm_start(cfg, learner, rundir, resume, 0, echo)  # before the actor's simulation: one per process
     actor = make_actor(cfg, 0, hub.actor_side(0), run_id, learner.actor_episodes.get(0, 0), n_actors=1)
     evaluator = None
     if cfg.train.eval_every_episodes:
         signals = env_signals(actor.runner.env)
         evaluator = Evaluator(cfg, build_policy(cfg, signals.observation.shape, signals.n_actions, signals.n_agents),
                               actor.runner.env, hub.actor_side(EVALUATOR_ID, channel="evaluator"), run_id,
-                              env_free=lambda: actor.runner.at_boundary, last_epoch=learner.eval_epoch)
+                              env_free=lambda: actor.runner.at_boundary,
+                              last_epoch=learner.eval_epoch if resume is not None else -1)  # epoch 0: a warm start
     rundir.log(f"debug run {run_id}: {cfg.train.algo}, one actor, in-process transport", echo=echo)
     if evaluator is not None and cfg.train.evaluators > 1:
         rundir.log(f"train.evaluators = {cfg.train.evaluators} applies to distributed runs; debug mode has one "
                    "in-process evaluator", echo=echo)
     rundir.event("start", run_id=run_id, algo=cfg.train.algo, mode="debug", workers=1, code=code_version())
     learner.publish(force=True)
+    _evaluate_the_warm_start(cfg, learner, warm)
     try:
         with _stop_on_signals(learner), learner.finishing():
             while True:
@@ -338,7 +345,7 @@ def _evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id
     signals = env_signals(env)
     model = build_policy(cfg, signals.observation.shape, signals.n_actions, signals.n_agents)
     try:
-        # no floor (last_epoch 0): the learner sends a restarted evaluator only what it assigns it,
+        # no floor (last_epoch -1): the learner sends a restarted evaluator only what it assigns it,
         # which may be an epoch older than others already answered (a re-assigned request)
         Evaluator(cfg, model, env, transport, run_id, evaluator_id=evaluator_id(index), incarnation=incarnation).run(
             should_stop=lambda: not _parent_alive(parent_pid))
@@ -506,7 +513,7 @@ def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: Resume | 
         endpoint.close()  # no learner to run: free the ports and the auth thread
         raise
     try:
-        _warm_start(cfg, learner, rundir, resume, workers, echo)
+        warm = _warm_start(cfg, learner, rundir, resume, workers, echo)
     except BaseException:
         endpoint.close()
         raise
@@ -518,6 +525,7 @@ def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: Resume | 
                  code=code_version(), address=endpoint.data_address)
     learner.publish(force=True)
     sup.start_all()
+    _evaluate_the_warm_start(cfg, learner, warm)
     learner.supervisor = sup  # type: ignore[attr-defined]
     peers = 0
     try:

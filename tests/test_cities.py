@@ -107,3 +107,33 @@ def test_the_build_is_deterministic_and_matches_the_committed_files(tmp_path: Pa
     for f in files:
         assert (first / name / f).read_bytes() == (committed / f).read_bytes(), \
             f"configs/nets/{name}/{f} is not what launch/build_cities.py writes: rerun it"
+
+
+@pytest.mark.slow
+def test_a_tiny_real_city_piece_warm_starts_trains_and_evaluates_with_two_workers(tmp_path: Path) -> None:
+    """fkk_in (2 real signals) for its first ~5 simulated minutes: the warm start records max-pressure
+    in the actors' processes and clones it, two actors train from it, and the checkpoint evaluates."""
+    import json
+    import subprocess
+    import sys
+    run = tmp_path / "run"
+    common = ["--set", "scenario.end=25500", "--set", 'env.observation="traffic"']
+    proc = subprocess.run([sys.executable, "-m", "dist_tlc", "train", "--config", str(CONFIGS / "a3c_fkk_in.toml"),
+                           "--workers", "2", "--max-steps", "150", "--run-dir", str(run), *common,
+                           "--set", 'warm_start.teacher="max-pressure"', "--set", "warm_start.updates=100",
+                           "--set", "warm_start.episodes=1", "--set", "warm_start.keep_weight=1.0",
+                           "--set", "env.pending_weight=5", "--set", "train.eval_every_episodes=2",
+                           "--set", "train.eval_episodes=1"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    events = [json.loads(line) for line in (run / "events.jsonl").read_text().splitlines()]
+    warm = [e for e in events if e["event"] == "warm_start"]
+    assert len(warm) == 1 and warm[0]["teacher"] == "max-pressure" and warm[0]["samples"] > 0
+    done = [e for e in events if e["event"] == "done"]
+    assert done and done[0]["episodes"] >= 2 and done[0]["updates"] > 0
+    out = tmp_path / "rows.json"
+    proc = subprocess.run([sys.executable, "-m", "dist_tlc", "evaluate", "--controller", f"checkpoint:{run}",
+                           "--episodes", "1", "--json", str(out), *common], cwd=ROOT, capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    row = json.loads(out.read_text())[0]
+    assert row["vehicles_finished"] > 0 and not row["sim_error"]

@@ -84,3 +84,19 @@ def test_keep_imitating_steps_every_k_updates_and_fades_out():
     keep._seen = 296
     keep.after_update()
     assert keep.steps == 50 and keep.weight() == 0.0
+
+
+@pytest.mark.sumo
+def test_a_debug_run_evaluates_the_warm_started_policy_as_epoch_0(tmp_path):
+    import json
+    from dist_tlc.commands.train import main as train
+    run = tmp_path / "run"
+    assert train(["--config", "grid2x2_baselines", "--debug", "--max-steps", "130", "--run-dir", str(run),
+                  "--set", 'env.observation="traffic"', "--set", 'warm_start.teacher="max-pressure"',
+                  "--set", "warm_start.updates=50", "--set", "warm_start.episodes=1",
+                  "--set", "train.eval_every_episodes=1", "--set", "train.eval_episodes=1"]) == 0
+    events = [json.loads(line) for line in (run / "events.jsonl").read_text().splitlines()]
+    kinds = [e["event"] for e in events]
+    assert kinds.index("warm_start") < kinds.index("start"), "the warm start comes before the first parameters"
+    evals = [e for e in events if e["event"] == "eval"]
+    assert evals and evals[0]["epoch"] == 0 and evals[0]["param_version"] == 0, evals[:1]

@@ -230,7 +230,7 @@ class Signal:
     greens: list[str]
     junctions: list[str]
     center: tuple[float, float]
-    link_in: list[str]  # per link index: incoming lane ('' for an unused index)
+    link_in: list[str]  # per link index: its first link's incoming lane ('' for an unused index)
     link_out: list[str]
     incoming: list[str]  # sorted distinct incoming lanes
     outgoing: list[str]
@@ -239,6 +239,8 @@ class Signal:
     neighbours: list[int] = field(default_factory=list)  # agents one edge away
     # per green: which of `incoming` have a green link in it (G x n_in), for the demand of a phase
     green_in: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), bool))
+    # per link index: every (incoming lane, outgoing lane) pair it controls
+    moves: list[list[tuple[str, str]]] = field(default_factory=list)
 
     @property
     def n_greens(self) -> int:
@@ -378,13 +380,17 @@ class NetworkEnv:
             links = self._sumo.trafficlight.getControlledLinks(tls)
             link_in = [ls[0][0] if ls else "" for ls in links]
             link_out = [ls[0][1] if ls else "" for ls in links]
+            # every (incoming, outgoing) lane pair a link index controls: an index can hold several
+            # (real networks: lanes that share a signal head), and each lane counts
+            moves = [[(a, b) for a, b, *_ in ls if a and b] for ls in links]
             junctions = _controlled_junctions(self._sumo, tls, link_in)
             pos = np.array([self._sumo.junction.getPosition(j) for j in junctions], np.float64)
             sig = Signal(tls, greens, junctions, tuple(pos.mean(axis=0)), link_in, link_out,
-                         sorted({l for l in link_in if l}), sorted({l for l in link_out if l}),
+                         sorted({a for m in moves for a, _ in m}), sorted({b for m in moves for _, b in m}),
                          PhaseMachine(greens, self.cfg.yellow_time, self.cfg.min_green, self.cfg.max_green,
                                       self.cfg.max_red, self.cfg.all_red, self.cfg.max_red_by, link_in))
-            sig.green_in = np.array([[any(link_in[i] == lane and g[i] in "Gg" for i in range(len(g)))
+            sig.moves = moves
+            sig.green_in = np.array([[any(g[i] in "Gg" and any(a == lane for a, _ in moves[i]) for i in range(len(g)))
                                       for lane in sig.incoming] for g in greens], bool).reshape(len(greens), -1)
             if observation_class(self.cfg.observation).uses_camera:  # else built on a first render()
                 sig.camera = self._camera(sig)
@@ -491,11 +497,11 @@ class NetworkEnv:
         links shows G or g. Each movement counts once per phase, however many link indices it has,
         and the vehicles of an incoming lane are shared equally among the lane's movements, so a
         lane that feeds two movements is not counted twice (a permissive left and the through)."""
-        moves = sorted({(a, b) for a, b in zip(sig.link_in, sig.link_out) if a and b})
+        moves = sorted({m for ms in sig.moves for m in ms})
         per_lane = {a: sum(1 for m in moves if m[0] == a) for a, _ in moves}
         w = np.zeros((sig.n_greens, len(self.lanes)))
         for g, state in enumerate(sig.greens):
-            served = {(a, b) for i, (a, b) in enumerate(zip(sig.link_in, sig.link_out)) if a and b and state[i] in "Gg"}
+            served = {m for i, ms in enumerate(sig.moves) if state[i] in "Gg" for m in ms}
             for a, b in served:
                 w[g, index[a]] += 1.0 / per_lane[a]
                 w[g, index[b]] -= 1.0 / per_lane[a]

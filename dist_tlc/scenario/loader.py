@@ -724,9 +724,13 @@ def network_layout(scenario: Scenario) -> dict[str, tuple[list[str], list[str]]]
     for t in root.iter("tlLogic"):
         logics.setdefault(t.get("id", ""), t)  # the first program of a signal, as libsumo lists it
     incoming: dict[str, set[str]] = {tls: set() for tls in scenario.tls_ids}
+    # a connection is a controlled link when its index is one of its program's signals (SUMO ignores
+    # indices past the state's length), and an index may hold the links of several lanes
+    size = {tls: len(next(t.iter("phase")).get("state", "")) if next(t.iter("phase"), None) is not None else 0
+            for tls, t in logics.items()}
     for c in root.iter("connection"):
         tl = c.get("tl")
-        if tl in incoming:
+        if tl in incoming and int(c.get("linkIndex", -1)) < size.get(tl, 0):
             incoming[tl].add(f"{c.get('from')}_{c.get('fromLane')}")
     out = {}
     for tls in scenario.tls_ids:
