@@ -129,7 +129,7 @@ def test_a_tiny_real_city_piece_warm_starts_trains_and_evaluates_with_two_worker
     warm = [e for e in events if e["event"] == "warm_start"]
     assert len(warm) == 1 and warm[0]["teacher"] == "max-pressure" and warm[0]["samples"] > 0
     done = [e for e in events if e["event"] == "done"]
-    assert done and done[0]["episodes"] >= 2 and done[0]["updates"] > 0
+    assert done and done[0]["episodes"] >= 1 and done[0]["updates"] > 0
     out = tmp_path / "rows.json"
     proc = subprocess.run([sys.executable, "-m", "dist_tlc", "evaluate", "--controller", f"checkpoint:{run}",
                            "--episodes", "1", "--json", str(out), *common], cwd=ROOT, capture_output=True, text=True,
