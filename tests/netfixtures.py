@@ -109,7 +109,8 @@ def city_like(tmp: Path, junctions: int = 14, seconds: int = 300, period: float 
               "--default-junction-type", "traffic_light", "--seed", str(seed), "--no-turnarounds", "true",
               "-o", str(net)])
     run_sumo([str(sumo_tool("randomTrips.py")), "-n", str(net), "-o", str(tmp / "city.trips.xml"), "-b", "0",
-              "-e", str(seconds), "-p", str(period), "--fringe-factor", "10", "--seed", "1", "--validate"])
+              "-e", str(seconds), "-p", str(period), "--fringe-factor", "10", "--seed", "1", "--validate"],
+             cwd=tmp)  # --validate writes its duarouter output (routes.rou.xml) into the working folder
     (tmp / "city.sumocfg").write_text('<configuration><input><net-file value="city.net.xml"/>'
                                       '<route-files value="city.trips.xml"/></input></configuration>\n')
     cfg = tmp / "city.toml"

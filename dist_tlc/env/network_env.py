@@ -97,7 +97,12 @@ def _start_traci(args: list[str], label: str) -> Any:
     cmd = _binary.split("\0")
     cmd[0] = sumo_binary(cmd[0])
     port = getFreeSocketPort()
-    proc = subprocess.Popen(cmd + args + ["--remote-port", str(port)])
+    return _connect(subprocess.Popen(cmd + args + ["--remote-port", str(port)]), port, label)
+
+
+def _connect(proc: subprocess.Popen, port: int, label: str) -> Any:
+    """A TraCI connection to the SUMO `proc` started listening on `port`, tried every 10 ms for up to
+    60 s; SUMO ended if it cannot be had."""
     try:
         with contextlib.redirect_stdout(io.StringIO()):  # traci prints each retry
             return traci.connect(port, numRetries=6000, proc=proc, waitBetweenRetries=0.01, label=label)
@@ -136,15 +141,7 @@ def _start_isolated(args: list[str], label: str, workdir: Path) -> Any:
         args[i] = ",".join(names)
     port = getFreeSocketPort()
     cmd = [sys.executable, "-c", _NO_ASLR, sumo_binary("sumo"), *args, "--remote-port", str(port)]
-    proc = subprocess.Popen(cmd, cwd=workdir)
-    try:
-        with contextlib.redirect_stdout(io.StringIO()):  # traci prints each retry
-            return traci.connect(port, numRetries=6000, proc=proc, waitBetweenRetries=0.01, label=label)
-    except BaseException:
-        if proc.poll() is None:
-            proc.kill()
-        proc.wait()
-        raise
+    return _connect(subprocess.Popen(cmd, cwd=workdir), port, label)
 
 
 def _sumo_errors(args: list[str]) -> str:
