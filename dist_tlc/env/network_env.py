@@ -350,6 +350,12 @@ class NetworkEnv:
                 if self._label:  # over TraCI SUMO reads the files after the connection: make it say so now
                     self._sumo.simulation.getTime()
         except _SUMO_ERRORS as e:
+            proc = getattr(self._sumo, "_process", None) if self._label else None
+            if proc is not None:  # let SUMO finish writing its log before reading why it quit
+                try:
+                    proc.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
             why = _sumo_errors(args) if self._label else ""
             raise SimulationError(f"SUMO could not load {self._files()}: {why or e or type(e).__name__}") from e
 
