@@ -605,6 +605,7 @@ class NetworkEnv:
                     "switches": np.zeros(K, np.int64), "forced": np.zeros(K, np.int64),
                     "green_steps": np.zeros((K, self.n_actions), np.int64)}
         greens = self._current_greens()
+        self._pressures_now = self.action_pressures()  # once a decision: the observations' and info's
         obs = self._new_batch()
         for k, o in enumerate(self.observations):
             o.reset(self._view(k, greens[k]), out=obs[k])
@@ -679,6 +680,7 @@ class NetworkEnv:
         self._ep["switches"] += switched
         self._ep["forced"] += forced
         self._ep["green_steps"][np.arange(K), greens] += 1
+        self._pressures_now = self.action_pressures()  # once a decision: the observations' and info's
         obs = self._new_batch()
         for k, o in enumerate(self.observations):  # each writes its observation into its slot: one copy
             o.step(self._view(k, greens[k]), out=obs[k])
@@ -881,7 +883,7 @@ class NetworkEnv:
         s = self.signals[k]
         agent = self.program == "agent"
         return SignalView(self._halting[idx], self._counts[idx], int(green), self.n_actions, lambda: self._frame(k),
-                          pressures=self._pressure[k] @ self._counts,
+                          pressures=self._pressures_now[k, : s.n_greens],
                           elapsed=float(s.phase.green_elapsed) if agent else float(self._shown_for[k]),
                           can_switch=bool(s.phase.can_switch()) if agent else self._shown_for[k] >= self.cfg.min_green,
                           pending=float(self._pending_now[k]))
@@ -891,7 +893,7 @@ class NetworkEnv:
                 "queue": (self._in_matrix @ self._halting).astype(np.int64),
                 "delay": self._delay.copy(), "wait_added": wait_added, "green": self._current_greens(),
                 "switched": switched, "forced": forced, "demand": self._remember_demand(),
-                "action_pressures": self.action_pressures(),
+                "action_pressures": self._pressures_now,
                 "action_mask": self.action_mask, "seed": self.seed}
 
     def _episode_metrics(self) -> dict[str, Any]:

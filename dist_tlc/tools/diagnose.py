@@ -16,7 +16,6 @@ For each controller, one episode of the scenario, and from it:
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import re
 import sys
@@ -30,11 +29,10 @@ import numpy as np
 _TELEPORT = re.compile(r"Teleporting vehicle '([^']+)'; waited too long \((\w+)\), lane='([^']+)'")
 
 
-def camera_coverage(env: Any, sumo: Any) -> list[dict[str, Any]]:
+def camera_coverage(env: Any) -> list[dict[str, Any]]:
     """Per signal: its approaches' lengths, the share of them a camera of +-fov_m around the junction
     sees, and the distance upstream to the nearest other controlled signal (None: no signal feeds it)."""
     fov = env.cfg.fov_m
-    owner = {lane: k for k, s in enumerate(env.signals) for lane in s.incoming}
     out_edges = {k: {lane.rsplit("_", 1)[0] for lane in s.outgoing} for k, s in enumerate(env.signals)}
     rows = []
     for k, s in enumerate(env.signals):
@@ -55,46 +53,49 @@ def camera_coverage(env: Any, sumo: Any) -> list[dict[str, Any]]:
                      "approach_m": round(total / max(len(s.incoming), 1), 1),
                      "camera_sees": round(seen / total, 3) if total else 1.0,
                      "nearest_upstream_signal_m": round(min(upstream), 1) if upstream else None})
-    del owner
     return rows
 
 
-def one_episode(cfg: Any, controller_spec: str, seed: int, log_dir: Path) -> dict[str, Any]:
-    from ..env import make_network_env
-    from ..env import network_env as ne
-    from ..episodes import baseline_env, make_controller
+class _Watch:
+    """What one episode shows decision by decision (episodes.run_episodes' watch): the camera
+    coverage, vehicles waiting to enter by entry road, each signal's waiting per queued vehicle."""
 
-    controller = make_controller(controller_spec, cfg)
-    run_cfg = cfg
-    if getattr(controller, "env_config", None) is not None:
-        run_cfg = dataclasses.replace(cfg, env=controller.env_config)
-    elif controller.program in ("agent", "actuated", "network") and not controller_spec.startswith("checkpoint"):
-        run_cfg = dataclasses.replace(cfg, env=baseline_env(cfg.env))
-    pending_max: Counter = Counter()
-    pending_first: dict[str, int] = {}
-    waiting = defaultdict(list)
-    with make_network_env(run_cfg, program=controller.program, sumo_log_dir=log_dir) as env:
-        sumo = getattr(env, "_sumo", ne.libsumo)
-        coverage = camera_coverage(env, sumo)
-        obs, info = env.reset(seed=seed)
-        controller.reset(env)
-        while "episode_metrics" not in info:
-            obs, _, _, _, info = env.step(controller.act(obs, info))
-            by_edge: Counter = Counter()
-            for vid in sumo.simulation.getPendingVehicles():
-                route = sumo.vehicle.getRoute(vid)
-                by_edge[route[0]] += 1
-                if route[0] not in pending_first:
-                    pending_first[route[0]] = env._first_signal(route)
-            for edge, n in by_edge.items():
-                pending_max[edge] = max(pending_max[edge], n)
-            delay = info["delay"]
-            queue = np.maximum(info["queue"], 1)
-            for k in range(env.n_agents):
-                waiting[k].append(float(delay[k]) / float(queue[k]) if info["queue"][k] else 0.0)
-        metrics = info["episode_metrics"]
-        end_pending = Counter(sumo.vehicle.getRoute(v)[0] for v in sumo.simulation.getPendingVehicles())
-        agents = list(env.agents)
+    def __init__(self) -> None:
+        self.coverage: list[dict[str, Any]] = []
+        self.pending_max: Counter = Counter()
+        self.pending_first: dict[str, int] = {}
+        self.end_pending: Counter = Counter()
+        self.waiting: dict[int, list[float]] = defaultdict(list)
+        self.agents: list[str] = []
+
+    def __call__(self, env: Any, info: dict[str, Any]) -> None:
+        if not self.coverage:
+            self.coverage, self.agents = camera_coverage(env), list(env.agents)
+        if "reward" not in info:  # the reset: nothing has happened yet
+            return
+        sumo = env._sumo
+        by_edge: Counter = Counter()
+        for vid in sumo.simulation.getPendingVehicles():
+            route = sumo.vehicle.getRoute(vid)
+            by_edge[route[0]] += 1
+            if route[0] not in self.pending_first:
+                self.pending_first[route[0]] = env._first_signal(route)
+        for edge, n in by_edge.items():
+            self.pending_max[edge] = max(self.pending_max[edge], n)
+        if "episode_metrics" in info:
+            self.end_pending = by_edge
+        queue = info["queue"]
+        for k in range(env.n_agents):
+            self.waiting[k].append(float(info["delay"][k]) / float(queue[k]) if queue[k] else 0.0)
+
+
+def one_episode(cfg: Any, controller_spec: str, seed: int, log_dir: Path) -> dict[str, Any]:
+    """One episode of a controller, run by `dist-tlc evaluate`'s rules (episodes.evaluate), and
+    what the watch saw of it."""
+    from ..episodes import evaluate
+
+    watch = _Watch()
+    metrics = evaluate(cfg, controller_spec, 1, seed, watch=watch, sumo_log_dir=log_dir)[0]
     teleports: Counter = Counter()
     for path in log_dir.glob(f"seed{seed}.log"):
         for m in _TELEPORT.finditer(path.read_text(errors="replace")):
@@ -104,13 +105,14 @@ def one_episode(cfg: Any, controller_spec: str, seed: int, log_dir: Path) -> dic
     for k, s in enumerate(metrics["signals"]):
         shares = s["green_share"]
         signals.append({"tls_id": s["tls_id"], "mean_queue": round(s["mean_queue"], 2),
-                        "mean_wait_of_queued_s": round(float(np.mean(waiting[k])), 1),
+                        "mean_wait_of_queued_s": round(float(np.mean(watch.waiting[k])), 1),
                         "greens_unused": [g for g, x in enumerate(shares) if x < 0.02],
                         "green_share": [round(x, 2) for x in shares], "switches": s["switches"],
-                        "forced_switches": s["forced_switches"], **coverage[k]})
-    pending = [{"entry_edge": e, "most_at_once": n, "at_end": end_pending.get(e, 0),
-                "first_signal": agents[pending_first[e]] if pending_first.get(e, -1) >= 0 else None}
-               for e, n in pending_max.most_common()]
+                        "forced_switches": s["forced_switches"], **watch.coverage[k]})
+    first = watch.pending_first
+    pending = [{"entry_edge": e, "most_at_once": n, "at_end": watch.end_pending.get(e, 0),
+                "first_signal": watch.agents[first[e]] if first.get(e, -1) >= 0 else None}
+               for e, n in watch.pending_max.most_common()]
     keep = ("mean_delay", "mean_waiting_time", "mean_queue", "vehicles_finished", "vehicles_pending",
             "pending_delay_s", "teleports_blocked", "collisions", "switches", "forced_switches")
     return {"controller": controller_spec, "seed": seed, **{k: metrics[k] for k in keep},
