@@ -394,18 +394,37 @@ def write_configs(name: str, out_root: Path, configs: Path) -> list[Path]:
     _, tables = _sections(configs / "grid4x4_baselines.toml")
     tables["scenario"] = _scenario(name)
     text = (about + "# For the baseline controllers:\n"
-            f"#   python launch/evaluate.py --config configs/{name}_baselines.toml \\\n"
+            f"#   dist-tlc evaluate --config configs/{name}_baselines.toml \\\n"
             "#       --controller network-program,actuated,max-pressure,fixed-time --episodes 3\n\n" + _join(tables))
     written.append(_write(configs / f"{name}_baselines.toml", text))
     for algo, template in (("a3c", "a3c_grid4x4.toml"), ("apex", "apex_grid4x4.toml")):
         _, tables = _sections(configs / template)
         tables["scenario"] = _scenario(name)
-        text = (about + f"# {'A3C' if algo == 'a3c' else 'Ape-X DQN'} on camera frames: the settings of "
-                f"configs/{template}, this scenario.\n"
-                f"#   python launch/train.py --config configs/{algo}_{name}.toml --workers 2 --max-minutes 30\n\n"
+        _city_settings(tables)
+        text = (about + f"# {'A3C' if algo == 'a3c' else 'Ape-X DQN'}: the settings of configs/{template} with this "
+                "scenario and the real-city settings\n# (docs/results_cities.md): the traffic observation, a warm "
+                "start from the better of max-pressure\n# and actuated that keeps imitating while it learns, "
+                "pending_weight, max_red by lane.\n# Camera frames instead: --set env.observation=\\\"camera\\\"\n"
+                f"#   dist-tlc train --config configs/{algo}_{name}.toml --workers 2 --max-minutes 20\n\n"
                 + _join(tables))
         written.append(_write(configs / f"{algo}_{name}.toml", text))
     return written
+
+
+# What the real cities are trained with, chosen on the development districts (drt_district, fkk_in;
+# docs/results_cities.md) and used unchanged on the held-out one.
+CITY_ENV = ['observation = "traffic"', "pending_weight = 5.0", 'max_red_by = "lane"']
+CITY_WARM_START = ['teacher = "best"', "episodes = 2", "updates = 800", "keep_weight = 1.0"]
+
+
+def _city_settings(tables: dict[str, list[str]]) -> None:
+    keys = {line.split("=")[0].strip() for line in CITY_ENV}
+    env = [line for line in tables["env"] if line.split("=")[0].strip() not in keys]
+    while env and not env[-1].strip():
+        env.pop()
+    tables["env"] = env + CITY_ENV
+    tables["warm_start"] = list(CITY_WARM_START)
+    tables["train"] = tables.pop("train")  # [train] stays last
 
 
 def _join(tables: dict[str, list[str]]) -> str:
