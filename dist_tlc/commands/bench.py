@@ -58,6 +58,7 @@ import numpy as np
 
 from dist_tlc.config import Config, shipped_configs_dir
 from dist_tlc.scenario import paper
+from dist_tlc.scenario.netconvert import sumo_environ
 
 # sumo-rl, run by another interpreter: argv = net, routes, seconds, seed, "single" | "multi"; one JSON
 # line. Single-agent for the one-signal comparison, multi-agent (dicts by signal) for the grids.
@@ -112,13 +113,7 @@ def run_signal_env(observation: str, seconds: int, seed: int) -> dict:
 def run_sumo_rl(python: str, seconds: int, seed: int, workdir: Path) -> dict:
     """The same episode in sumo-rl, or {"skipped": why}."""
     routes = paper.write_paper_routes(workdir / f"bench_seed{seed}.rou.xml", seed, seconds, Config().scenario.arrival_rate)
-    env = dict(os.environ, LIBSUMO_AS_TRACI="1")
-    if "SUMO_HOME" not in env:  # sumo-rl insists on it; the eclipse-sumo wheel knows where it is
-        try:
-            import sumo
-            env["SUMO_HOME"] = sumo.SUMO_HOME
-        except ImportError:
-            pass
+    env = sumo_environ({**os.environ, "LIBSUMO_AS_TRACI": "1"})  # sumo-rl insists on SUMO_HOME
     try:
         proc = subprocess.run([python, "-c", _SUMO_RL_SCRIPT, str(paper.PAPER_NET), str(routes), str(seconds),
                                str(seed), "single"], capture_output=True, text=True, env=env)
@@ -216,10 +211,7 @@ def cmd_grid(args: argparse.Namespace) -> int:
     """Agent-decisions/s of NetworkEnv (camera, vector) and of sumo-rl's multi-agent SumoEnvironment on
     generated grids of 1, 4, 16, 100 signals, with bare SUMO's own step cost on the same network."""
     from dist_tlc.tools import bench_util
-    env = dict(os.environ, LIBSUMO_AS_TRACI="1")
-    if "SUMO_HOME" not in env:
-        import sumo
-        env["SUMO_HOME"] = sumo.SUMO_HOME
+    env = sumo_environ({**os.environ, "LIBSUMO_AS_TRACI": "1"})  # sumo-rl insists on SUMO_HOME
     results: dict[str, Any] = {"command": " ".join(sys.argv), "machine": bench_util.machine(), "seconds": args.seconds,
                                "repeats": args.repeats, "sizes": {}}
     with tempfile.TemporaryDirectory(prefix="dist_tlc_bench_grid_") as tmp:

@@ -1,11 +1,24 @@
-"""SUMO's programs and tools (netconvert, netgenerate, duarouter, sumo, randomTrips.py ...), found
-and run one way for every network this project builds and every process it starts."""
+"""SUMO's programs and tools (netconvert, netgenerate, duarouter, sumo, randomTrips.py ...) and its
+SUMO_HOME, found and run one way for every network this project builds and every process it starts:
+the one place that looks SUMO up."""
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
 from pathlib import Path
+from typing import Mapping
+
+
+def sumo_home(what: str = "SUMO") -> Path:
+    """SUMO_HOME of the eclipse-sumo wheel, which ships SUMO's programs (bin/) and tools (tools/);
+    a RuntimeError naming `what` when the wheel is not installed."""
+    try:
+        import sumo
+    except ImportError as e:
+        raise RuntimeError(f"{what} not found: install eclipse-sumo (pip install eclipse-sumo)") from e
+    return Path(sumo.SUMO_HOME)
 
 
 def sumo_binary(name: str) -> str:
@@ -13,20 +26,24 @@ def sumo_binary(name: str) -> str:
     found = shutil.which(name) or shutil.which(name, path=str(Path(sys.executable).parent))
     if found:
         return found
-    try:
-        import sumo  # the eclipse-sumo wheel ships the binaries
-    except ImportError as e:
-        raise RuntimeError(f"{name} not found: install eclipse-sumo (pip install eclipse-sumo)") from e
-    return str(Path(sumo.SUMO_HOME) / "bin" / name)
+    return str(sumo_home(name) / "bin" / name)
+
+
+def sumo_environ(env: Mapping[str, str] | None = None) -> dict[str, str]:
+    """`env` (default: this process's environment) with SUMO_HOME set where it is not, for a program
+    that insists on it (sumo-rl): the wheel's, or still unset when there is no wheel."""
+    out = dict(os.environ if env is None else env)
+    if "SUMO_HOME" not in out:
+        try:
+            out["SUMO_HOME"] = str(sumo_home())
+        except RuntimeError:
+            pass
+    return out
 
 
 def sumo_tool(script: str) -> Path:
     """One of the Python scripts under SUMO_HOME/tools (e.g. "randomTrips.py")."""
-    try:
-        import sumo
-    except ImportError as e:
-        raise RuntimeError(f"{script} not found: install eclipse-sumo (pip install eclipse-sumo)") from e
-    path = Path(sumo.SUMO_HOME) / "tools" / script
+    path = sumo_home(script) / "tools" / script
     if not path.exists():
         raise RuntimeError(f"{script} not found under {path.parent}")
     return path
