@@ -119,3 +119,61 @@ def test_missing_matplotlib_is_a_clear_error(grid_net: Path, tmp_path: Path, mon
     with pytest.raises(RuntimeError, match="the map needs matplotlib"):
         draw_network(grid_net, tmp_path / "n.png")
     assert not (tmp_path / "m.png").exists()
+
+
+def _saved_figures(monkeypatch: pytest.MonkeyPatch) -> list:
+    from dist_tlc.tools import netmap
+    figs: list = []
+    real = netmap._save
+
+    def keep(fig, canvas, out):
+        figs.append(fig)
+        return real(fig, canvas, out)
+    monkeypatch.setattr(netmap, "_save", keep)
+    return figs
+
+
+def longest_run(row: np.ndarray) -> int:
+    edges = np.flatnonzero(np.diff(np.r_[0, row.astype(int), 0]))  # starts, ends, starts, ends...
+    return int((edges[1::2] - edges[0::2]).max(initial=0))
+
+
+def test_map_has_a_scale_bar_in_metres(grid_net: Path, tmp_path: Path) -> None:
+    """The bar's pixels span its label's metres: markers SPACING m apart give the pixels per metre."""
+    import matplotlib.image as mpimg
+
+    from dist_tlc.tools.netmap import _read_net, scale_bar_m
+
+    assert [scale_bar_m(w) for w in (1000.0, 450.0, 300.0, 99.0, 12000.0)] == [200, 50, 50, 10, 2000]
+    out, layout = draw_network_map(grid_net, {"a": {t: 1.0 for t in GRID_IDS}}, tmp_path / "m.png",
+                                   return_layout=True)
+    px_per_m = (layout["a"]["J10"][0] - layout["a"]["J00"][0]) / nf.SPACING
+    x0, _, x1, _ = _read_net(grid_net).bounds()  # lanes included: the net spans more than its junctions
+    metres = scale_bar_m(x1 - x0)
+    img = mpimg.imread(out)[..., :3]
+    # the bar: the one long dark horizontal run below and left of every marker and its label
+    below = round(max(row for _, row in layout["a"].values())) + 40
+    left = round(min(col for col, _ in layout["a"].values()))
+    dark = (img[below:, :left] < 0.25).all(axis=-1)
+    longest = max((longest_run(r) for r in dark), default=0)
+    assert longest > 10, "no scale bar below the markers"
+    assert abs(longest - metres * px_per_m) <= 3, (longest, metres, px_per_m)
+
+
+def test_labels_stay_readable_over_roads_and_hollow_markers_are_explained(grid_net: Path, tmp_path: Path,
+                                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    figs = _saved_figures(monkeypatch)
+    draw_network(grid_net, tmp_path / "all.png")  # every signal controlled: nothing hollow, no key
+    draw_network(grid_net, tmp_path / "two.png", controlled=["J00", "J11"])
+    draw_network_map(grid_net, {"a": {"J00": 1.0, "J01": 2.0}}, tmp_path / "m.png")
+    draw_network_map(grid_net, {"a": {t: 1.0 for t in GRID_IDS}}, tmp_path / "m2.png")
+    every, two, partial, full = figs
+    assert not every.legends and not full.legends
+    assert [t.get_text() for t in two.legends[0].get_texts()] == ["controlled signal (an agent)",
+                                                                 "signal left to its own program"]
+    assert [t.get_text() for t in partial.legends[0].get_texts()] == ["signal, coloured by its value",
+                                                                     "signal without a value"]
+    assert partial.axes[0].get_title() == "a  (values at 2 of 4 signals)"
+    assert full.axes[0].get_title() == "a  (all 4 signals)"
+    labels = [t for t in partial.axes[0].texts if t.get_text() in GRID_IDS + ["1", "2"]]
+    assert len(labels) == 6 and all(t.get_path_effects() for t in labels), "ids and values need their white outline"

@@ -412,3 +412,89 @@ def test_two_runs_of_one_algorithm_and_observation_stay_apart(tmp_path):
     text = (tmp_path / "out" / "network.md").read_text()
     assert "| Ape-X camera (old/apex) | 4 |" in text and "| Ape-X camera (new/apex) | 4 |" in text, text
     assert set(read_table1(tmp_path / "out")) >= {"Ape-X camera (old/apex)", "Ape-X camera (new/apex)"}
+
+
+@pytest.fixture()
+def figures(monkeypatch):
+    """Every matplotlib figure the report saves, by file name, kept for a look at its labels and legend."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+    seen: dict[str, Figure] = {}
+    real = Figure.savefig
+
+    def spy(self, fname, *args, **kwargs):
+        seen[Path(fname).name] = self
+        return real(self, fname, *args, **kwargs)
+    monkeypatch.setattr(Figure, "savefig", spy)
+    return seen
+
+
+def legend_texts(ax) -> list[str]:
+    legend = ax.get_legend()
+    assert legend is not None, ax.get_title()
+    return [t.get_text() for t in legend.get_texts()]
+
+
+def assert_legend_beside_the_data(fig, ax) -> None:
+    """The legend right of the axes, inside the figure: a baseline line spans the axes' whole width, so
+    a legend inside them always hides part of one."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    renderer = FigureCanvasAgg(fig).get_renderer()  # pyplot closed the figure: a canvas of its own
+    fig.draw(renderer)
+    box, axes = ax.get_legend().get_window_extent(renderer), ax.get_window_extent(renderer)
+    assert box.x0 >= axes.x1, f"{ax.get_title()}: the legend overlaps the axes"
+    assert box.x1 <= fig.bbox.x1 + 1 and box.y0 >= fig.bbox.y0 - 1, f"{ax.get_title()}: the legend is cut off"
+
+
+def test_report_figures_name_units_and_keep_their_legend_off_the_data(runs, tmp_path, figures):
+    camera, snn, given = runs
+    make_report([camera, snn], tmp_path / "out", last_k=3, baseline_json=given, evaluate_fn=no_sumo)
+    assert set(figures) >= {"reward.png", "delay.png", "queue.png", "delay_vs_time.png"}
+    units = {"delay.png": ("(s", "fixed-time: 40 s"), "delay_vs_time.png": ("(s", "fixed-time: 40 s"),
+             "queue.png": ("(vehicles", "fixed-time: 5 veh"),
+             # the reward's own name and scale (the runs' config: the default delay_drop x 1); 3 digits
+             "reward.png": ("(reward delay_drop x 1)", "max-pressure: -0.1")}
+    for name, (unit, baseline) in units.items():
+        fig = figures[name]
+        ax = fig.axes[0]
+        assert unit in ax.get_ylabel(), (name, ax.get_ylabel())
+        assert ax.get_xlabel() in ("evaluation epoch", "training wall-clock time (minutes)"), name
+        texts = legend_texts(ax)
+        assert texts[:2] == ["A3C camera", "A3C SNN"] and baseline in texts, (name, texts)
+        assert_legend_beside_the_data(fig, ax)
+        if ax.get_xlabel() == "evaluation epoch":  # whole epochs on the axis, not 1.5, 2.5
+            lo, hi = ax.get_xlim()
+            ticks = [t for t in ax.get_xticks() if lo <= t <= hi]
+            assert ticks and all(float(t).is_integer() for t in ticks), (name, ticks)
+        # a curve of a few epochs marks its points (a run of one epoch is a dot)
+        assert all(line.get_marker() == "o" for line in ax.get_lines()[:2]), name
+    # the delay spans 3..90 s: log scale, said once inside the unit's parentheses
+    assert figures["delay.png"].axes[0].get_ylabel() == "mean waiting time per vehicle (s, log scale)"
+
+
+def test_network_report_figures_name_units_and_the_map_says_what_it_shows(tmp_path, figures):
+    seeds = [2000, 2001]
+    run = network_run(tmp_path / "grid", seeds)
+    base = [{"controller": "actuated", "seed": s, "mean_queue": 3.0, "mean_waiting_time": 15.0, "mean_reward": -0.3,
+             "mean_delay": 32.0, "mean_trip_duration": 130.0, "throughput_per_hour": 590.0, "vehicles_pending": 0,
+             "teleports": 0, "signals": [{"tls_id": t, "mean_queue": 3.0} for t in ("A0", "A1", "B0", "B1")]}
+            for s in seeds]
+    given = tmp_path / "base.json"
+    given.write_text(json.dumps(base))
+    make_report([run], tmp_path / "out", last_k=2, baselines=["actuated"], baseline_json=given, evaluate_fn=no_sumo)
+    for name in ("network_delay.png", "network_delay_vs_time.png"):
+        fig = figures[name]
+        ax = fig.axes[0]
+        assert ax.get_ylabel() == "network delay per trip (s)"
+        assert "actuated: 32 s" in legend_texts(ax), legend_texts(ax)
+        assert_legend_beside_the_data(fig, ax)
+    fig = figures["map.png"]
+    title = fig.get_suptitle().replace("\n", " ")  # wrapped to the figure's width
+    assert "last 2 evaluated epochs" in title and "same seeds" in title, title
+    colorbars = [ax.get_ylabel().replace("\n", " ") for ax in fig.axes if ax.get_ylabel()]
+    assert colorbars == ["mean queue (halted vehicles on the signal's incoming lanes)"]
+    panels = [ax for ax in fig.axes if ax.get_title()]
+    assert [ax.get_title() for ax in panels] == ["A3C camera  (all 4 signals)", "actuated  (all 4 signals)"]
+    for ax in panels:  # a scale bar in metres on every panel
+        assert any(t.get_gid() == "scale_bar_label" and t.get_text().endswith(" m") for t in ax.texts), ax.get_title()

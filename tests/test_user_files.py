@@ -246,6 +246,31 @@ def test_map_without_matplotlib_fails_before_evaluating(tmp_path, capsys, monkey
 
 
 @pytest.mark.sumo
+def test_evaluate_map_says_what_it_shows_and_in_which_unit(tmp_path, capsys, monkeypatch):
+    """The map of `evaluate --map` names its episodes, seeds and config, and its colour bar its unit."""
+    from dist_tlc.commands import evaluate as cmd
+    from dist_tlc.tools import netmap
+    pytest.importorskip("matplotlib")
+    figs = []
+    real = netmap._save
+    monkeypatch.setattr(netmap, "_save", lambda fig, canvas, out: (figs.append(fig), real(fig, canvas, out))[1])
+    config = one_junction(tmp_path)  # a long name: the title must wrap to stay in the picture
+    config = config.rename(config.with_name("one_junction_with_its_flows_for_the_map_title.toml"))
+    rc = cmd.main(["--config", str(config), "--controller", "fixed-time", "--episodes", "2", "--seed", "7",
+                   "--set", "scenario.episode_seconds=50", "--map", str(tmp_path / "m.png")])
+    assert rc == 0, capsys.readouterr().err
+    (fig,) = figs
+    # both wrapped to the figure's size
+    assert fig.get_suptitle().replace("\n", " ") == f"Mean queue per signal over 2 episodes, seeds 7..8 ({config.name})"
+    assert [ax.get_ylabel().replace("\n", " ") for ax in fig.axes if ax.get_ylabel()] == [
+        "mean queue (halted vehicles on the signal's incoming lanes)"]
+    renderer = fig.canvas.get_renderer()  # the title and the colour bar's label inside the picture
+    for text in (fig._suptitle, *(ax.yaxis.label for ax in fig.axes if ax.get_ylabel())):
+        box = text.get_window_extent(renderer)
+        assert box.x0 >= 0 and box.y0 >= 0 and box.x1 <= fig.bbox.x1 and box.y1 <= fig.bbox.y1, text.get_text()
+
+
+@pytest.mark.sumo
 def test_a_map_that_fails_after_the_episodes_keeps_the_json_rows(tmp_path, capsys):
     from dist_tlc.commands import evaluate as cmd
     pytest.importorskip("matplotlib")

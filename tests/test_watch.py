@@ -97,7 +97,15 @@ def test_video_has_one_frame_per_decision_with_every_signal_in_a_format_browsers
     # the first episode only: the reset picture and one per 5 s decision of its 100 s
     assert len(frames) == 1 + 100 // 5
     h, w, _ = frames[0].shape
-    assert (w, h) == (2 * 240, 28 + 2 * (240 + 22)), "a 2x2 tiling of the four signals' pictures"
+    # a 2x2 tiling of the four signals' 128 px pictures, each enlarged x3 (whole factor: every camera pixel
+    # a 3x3 block), under a header and above the colour key
+    assert w == 2 * 3 * 128 and 2 * 3 * 128 + 2 * 20 < h < 2 * 3 * 128 + 200, (w, h)
+    assert w % 2 == 0 and h % 2 == 0, "the encoders want even sizes"
+    # the stop-line bars in colour: green and red pixels (OpenCV decodes to BGR), not only grey levels
+    late = frames[-1].astype(int)
+    b, g, r = late[..., 0], late[..., 1], late[..., 2]
+    assert ((g > 150) & (r < 100) & (b < 110)).sum() > 50, "no green signal bars in the video"
+    assert ((r > 150) & (g < 90) & (b < 90)).sum() > 50, "no red signal bars in the video"
     codec = "H.264" if fourcc in ("avc1", "h264", "H264") else "VP9"
     assert f"video: {out} ({codec}, 21 frames of max-pressure's first episode)" in proc.stderr
     # traffic moves: late frames differ from the first
@@ -145,3 +153,67 @@ def test_video_refuses_an_unknown_container(tmp_path):
                            "actuated", "--episodes", "1", "--video", str(tmp_path / "x.mov")], cwd=ROOT,
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "write .mp4, .webm or .gif (browsers play them) or .avi" in proc.stderr
+
+
+def longest_run(row: np.ndarray) -> int:
+    edges = np.flatnonzero(np.diff(np.r_[0, row.astype(int), 0]))  # starts, ends, starts, ends...
+    return int((edges[1::2] - edges[0::2]).max(initial=0))
+
+
+class FakeNet:
+    """Four signals of a 2x2 grid in the network's order A0, A1, B0, B1 (A0 south-west, A1 north-west),
+    each rendering one fixed 128 px frame: a road, a vehicle at a spot of its own, a green and a red bar."""
+    agents = ["A0", "A1", "B0", "B1"]
+    n_agents = 4
+    begin = 25200.0
+
+    def __init__(self):
+        from types import SimpleNamespace
+
+        from dist_tlc.camera import ROAD, SIGNAL_LEVEL, VEHICLE
+        self.cfg = SimpleNamespace(fov_m=100.0)
+        self.signals = [SimpleNamespace(center=c, n_greens=2) for c in ((0, 0), (0, 200), (200, 0), (200, 200))]
+        self.frames = []
+        for k in range(4):
+            f = np.zeros((128, 128), np.uint8)
+            f[60:68, :] = ROAD
+            f[62:64, 10 + 20 * k:14 + 20 * k] = VEHICLE  # a car of 2x4 camera pixels, where only agent k has one
+            f[58, 50:54], f[69, 70:74] = SIGNAL_LEVEL["G"], SIGNAL_LEVEL["r"]
+            self.frames.append(f)
+        self.copies = [f.copy() for f in self.frames]
+
+    def render(self, k):
+        return self.frames[k]  # the env's own array: the recorder must not draw on it
+
+
+def test_video_frame_enlarges_a_coloured_copy_by_a_whole_factor_in_map_order_with_a_scale_bar(tmp_path):
+    from dist_tlc.camera import ROAD, SIGNAL_LEVEL, VEHICLE
+    from dist_tlc.tools import video
+    net = FakeNet()
+    rec = video.VideoRecorder(tmp_path / "v.gif", "test")
+    img = rec._compose(net, {"sim_time": 25596.0, "queue": [1, 2, 3, 4], "green": [0, 1, 0, 1]})
+    for k in range(4):
+        assert np.array_equal(net.frames[k], net.copies[k]), "the observation frame was drawn on"
+    tile = 3 * 128  # 128 px frames, two per row: x3 makes a panel of >= 320 px and a row of >= 640 px
+    assert img.shape[1] == 2 * tile and img.shape[0] % 2 == 0 and img.shape[1] % 2 == 0
+    # panels north to south, west to east: A1 B1 over A0 B0, each its frame coloured and x3 (nearest)
+    for (r, c), k in {(0, 0): 1, (0, 1): 3, (1, 0): 0, (1, 1): 2}.items():
+        y, x = video.HEADER + r * (tile + video.CAPTION), c * tile
+        panel = img[y + 1:y + tile - 1, x + 1:x + tile - 1]  # inside the panel's 1 px frame
+        expected = np.kron(video.colour(net.frames[k]), np.ones((3, 3, 1), np.uint8))[1:-1, 1:-1]
+        assert np.array_equal(panel, expected), f"panel {r},{c} is not agent {net.agents[k]}'s frame x3"
+    # the colours are one per grey level, vehicles white, bars green and red
+    assert tuple(video.colour(np.array([[VEHICLE]]))[0, 0]) == (255, 255, 255)
+    assert tuple(video.colour(np.array([[SIGNAL_LEVEL["G"]]]))[0, 0]) == video.COLOURS[SIGNAL_LEVEL["G"]]
+    levels = [0, ROAD, VEHICLE, *SIGNAL_LEVEL.values()]
+    assert len({tuple(video.colour(np.array([[v]], np.uint8))[0, 0]) for v in set(levels)}) == len(set(levels))
+    # a car of 2x4 camera pixels is a 6x12 white block in the video
+    y, x = video.HEADER + tile + video.CAPTION, 0  # agent A0's panel (south-west)
+    car = (img[y:y + tile, x:x + tile] == 255).all(axis=-1)
+    rows, cols = np.nonzero(car)
+    assert (rows.max() - rows.min() + 1, cols.max() - cols.min() + 1) == (6, 12)
+    # the scale bar in the key below the panels: 50 m of a +-100 m camera on 384 px = 96 px of white
+    key = img[video.HEADER + 2 * (tile + video.CAPTION):]
+    white = (key == 255).all(axis=-1)
+    assert max(longest_run(row) for row in white) == 96, "no 96 px scale bar for 50 m"
+    assert video.scale_bar_m(100.0) == 50 and video.scale_bar_m(30.0) == 10 and video.scale_bar_m(250.0) == 100

@@ -250,9 +250,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.map:
         from dist_tlc.tools.netmap import draw_network_map
         try:
+            episodes = f"{args.episodes} episode{'s' if args.episodes > 1 else ''}, seed" + (
+                f"s {seed}..{seed + args.episodes - 1}" if args.episodes > 1 else f" {seed}")
             draw_network_map(load_scenario(cfg.scenario).net_file,
                              {name: signal_means(rows) for name, rows in rows_by_controller.items()}, args.map,
-                             label="mean queue (vehicles)")
+                             label="mean queue (halted vehicles on the signal's incoming lanes)",
+                             title=f"Mean queue per signal over {episodes}"
+                                   + (f" ({Path(cfg.source).name})" if cfg.source else ""))
         except (RuntimeError, OSError, ValueError) as e:
             return fail(f"--map {args.map}: {e}")
         print(f"map: {args.map}", file=sys.stderr)

@@ -21,6 +21,10 @@ the marker to each of them.
 
 Colours: the colormap is "viridis" (perceptually ordered, readable in grey and by colour-blind
 readers); all panels of a map share one scale (same vmin/vmax, one colorbar).
+
+For the reader: every panel has a scale bar in metres (lower left; a round length of at most a
+fifth of the net's width), ids and values have a white outline so they stay readable where they
+cross a road, and where some markers are hollow a key below the panels says what hollow means.
 """
 from __future__ import annotations
 
@@ -157,6 +161,43 @@ def _short(tls: str) -> str:
     return tls if len(tls) <= MAX_LABEL_CHARS else tls[: MAX_LABEL_CHARS - 3] + "\u2026"
 
 
+def _halo() -> list[Any]:
+    """A white outline behind a label, so an id or value printed across a road stays readable."""
+    from matplotlib import patheffects
+    return [patheffects.withStroke(linewidth=2.2, foreground="white")]
+
+
+def round_length(limit: float) -> float:
+    """The longest round length (1, 2 or 5 x 10^k) up to `limit` (a scale bar's, here and in tools/video.py)."""
+    limit = max(limit, 1e-9)
+    k = 10.0 ** math.floor(math.log10(limit))
+    return max(m * k for m in (1, 2, 5, 10) if m * k <= limit * (1 + 1e-9))
+
+
+def scale_bar_m(span_m: float) -> float:
+    """The map's scale bar: a round length of at most a fifth of the map's width (metres)."""
+    return round_length(span_m / 5.0)
+
+
+def _metres(m: float) -> str:
+    return f"{m / 1000:g} km" if m >= 1000 else f"{m:g} m"
+
+
+def _draw_scale_bar(ax: Any, net: _Net) -> None:
+    """A bar of a round length in the lower left corner, labelled in metres (SUMO coordinates are metres)."""
+    from matplotlib.transforms import blended_transform_factory
+
+    x0, _, x1, _ = net.bounds()
+    length = scale_bar_m(max(x1 - x0, 1.0))
+    left, right = ax.get_xlim()
+    start = left + 0.04 * (right - left)
+    along = blended_transform_factory(ax.transData, ax.transAxes)  # x in metres, y in the axes' fraction
+    ax.plot([start, start + length], [0.035, 0.035], transform=along, color="#222222", lw=2.0,
+            solid_capstyle="butt", zorder=5, gid="scale_bar")
+    ax.text(start + length / 2, 0.05, _metres(length), transform=along, ha="center", va="bottom", fontsize=7,
+            color="#222222", zorder=5, gid="scale_bar_label", path_effects=_halo())
+
+
 def _draw_lanes(ax: Any, net: _Net) -> None:
     from matplotlib.collections import LineCollection
 
@@ -170,6 +211,7 @@ def _draw_lanes(ax: Any, net: _Net) -> None:
     ax.set_yticks([])
     for spine in ax.spines.values():
         spine.set_color("#dddddd")
+    _draw_scale_bar(ax, net)
 
 
 def _draw_signals(ax: Any, net: _Net, filled: Mapping[str, Any], cmap: Any = None, norm: Any = None,
@@ -202,22 +244,37 @@ def _draw_signals(ax: Any, net: _Net, filled: Mapping[str, Any], cmap: Any = Non
         for tls in net.tls_junctions:
             xy = net.tls_position(tls)
             ax.annotate(_short(tls), xy, xytext=(0, -radius - 1.5), textcoords="offset points", ha="center",
-                        va="top", fontsize=6, color="#444444", zorder=4)
+                        va="top", fontsize=6.5, color="#333333", zorder=4, path_effects=_halo())
             if values is not None and tls in values:
                 ax.annotate(_sig2(values[tls]), xy, xytext=(0, radius + 1.5), textcoords="offset points",
-                            ha="center", va="bottom", fontsize=7.5, fontweight="bold", zorder=4)
+                            ha="center", va="bottom", fontsize=8, fontweight="bold", zorder=4, path_effects=_halo())
 
 
-def _figure(Figure: Any, net: _Net, n: int, colorbar: bool) -> tuple[Any, list[Any]]:
+def _marker_key(fig: Any, entries: Sequence[tuple[str, Any, Any, float]]) -> None:
+    """A key of the marker kinds below the panels: (label, face colour, edge colour, area) each."""
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], ls="none", marker="o", markersize=math.sqrt(area), markerfacecolor=face,
+                      markeredgecolor=edge, label=label) for label, face, edge, area in entries]
+    fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8, frameon=False)
+
+
+def _figure(Figure: Any, net: _Net, n: int, colorbar: bool, key: bool = False) -> tuple[Any, list[Any]]:
     cols = min(n, MAX_COLS)
     rows = math.ceil(n / MAX_COLS)
     x0, y0, x1, y1 = net.bounds()
     aspect = min(max((y1 - y0) / max(x1 - x0, 1e-9), 0.35), 2.5)
     width = cols * PANEL_INCHES + (1.0 if colorbar else 0.0)
-    height = rows * PANEL_INCHES * aspect + 0.7
+    height = rows * PANEL_INCHES * aspect + (1.0 if key else 0.7)  # the titles (and the marker key)
     fig = Figure(figsize=(width, height), dpi=DPI, layout="constrained")
     axes = [fig.add_subplot(rows, cols, k + 1) for k in range(n)]
     return fig, axes
+
+
+def _wrap(text: str, inches: float, points: float) -> str:
+    """Text broken into lines that fit `inches` at a font of `points` (a character is about 0.55 em wide)."""
+    import textwrap
+    return textwrap.fill(text, width=max(int(inches * 72 / (0.55 * points)), 20), break_on_hyphens=False)
 
 
 def _save(fig: Any, FigureCanvasAgg: Any, out: Path) -> Path:
@@ -270,17 +327,25 @@ def draw_network_map(net_file: Path, panels: Mapping[str, Mapping[str, float]], 
         vmin, vmax = vmin - 0.5, vmax + 0.5
     norm = Normalize(vmin=vmin, vmax=vmax)
     cmap = matplotlib.colormaps[CMAP]
-    fig, axes = _figure(Figure, net, len(clean), colorbar=True)
+    every_signal = len(net.tls_junctions)
+    partial = any(len(vals) < every_signal for vals in clean.values())
+    fig, axes = _figure(Figure, net, len(clean), colorbar=True, key=partial)
     for ax, (name, vals) in zip(axes, clean.items()):
         _draw_lanes(ax, net)
         _draw_signals(ax, net, vals, cmap=cmap, norm=norm, values=vals)
-        covered = f"{len(vals)}/{len(net.tls_junctions)} signals"
+        covered = (f"all {every_signal} signals" if len(vals) == every_signal
+                   else f"values at {len(vals)} of {every_signal} signals")
         ax.set_title(f"{name}  ({covered})", fontsize=10)
     from matplotlib.cm import ScalarMappable
 
-    fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=axes, label=label, shrink=0.85)
+    width_in, height_in = fig.get_size_inches()
+    fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=axes, shrink=0.85,
+                 label=_wrap(label, 0.85 * (height_in - 0.7), 10))
+    if partial:
+        _marker_key(fig, [("signal, coloured by its value", cmap(0.5), "black", FILLED_SIZE),
+                          ("signal without a value", "none", HOLLOW_COLOR, HOLLOW_SIZE)])
     if title:
-        fig.suptitle(title, fontsize=12)
+        fig.suptitle(_wrap(title, width_in - 0.3, 12), fontsize=12)
     path = _save(fig, FigureCanvasAgg, out)
     if not return_layout:
         return path
@@ -300,9 +365,13 @@ def draw_network(net_file: Path, out: Path, title: str = "", controlled: Sequenc
     unknown = sorted(set(ids) - set(net.tls_junctions))
     if unknown:
         raise ValueError(f"traffic lights not in {net_file}: {', '.join(unknown)}")
-    fig, (ax,) = _figure(Figure, net, 1, colorbar=False)
+    fig, (ax,) = _figure(Figure, net, 1, colorbar=False, key=len(ids) < len(net.tls_junctions))
     _draw_lanes(ax, net)
     _draw_signals(ax, net, {t: CONTROLLED_COLOR for t in ids})
+    if len(ids) < len(net.tls_junctions):
+        _marker_key(fig, [("controlled signal (an agent)", CONTROLLED_COLOR, "black", FILLED_SIZE),
+                          ("signal left to its own program", "none", HOLLOW_COLOR, HOLLOW_SIZE)])
     heading = f"{len(ids)}/{len(net.tls_junctions)} signals controlled"
+    title = _wrap(title, fig.get_size_inches()[0] - 0.3, 10) if title else ""
     ax.set_title(f"{title}\n{heading}" if title else heading, fontsize=10)
     return _save(fig, FigureCanvasAgg, out)

@@ -659,12 +659,30 @@ def write_epochs_csv(runs: list[Run], methods_: list[Method], path: Path) -> Non
                             f"{e.queue:.6g}", f"{e.delay:.6g}", f"{e.reward:.6g}"])
 
 
-PLOTS = {"reward": ("reward.png", "mean reward per decision", "Average reward during evaluation (paper Fig. 3)"),
+# metric -> (file, y axis label with its unit, title, unit of the baselines' levels in the legend)
+PLOTS = {"reward": ("reward.png", "mean reward per decision", "Average reward during evaluation (paper Fig. 3)", ""),
          "delay": ("delay.png", "mean waiting time per vehicle (s)",
-                   "Average cumulative delay per vehicle during evaluation (paper Fig. 4)"),
-         "queue": ("queue.png", "mean queue (vehicles)", "Average queue length during evaluation (paper Fig. 5)")}
+                   "Delay per vehicle (mean waiting time) during evaluation (paper Fig. 4)", "s"),
+         "queue": ("queue.png", "mean queue (vehicles)", "Average queue length during evaluation (paper Fig. 5)", "veh")}
 BASELINE_STYLES = [("black", "--"), ("tab:brown", ":"), ("tab:purple", "-."), ("tab:gray", (0, (5, 2, 1, 2))),
                    ("tab:olive", (0, (1, 1))), ("tab:cyan", (0, (3, 1, 1, 1, 1, 1)))]
+EPOCH_AXIS = "evaluation epoch"
+TIME_AXIS = "training wall-clock time (minutes)"
+FIGSIZE = (8.6, 4.4)  # the legend sits right of the axes, outside the data
+MARKERS_UP_TO = 30  # curves of at most this many points mark each point (a run of one epoch is a dot, not nothing)
+
+
+def _reward_axis(agents: list[Method]) -> str:
+    """The reward axis' label: which reward (and scale) the runs were trained on, where they share one."""
+    labels = sorted({reward_label(m.run.cfg) for m in agents if m.run is not None})
+    if len(labels) == 1:
+        return f"{PLOTS['reward'][1]} (reward {labels[0]})"
+    return f"{PLOTS['reward'][1]} (rewards differ: see the runs' list)" if labels else PLOTS["reward"][1]
+
+
+def _curve(ax: Any, xs: Sequence[float], ys: Sequence[float], i: int, label: str) -> None:
+    ax.plot(xs, ys, color=f"C{i % 10}", lw=1.3, label=label,
+            **({"marker": "o", "ms": 3} if len(xs) <= MARKERS_UP_TO else {}))
 
 
 def plot_all(ms: list[Method], out: Path) -> list[str]:
@@ -679,47 +697,58 @@ def plot_all(ms: list[Method], out: Path) -> list[str]:
     agents = [m for m in ms if m.kind == "agent"]
     bases = [m for m in ms if m.kind == "baseline"]
     files = []
-    for metric, (fname, ylabel, title) in PLOTS.items():
-        fig, ax = plt.subplots(figsize=(7, 4.2), dpi=110)
+    for metric, (fname, ylabel, title, unit) in PLOTS.items():
+        fig, ax = plt.subplots(figsize=FIGSIZE, dpi=110, layout="constrained")
         for i, m in enumerate(agents):
-            ax.plot([e.epoch for e in m.run.epochs], [getattr(e, metric) for e in m.run.epochs],
-                    color=f"C{i % 10}", lw=1.3, label=m.name)
-        _baseline_lines(ax, bases, metric)
-        _finish(ax, "epoch", ylabel, title, metric)
+            _curve(ax, [e.epoch for e in m.run.epochs], [getattr(e, metric) for e in m.run.epochs], i, m.name)
+        _baseline_lines(ax, bases, metric, unit)
+        _finish(ax, EPOCH_AXIS, _reward_axis(agents) if metric == "reward" else ylabel, title, metric)
         fig.savefig(out / fname)
         plt.close(fig)
         files.append(fname)
-    fig, ax = plt.subplots(figsize=(7, 4.2), dpi=110)
+    fig, ax = plt.subplots(figsize=FIGSIZE, dpi=110, layout="constrained")
     for i, m in enumerate(agents):
         pts = [(e.minutes, e.delay) for e in m.run.epochs if e.minutes is not None]
         if pts:
-            ax.plot(*zip(*pts), color=f"C{i % 10}", lw=1.3, label=m.name)
-    _baseline_lines(ax, bases, "delay")
-    _finish(ax, "wall-clock minutes", PLOTS["delay"][1], "Delay against wall-clock time", "delay")
+            _curve(ax, *zip(*pts), i, m.name)
+    _baseline_lines(ax, bases, "delay", "s")
+    _finish(ax, TIME_AXIS, PLOTS["delay"][1], "Delay per vehicle (mean waiting time) against training time", "delay")
     fig.savefig(out / "delay_vs_time.png")
     plt.close(fig)
     return files + ["delay_vs_time.png"]
 
 
-def _baseline_lines(ax: Any, bases: list[Method], metric: str) -> None:
+def _level(v: float, unit: str) -> str:
+    """A baseline's level in the legend: 3 significant digits (a reward of -0.0612 is not "-0.06") and its unit."""
+    text = f"{float(f'{v:.3g}'):g}"
+    return f"{text} {unit}" if unit else text
+
+
+def _baseline_lines(ax: Any, bases: list[Method], metric: str, unit: str = "") -> None:
     for j, b in enumerate(bases):
         level = b.stats[metric][0]
         if not math.isnan(level):
             color, ls = BASELINE_STYLES[j % len(BASELINE_STYLES)]
-            ax.axhline(level, color=color, ls=ls, lw=1.1, label=f"{b.name} ({level:.2f})")
+            ax.axhline(level, color=color, ls=ls, lw=1.1, label=f"{b.name}: {_level(level, unit)}")
 
 
 def _finish(ax: Any, xlabel: str, ylabel: str, title: str, metric: str) -> None:
+    """Labels, grid, log scale where the curves span more than 20x, whole-number epochs, and the legend
+    outside the axes (a baseline is a line across the whole width: inside, a legend always hides one)."""
+    from matplotlib.ticker import MaxNLocator
+
     ys = [y for line in ax.get_lines() for y in line.get_ydata() if y == y]
     if metric != "reward" and ys and min(ys) > 0 and max(ys) / min(ys) > 20:
         ax.set_yscale("log")
-        ylabel += " (log scale)"
+        ylabel = ylabel[:-1] + ", log scale)" if ylabel.endswith(")") else ylabel + " (log scale)"
+    if xlabel == EPOCH_AXIS:
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
-    ax.figure.tight_layout()
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, frameon=False)
 
 
 # ------------------------------------------------------------------------------ networks
@@ -846,7 +875,9 @@ def network_md(runs: list[Run], baselines: Baselines, specs: Sequence[str], k: i
             from .netmap import draw_network_map
             from ..scenario import load_scenario
             draw_network_map(load_scenario(nets[0].cfg.scenario).net_file, panels, out / "map.png",
-                             label="mean queue (vehicles)", title="mean queue per signal, same seeds")
+                             label="mean queue (halted vehicles on the signal's incoming lanes)",
+                             title=f"Mean queue per signal: agents over their last {k} evaluated epochs, baselines "
+                                   "over their episodes on the same seeds")
             files.append("map.png")
             text += ["![mean queue per signal](map.png)", ""]
         except (RuntimeError, ValueError, OSError) as e:  # a map is a bonus: say why there is none
@@ -875,18 +906,18 @@ def _network_plots(nets: list[Run], base_means: dict[str, float], out: Path) -> 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     files = []
-    for fname, x_of, xlabel in (("network_delay.png", lambda p: p[0], "epoch"),
+    for fname, x_of, xlabel in (("network_delay.png", lambda p: p[0], EPOCH_AXIS),
                                 ("network_delay_vs_time.png", lambda p: None if p[1] is None else p[1] / 60,
-                                 "wall-clock minutes")):
-        fig, ax = plt.subplots(figsize=(7, 4.2), dpi=110)
+                                 TIME_AXIS)):
+        fig, ax = plt.subplots(figsize=FIGSIZE, dpi=110, layout="constrained")
         for i, run in enumerate(nets):
             pts = [(x_of(p), p[2]) for p in _epoch_series(run, "mean_delay") if x_of(p) is not None]
             if pts:
-                ax.plot(*zip(*pts), color=f"C{i % 10}", lw=1.3, label=run.name)
+                _curve(ax, *zip(*pts), i, run.name)
         for j, (name, level) in enumerate(base_means.items()):
             color, ls = BASELINE_STYLES[j % len(BASELINE_STYLES)]
-            ax.axhline(level, color=color, ls=ls, lw=1.1, label=f"{name} ({level:.1f})")
-        _finish(ax, xlabel, "network delay per trip (s)", "Network delay during evaluation", "delay")
+            ax.axhline(level, color=color, ls=ls, lw=1.1, label=f"{name}: {_level(level, 's')}")
+        _finish(ax, xlabel, "network delay per trip (s)", "Network delay per trip during evaluation", "delay")
         fig.savefig(out / fname)
         plt.close(fig)
         files.append(fname)
