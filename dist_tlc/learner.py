@@ -235,7 +235,7 @@ class Learner:
             except Exception as e:  # noqa: BLE001 - whatever does not fit: --resume tries the previous checkpoint
                 raise RestoreError(one_line(e)) from e
         if cfg.train.writes_tensorboard:
-            from .tools.tensorboard import TensorBoardSink
+            from .tensorboard import TensorBoardSink
             rundir.sinks.append(TensorBoardSink(rundir.path))
         self.t0 = time.monotonic()
         t = cfg.train

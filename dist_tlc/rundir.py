@@ -88,7 +88,7 @@ class RunDir:
             (self.path / "checkpoints").mkdir(parents=True, exist_ok=True)
         self._columns: dict[str, list[str]] = {}
         self._rows: dict[str, int] = {}  # table -> rows in its CSV (counted once, then kept up to date)
-        self.sinks: list[Any] = []  # also receive every appended row (tools/tensorboard.py)
+        self.sinks: list[Any] = []  # also receive every appended row (tensorboard.py)
 
     @classmethod
     def claim(cls, path: str | Path, run_id: str) -> "RunDir":

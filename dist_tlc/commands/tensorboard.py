@@ -18,7 +18,8 @@ def main(argv: list[str] | None = None) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
     args = ap.parse_args(argv)
-    from dist_tlc.tools.tensorboard import TensorBoardMissing, export_run
+    from dist_tlc.tensorboard import TensorBoardMissing
+    from dist_tlc.tools.tensorboard import export_run
     failed = 0
     for run in args.run_dirs:
         try:
