@@ -16,7 +16,7 @@ import numpy as np
 from .algos.core import ActorCore
 from .config import Config
 from .models import load_arrays
-from .transport import Message
+from .transport import Message, TransportTimeout
 from .transport.messages import ActorTransport, new_incarnation
 
 LOG = logging.getLogger("dist_tlc.actor")
@@ -80,6 +80,7 @@ class Actor:
         self._last_params = time.monotonic()
         self.learner_token: str | None = None  # the learner incarnation whose parameters we act with
         self.paused = False  # no parameters for transport.pause_after_seconds: wait, don't act
+        self.send_timeouts = 0  # messages dropped because the learner's queue stayed full
         self.rejoins = 0  # times a restarted learner was joined
         self.kind = message_kind  # what the core's arrays are sent as (its Algo entry's message_kind)
 
@@ -138,8 +139,23 @@ class Actor:
             return
         if force or now - self._last_heartbeat >= self.cfg.transport.heartbeat_seconds:
             self._last_heartbeat = now
-            self.transport.send(self._message("heartbeat", meta={"steps_total": self.steps,
-                                                                  "episode": self.runner.episode}))
+            self._send(self._message("heartbeat", meta={"steps_total": self.steps, "episode": self.runner.episode}))
+
+    def _send(self, msg: Message) -> bool:
+        """Queue msg for the learner. A queue that stays full for transport's send timeout means the
+        learner is away (killed, restarting) or not keeping up: the message is dropped (it would be
+        stale, and a restarted learner discards old work anyway) and the actor pauses until
+        parameters come again, or exits after learner_timeout_seconds of silence, as sync_params
+        decides. Before, the timeout killed the actor when a restart took longer than the timeout."""
+        try:
+            self.transport.send(msg)
+            return True
+        except TransportTimeout as e:
+            if not self.paused:
+                LOG.warning("actor %d: %s; dropping it and pausing until the learner is back", self.actor_id, e)
+            self.paused = True
+            self.send_timeouts += 1
+            return False
 
     def step(self) -> int:
         """One unit of work: a rollout (A3C) or a batch of transitions (Ape-X). Returns decisions made."""
@@ -155,9 +171,9 @@ class Actor:
             return 0
         arrays, meta, steps = self.core.collect(self.runner)
         self.steps += steps
-        self.transport.send(self._message(self.kind, arrays, {**meta, "steps": steps}))
+        self._send(self._message(self.kind, arrays, {**meta, "steps": steps}))
         for ep in self.runner.finished:
-            self.transport.send(self._message("episode", meta=ep))
+            self._send(self._message("episode", meta=ep))
         self.runner.finished.clear()
         self.heartbeat()
         return steps

@@ -323,6 +323,35 @@ def test_an_actor_pauses_while_no_learner_publishes(tmp_path):
         actor.runner.env.close()
 
 
+def test_a_send_queue_that_stays_full_pauses_the_actor_instead_of_killing_it(tmp_path):
+    """A learner killed mid-run leaves the actor's send queue full: the blocked send's timeout must
+    not end the actor (it did, when a --resume took longer than the timeout); the message is
+    dropped, the actor pauses, and the next parameters set it acting again."""
+    from dist_tlc.config import load_config
+    from dist_tlc.transport import InProcHub, TransportTimeout
+    from dist_tlc.wiring import make_actor, make_learner
+    cfg = load_config(SMOKE, {"a3c.rollout_steps": 8, "train.eval_every_episodes": 0})
+    hub = InProcHub("run-x")
+    learner = make_learner(cfg, hub.learner_side(), RunDir(tmp_path / "r"), "run-x", echo=False)
+    actor = make_actor(cfg, 0, hub.actor_side(0), "run-x", n_actors=1)
+    real_send = actor.transport.send
+
+    def full_queue(msg):
+        raise TransportTimeout(f"actor 0: could not queue {msg.kind!r} within 10000 ms")
+    try:
+        learner.publish(force=True)
+        assert actor.step() == 8
+        actor.transport.send = full_queue
+        assert actor.step() == 8  # its rollout could not be queued: dropped, not raised
+        assert actor.paused and not actor.stopped and actor.send_timeouts >= 1
+        assert actor.step() == 0  # paused: nothing more is computed for a learner that is away
+        actor.transport.send = real_send
+        learner.publish(force=True)
+        assert actor.step() == 8 and not actor.paused
+    finally:
+        actor.runner.env.close()
+
+
 def test_a_remote_actor_survives_a_learner_restart(tmp_path):
     """SIGKILL the learner, --resume it on the same ports: the remote (--connect) actor process
     pauses, rejoins the new learner on its own, and its gradients are applied again."""
