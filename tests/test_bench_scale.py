@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dist_tlc.tools import bench_scale
+from dist_tlc.tools.bench import scale as bench_scale
 
 ROOT = Path(__file__).resolve().parent.parent
 ROW_FIELDS = ("actors", "offered_per_s", "sent_per_s", "ingested_per_s", "applied_per_s", "updates_per_s",
@@ -98,7 +98,7 @@ def test_canned_apex_cycle_repeats_with_valid_references():
     from dist_tlc.algos.core import Signals
     from dist_tlc.policy import network_spec
 
-    cfg = bench_scale.bench_config("apex", "smoke", 0, "runs")
+    cfg = bench_scale.sweep_config("apex", "smoke", 0, "runs")
     canned, param_bytes = bench_scale.build_canned(cfg)
     assert canned.kind == "transitions" and canned.serial_span > 0 and param_bytes > 0
     replay = replay_for(cfg, Signals(*network_spec(cfg)))
@@ -138,7 +138,7 @@ def test_efficiency_is_the_learner_rate_over_what_it_could_do():
 
 @pytest.mark.parametrize("algo", ["a3c", "apex"])
 def test_bare_loop_times_the_real_core(algo):
-    cfg = bench_scale.bench_config(algo, "smoke", 0, "runs")
+    cfg = bench_scale.sweep_config(algo, "smoke", 0, "runs")
     canned, _ = bench_scale.build_canned(cfg)
     bare = bench_scale.bare_loop(cfg, canned, 0.1)
     assert bare["bare_calls"] >= 3 and bare["bare_s"] >= 0.1
@@ -148,7 +148,7 @@ def test_bare_loop_times_the_real_core(algo):
 
 def test_bare_loop_fails_on_a_message_the_core_rejects():
     """A bare figure from a gradient the core drops would time nothing: it must fail instead."""
-    cfg = bench_scale.bench_config("a3c", "smoke", 0, "runs")
+    cfg = bench_scale.sweep_config("a3c", "smoke", 0, "runs")
     canned, _ = bench_scale.build_canned(cfg)
     arrays, meta = canned.messages[0]
     wrong = bench_scale.Canned(canned.kind, [({f"not_{k}": v for k, v in arrays.items()}, meta)])

@@ -27,7 +27,7 @@ from zmq.utils.monitor import recv_monitor_message
 from dist_tlc.config import load_config
 from dist_tlc.events import EVALUATOR_ID, read_events
 from dist_tlc.rundir import RunDir
-from dist_tlc.tools.bench_util import SyntheticApexActor
+from dist_tlc.tools.bench.util import SyntheticApexActor
 from dist_tlc.transport import LearnerEndpoint, Message, encode
 from dist_tlc.transport.messages import PROTOCOL_VERSION
 from dist_tlc.wiring import make_learner, message_limits

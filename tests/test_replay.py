@@ -322,7 +322,7 @@ def test_every_transition_of_a_16_signal_actor_is_kept():
     from dist_tlc.algos.core import Signals
     from dist_tlc.config import load_config
     from dist_tlc.policy import build_policy, network_spec
-    from dist_tlc.tools.bench_scale import build_canned
+    from dist_tlc.tools.bench.scale import build_canned
     from dist_tlc.transport import Message
 
     cfg = load_config("apex_grid4x4", {"scenario.episode_seconds": 400, "env.observation": "vector",

@@ -760,7 +760,7 @@ class Soak:
     # ---- the loop
     def run(self) -> dict[str, Any]:
         self.out.mkdir(parents=True, exist_ok=True)
-        from .bench_util import machine
+        from .bench.util import machine
         self.raw["machine"] = machine()
         log = open(self.out / "train_output.txt", "w")
         t_start = time.monotonic()

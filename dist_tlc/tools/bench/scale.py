@@ -50,12 +50,14 @@ window that starts `warmup` seconds after every actor's first message reached th
 """
 from __future__ import annotations
 
+import argparse
 import copy
 import gc
 import math
 import multiprocessing as mp
 import os
 import queue
+import sys
 import threading
 import time
 from collections import Counter
@@ -65,9 +67,9 @@ from typing import Any
 
 import numpy as np
 
-from ..host import available_memory, load_average, name_process, proc_status_bytes
-from ..transport.messages import Message, encode
-from ..transport.zmq_transport import (
+from ...host import available_memory, load_average, name_process, proc_status_bytes
+from ...transport.messages import Message, encode
+from ...transport.zmq_transport import (
     DATA_HWM,
     PARAM_HWM,
     ActorEndpoint,
@@ -75,6 +77,7 @@ from ..transport.zmq_transport import (
     ParamForwarder,
     TransportTimeout,
 )
+from .util import bench_config, machine, write_json
 
 # What one actor sends per second, from the 30-minute learning runs on the 2-core machine
 # (docs/benchmarks.md, "Learning speed": 2 actors sharing 2 cores with the learner): A3C 637k
@@ -167,10 +170,10 @@ def build_canned(cfg: Any, seed: int = 0) -> tuple[Canned, int]:
     on `CannedEpisodes`, so names, shapes, dtypes and meta are what a real actor sends."""
     import torch
 
-    from ..algos import get_algo
-    from ..algos.core import Signals
-    from ..models import state_to_arrays
-    from ..policy import build_policy, network_spec
+    from ...algos import get_algo
+    from ...algos.core import Signals
+    from ...models import state_to_arrays
+    from ...policy import build_policy, network_spec
 
     torch.manual_seed(seed)
     algo = get_algo(cfg.train.algo)
@@ -439,10 +442,10 @@ def bare_loop(cfg: Any, canned: Canned, seconds: float, run_id: str = "bare") ->
     the learner). Returns {"bare_updates_per_s", "bare_calls", "bare_s", "bare_cpu_percent"}."""
     import torch  # noqa: F401  (the twin core is torch)
 
-    from ..algos import get_algo
-    from ..algos.core import Signals
-    from ..learner import resolve_device
-    from ..policy import build_policy, network_spec
+    from ...algos import get_algo
+    from ...algos.core import Signals
+    from ...learner import resolve_device
+    from ...policy import build_policy, network_spec
 
     twin_cfg = copy.deepcopy(cfg)
     if canned.kind == "transitions":
@@ -495,8 +498,8 @@ def measure(cfg: Any, canned: Canned, param_bytes: int, n: int, rate: float, sec
     (with `forwarder`, each process one host behind its own ParamForwarder), `seconds` of
     measurement after every actor has been heard and `warmup` has passed. With `bare_seconds`
     the bare loop runs first, just before the actors start."""
-    from .. import wiring
-    from ..rundir import RunDir
+    from ... import wiring
+    from ...rundir import RunDir
 
     hosts = min(n, processes)
     depth, worst = _fit_sndhwm(n, canned.message_bytes, param_bytes, available_memory(), hosts if forwarder else 0)
@@ -694,13 +697,12 @@ def _text(x: float | None, spec: str) -> str:
     return "-" if x is None else format(x, spec)
 
 
-def bench_config(algo: str, config: str | None, seed: int, runs_dir: str) -> Any:
+def sweep_config(algo: str, config: str | None, seed: int, runs_dir: str) -> Any:
     """The config of one algorithm's sweep: --config (default its tuned config) with train.algo set,
     no evaluation (no episodes arrive), no TensorBoard sink and no budget (the sweep stops it)."""
-    from ..config import load_config
-    return load_config(config or DEFAULT_CONFIG[algo], {
-        "train.algo": algo, "train.eval_every_episodes": 0, "train.tensorboard": "false", "train.max_minutes": 0,
-        "train.max_steps": 0, "train.seed": seed, "train.runs_dir": runs_dir})
+    return bench_config(config or DEFAULT_CONFIG[algo], seed, {
+        "train.algo": algo, "train.tensorboard": "false", "train.max_minutes": 0, "train.max_steps": 0,
+        "train.runs_dir": runs_dir})
 
 
 def run_scale(algos: list[str], config: str | None, actors: list[int], rate: float | None, seconds: float,
@@ -718,14 +720,14 @@ def run_scale(algos: list[str], config: str | None, actors: list[int], rate: flo
 
     import torch
 
-    from .. import wiring
+    from ... import wiring
 
     torch.set_num_threads(1)  # as run_distributed sets up the learner process
     wiring._keep_freed_memory()  # likewise (glibc keeps freed memory; DIST_TLC_MALLOPT=0 turns it off)
     out: dict[str, Any] = {}
     with tempfile.TemporaryDirectory(prefix="dist_tlc_bench_scale_") as tmp:
         for algo in algos:
-            cfg = bench_config(algo, config, seed, tmp)
+            cfg = sweep_config(algo, config, seed, tmp)
             canned, param_bytes = build_canned(cfg, seed)
             r = rate if rate is not None else default_rate(cfg)
             res: dict[str, Any] = {
@@ -863,3 +865,32 @@ def _plot_broadcast(ax: Any, res: dict[str, Any], rows: list[dict[str, Any]], x:
         ax.legend(lines[0] + more[0], lines[1] + more[1], fontsize=8, loc="lower left")
     else:
         ax.legend(fontsize=8, loc="lower left")
+
+
+def cmd_scale(args: argparse.Namespace) -> int:
+    """`dist-tlc bench scale`: the sweep of every --algo, its table, --json and --plot."""
+    from ...config import ConfigError
+    algos = ["a3c", "apex"] if args.algo == "both" else [args.algo]
+    try:  # a bad --config is one error line before anything starts, not a traceback after the first sweep
+        for algo in algos:
+            sweep_config(algo, args.config, args.seed, "runs")
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    results: dict[str, Any] = {"command": " ".join(sys.argv), "machine": machine(), "actors": args.actors,
+                               "seconds": args.seconds, "warmup_s": args.warmup, "processes": args.processes,
+                               "forwarder": args.forwarder, "bare_seconds": args.bare_seconds,
+                               "broadcast_bytes_formula": "param_message_bytes (encoded frames of one broadcast) x "
+                                                          "broadcasts/s on the actors channel x subscribers (the "
+                                                          "learner PUB's peers: the actors, or with --forwarder the "
+                                                          "actor processes)",
+                               "efficiency_formula": "a3c: applied/s / min(offered/s, bare/s); apex: updates/s / "
+                                                     "bare/s (bare: the learner core's arithmetic alone, no transport)"}
+    results["algos"] = run_scale(algos, args.config, args.actors, args.rate, args.seconds, args.warmup,
+                                 args.processes, args.seed, forwarder=args.forwarder, bare_seconds=args.bare_seconds)
+    results["load_average_end"] = load_average()
+    write_json(args, results)
+    if args.plot:
+        why = plot(results["algos"], args.plot)
+        print(f"plot: {args.plot}" if not why else f"no plot: {why}")
+    return 0

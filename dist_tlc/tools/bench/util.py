@@ -1,18 +1,37 @@
-"""Helpers for launch/bench.py: process memory, machine facts, timers, synthetic Ape-X batches,
-and the steady-state window of a run's metrics.csv. Nothing here is used by training."""
+"""Helpers of the benchmarks (`dist-tlc bench`; `machine` also for the soak): the one benchmark
+config, process memory, machine facts, timers, synthetic Ape-X batches, the steady-state window of
+a run's metrics.csv, generated grids, and the Ape-X learner's updates inline vs prefetched."""
 from __future__ import annotations
 
+import argparse
+import json
 import os
 import resource
 import subprocess
 import time
 from collections import defaultdict
+from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
-from ..scenario.netconvert import sumo_binary
-from ..host import PACKAGE_ROOT, git_commit, load_average, meminfo_bytes, proc_status_bytes
+from ...scenario.netconvert import sumo_binary
+from ...host import PACKAGE_ROOT, git_commit, load_average, meminfo_bytes, proc_status_bytes
+
+
+# ----------------------------------------------------------------- configs and results
+def bench_config(config: str | Path, seed: int, overrides: dict[str, Any]) -> Any:
+    """A benchmark's config: `config` (a shipped config's name or a TOML path) with train.seed, no
+    evaluation (a benchmark scores no episode) and `overrides` on top."""
+    from ...config import load_config
+    return load_config(config, {"train.eval_every_episodes": 0, "train.seed": seed, **overrides})
+
+
+def write_json(args: argparse.Namespace, results: dict) -> None:
+    """--json, when given: every figure of a benchmark command, and a line saying where."""
+    if args.json:
+        args.json.write_text(json.dumps(results, indent=1, default=float))
+        print(f"raw numbers: {args.json}")
 
 
 # ----------------------------------------------------------------- machine and process
@@ -176,14 +195,13 @@ def steady_window(rows: list[dict[str, str]], warmup_s: float) -> dict[str, floa
             "staleness_mean": float(np.mean(stal)) if stal else float("nan")}
 
 
-# ----------------------------------------------------------------- generated grids (bench.py grid)
+# ----------------------------------------------------------------- generated grids (bench grid)
 def build_grid(out_dir: Any, side: int, lanes: int = 2, entry_rate: float = 0.08, seconds: int = 3600,
                seed: int = 0) -> tuple[Any, Any]:
     """A side x side grid of signals (netgenerate, 200 m blocks, 200 m fringe roads, `lanes` lanes, its
     guessed fixed-time programs) and <flow>s from every fringe entry to random fringe exits, `entry_rate`
     vehicles per second per entry in all. Returns (net file, route file)."""
     import xml.etree.ElementTree as ET
-    from pathlib import Path
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     net = out / f"grid{side}x{side}.net.xml"
@@ -216,7 +234,7 @@ def apex_prefetch_rates(cfg: Any, batch_sizes: list[int], seconds: float, rounds
     """Updates/s of ApexLearnerCore.update on a full replay of synthetic camera transitions, with the
     minibatch drawn inline and by the sampler thread (apex.prefetch), in alternating rounds of
     `seconds` each (after one warm-up round of each), per batch size. Updates only: no ingest, no
-    publish (launch/bench.py apex times those). One torch thread, as the learner process runs.
+    publish (`bench apex` times those). One torch thread, as the learner process runs.
     `device` "cuda" puts the learner on the GPU (pinned batches, non-blocking copies); every
     update reads its TD errors back to the host, so the timing needs no extra synchronisation."""
     import copy
@@ -224,10 +242,10 @@ def apex_prefetch_rates(cfg: Any, batch_sizes: list[int], seconds: float, rounds
 
     import torch
 
-    from ..algos.apex import ApexLearnerCore
-    from ..algos.core import Signals
-    from ..observations import make_observation
-    from ..policy import build_policy
+    from ...algos.apex import ApexLearnerCore
+    from ...algos.core import Signals
+    from ...observations import make_observation
+    from ...policy import build_policy
 
     torch.set_num_threads(1)
     a = cfg.apex
