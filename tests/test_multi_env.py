@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import dist_tlc  # noqa: F401  (registers dist_tlc/Paper-v0)
-from dist_tlc.env import network_env
+from dist_tlc.env import network_env, session
 
 pytestmark = pytest.mark.sumo
 
@@ -46,7 +46,7 @@ def run(env, seed: int, actions: list[int]) -> tuple[list[np.ndarray], list[floa
 
 
 def test_a_second_env_runs_over_traci_and_closing_the_first_frees_libsumo(caplog, monkeypatch):
-    monkeypatch.setattr(network_env, "_said_traci", False)  # as in a fresh process
+    monkeypatch.setattr(session, "_said_traci", False)  # as in a fresh process
     first = paper()
     try:
         with caplog.at_level(logging.WARNING, logger="dist_tlc.env"):

@@ -1,8 +1,8 @@
 """NetworkEnv: the controlled signals of one SUMO network as agents of one SUMO simulation.
 
-The only module (with signal_env.py, its one-agent view) that imports libsumo. The first env of a
-process runs on libsumo (one simulation per process); an env made while it is open runs its own
-`sumo` over TraCI, slower, with the same episodes (docs/design.md). All agents decide
+It talks to SUMO through its session (session.py: the backend, SUMO's arguments, start / load /
+close). The first env of a process runs on libsumo (one simulation per process); an env made while
+it is open runs its own `sumo` over TraCI, slower, with the same episodes (docs/design.md). All agents decide
 together every `delta_t` simulated seconds; each has its own phase machine (yellow on a switch,
 min green, optional max green and max red), observation, reward and action mask over a common
 padded action count. Signals the scenario does not control keep their own programs.
@@ -22,34 +22,26 @@ agents together), and an info dict of per-agent arrays (docs/design.md, "Network
 """
 from __future__ import annotations
 
-import contextlib
-import io
 import itertools
-import logging
-import os
 import shutil
-import subprocess
-import sys
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 
-import libsumo
-import traci  # the extra envs' backend (libsumo imports it already)
 from libsumo import constants as tc
 
 from ..camera import Camera, RoadGeometry, stop_bars_for_lanes, vehicle_corners
 from ..config import Config, EnvConfig
 from ..observations import Observation, SignalView, make_observation, observation_class
 from ..scenario import Scenario, load_scenario, network_layout
-from ..scenario.loader import teleport_time
-from ..scenario.netconvert import sumo_binary
+from . import session
 from .errors import SimulationError
 from .phases import PhaseMachine, green_phases, yellow_between
 from .rewards import StepMeasures, reward
+from .session import SUMO_ERRORS as _SUMO_ERRORS, TRACI_ERRORS as _TRACI_ERRORS, Session, sumo_args, use_traci
 from .spaces import Box, Discrete
 
 # "agent": step(actions) picks the greens; "actuated": SUMO's actuated program over each signal's
@@ -65,18 +57,16 @@ _VEH_END = [tc.VAR_TIMELOSS, tc.VAR_DEPART_DELAY]
 _HALT = tc.LAST_STEP_VEHICLE_HALTING_NUMBER  # read every second, per edge where it can be (see _units)
 _HALTING_SPEED = 0.1  # m/s: SUMO's halting threshold (SUMO_const_haltingSpeed), for halting from vehicles
 _ACTUATED_ID = "dist_tlc_actuated"
-_SUMO_DEFAULT_RNGS = 64  # SUMO's --thread-rngs default
 _MAX_VEHICLE_M = 30.0  # vehicles whose front is this far outside a frame cannot reach into it
-# libsumo holds one simulation per process: the first env takes it (the slot), and while it is open
-# every further env runs its own `sumo` over TraCI (a child process and a socket; docs/python_api.md)
-_owner: "NetworkEnv | None" = None  # the env that holds the slot (None: free)
-_started = False  # the slot's simulation was started: the next owner loads its episode into it
-_binary = "sumo"  # what libsumo.start runs: libsumo ignores it; traci (use_traci, the extra envs) starts this program
-_labels = itertools.count()  # TraCI connection labels of the extra envs
-# a failed SUMO command / SUMO gone, raised by either backend (libsumo's classes are not traci's)
-_TRACI_ERRORS = (libsumo.TraCIException, traci.TraCIException)
-_SUMO_ERRORS = (*_TRACI_ERRORS, libsumo.FatalTraCIError, traci.FatalTraCIError)
-LOG = logging.getLogger("dist_tlc.env")
+# the session's state, read here by tests and older code: network_env.libsumo is the slot's handle
+# (traci after use_traci), _owner the session holding it, _said_traci the one fallback line said
+_SESSION_STATE = ("libsumo", "_owner", "_started", "_binary", "_said_traci")
+
+
+def __getattr__(name: str) -> Any:
+    if name in _SESSION_STATE:
+        return getattr(session, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _controlled_junctions(sumo: Any, tls: str, link_in: list[str]) -> list[str]:
@@ -85,133 +75,6 @@ def _controlled_junctions(sumo: Any, tls: str, link_in: list[str]) -> list[str]:
     if hasattr(sumo.trafficlight, "getControlledJunctions"):
         return list(sumo.trafficlight.getControlledJunctions(tls))
     return sorted({sumo.edge.getToJunction(sumo.lane.getEdgeID(lane)) for lane in link_in if lane})
-
-
-def _start_traci(args: list[str], label: str) -> Any:
-    """A SUMO child process of its own, over a TraCI connection: an env made while another holds
-    libsumo. traci.start would wait 1 s before its second try to connect (SUMO is not listening
-    yet when it tries first) and start SUMO again on 60 more ports when SUMO cannot load its files;
-    here: tries every 10 ms for up to 60 s while SUMO loads, and one clear error if SUMO exits. The
-    connection stays out of traci's module-level default (no switch)."""
-    from sumolib.miscutils import getFreeSocketPort
-    cmd = _binary.split("\0")
-    cmd[0] = sumo_binary(cmd[0])
-    port = getFreeSocketPort()
-    return _connect(subprocess.Popen(cmd + args + ["--remote-port", str(port)]), port, label)
-
-
-def _connect(proc: subprocess.Popen, port: int, label: str) -> Any:
-    """A TraCI connection to the SUMO `proc` started listening on `port`, tried every 10 ms for up to
-    60 s; SUMO ended if it cannot be had."""
-    try:
-        with contextlib.redirect_stdout(io.StringIO()):  # traci prints each retry
-            return traci.connect(port, numRetries=6000, proc=proc, waitBetweenRetries=0.01, label=label)
-    except BaseException:
-        if proc.poll() is None:
-            proc.kill()
-        proc.wait()
-        raise
-
-
-# the isolated engine's launcher: address randomisation off for this process and what it executes
-# (the personality survives exec), then SUMO itself; a Python child, so no preexec_fn in a parent
-# that may run threads (zmq, torch)
-_NO_ASLR = ("import ctypes, os, sys\n"
-            "try:\n    ctypes.CDLL(None).personality(0x0040000)  # ADDR_NO_RANDOMIZE\n"
-            "except (OSError, AttributeError):\n    pass  # not Linux: randomisation stays on\n"
-            "os.execv(sys.argv[1], sys.argv[1:])")
-
-
-def _start_isolated(args: list[str], label: str, workdir: Path) -> Any:
-    """One episode's own SUMO for env.engine = "isolated": a fresh process with address randomisation
-    off, run in the env's workdir with the network and route files under fixed names there, so that
-    its memory layout depends on nothing but its inputs (not on where the files are, nor on what the
-    driving process did), over a TraCI connection."""
-    from sumolib.miscutils import getFreeSocketPort
-    args = list(args)
-    for flag, stem in (("-n", "net"), ("-r", "routes")):
-        i = args.index(flag) + 1
-        names = []
-        for k, path in enumerate(args[i].split(",")):
-            link = workdir / f"{stem}{k}.xml"
-            if link.is_symlink() or link.exists():
-                link.unlink()
-            link.symlink_to(Path(path).resolve())
-            names.append(link.name)
-        args[i] = ",".join(names)
-    port = getFreeSocketPort()
-    cmd = [sys.executable, "-c", _NO_ASLR, sumo_binary("sumo"), *args, "--remote-port", str(port)]
-    return _connect(subprocess.Popen(cmd, cwd=workdir), port, label)
-
-
-def _sumo_errors(args: list[str]) -> str:
-    """The error lines a SUMO child wrote to its --log before it quit (its own words for what failed)."""
-    try:
-        log = Path(args[args.index("--log") + 1])
-        lines = [ln.strip() for ln in log.read_text(errors="replace").splitlines() if ln.startswith("Error:")]
-    except (ValueError, IndexError, OSError):
-        return ""
-    return "; ".join(lines[-3:])
-
-
-def _close_traci(conn: Any) -> None:
-    """End an extra env's connection and its SUMO process (SUMO writes its log out as it exits)."""
-    try:
-        conn.close()
-    except Exception:  # SUMO already gone or the socket broken: make sure the process ends too
-        proc = getattr(conn, "_process", None)
-        if proc is not None and proc.poll() is None:
-            proc.kill()
-            proc.wait()
-
-
-def _say_traci_once(holder: "NetworkEnv") -> None:
-    global _said_traci
-    if not _said_traci:
-        _said_traci = True
-        LOG.warning("dist_tlc: libsumo runs one simulation per process and another env (%s) holds it: this env "
-                    "and any further one open beside it run their own SUMO over TraCI, %s; close the other env "
-                    "first to stay on libsumo", holder.scenario.net_file.name, _TRACI_COST)
-
-
-_said_traci = False
-_TRACI_COST = "which is slower (a socket round trip per SUMO call: about 3x libsumo's step time on the paper junction)"
-
-
-def use_traci(binary: str = "sumo-gui") -> None:
-    """Drive SUMO through TraCI instead of libsumo from now on, in this process: a SUMO program
-    (`sumo-gui` to watch an agent in SUMO's own window) over a socket. The API is the same, the
-    episodes too (a test checks), only slower. Call before the first env is made."""
-    global libsumo, _binary
-    if _started:
-        raise RuntimeError("use_traci() must come before the first simulation of the process")
-    libsumo = traci  # noqa: F811 - the slot's handle on SUMO, rebound deliberately (the extra envs run _binary too)
-    path = sumo_binary(binary)
-    if binary.startswith("sumo-gui"):
-        if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-            raise SimulationError("sumo-gui needs a display and DISPLAY is not set (over ssh: ssh -X; headless: "
-                                  "evaluate --video OUT.mp4 records what the agents see)")
-        _binary = f"{path}\0--start\0--quit-on-end\0--delay\0100"
-    else:
-        _binary = path
-
-
-@contextlib.contextmanager
-def _stdout_to_log(path: Path) -> Iterator[None]:
-    """File descriptor 1 to `path` for a libsumo call that prints (SUMO writes to the C stdout)."""
-    sys.stdout.flush()
-    try:
-        saved = os.dup(1)
-    except OSError:  # no stdout at all: nothing to keep clean
-        yield
-        return
-    try:
-        with open(path, "ab") as f:
-            os.dup2(f.fileno(), 1)
-        yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
 
 
 def make_network_env(cfg: Config, program: str = "agent", workdir: Path | None = None,
@@ -249,22 +112,13 @@ class NetworkEnv:
 
     def __init__(self, scenario: Scenario, env_cfg: EnvConfig, program: str = "agent", workdir: Path | None = None,
                  sumo_log_dir: Path | None = None, tripinfo_dir: Path | None = None):
-        global _owner
         if program not in PROGRAMS:
             raise ValueError(f"program {program!r}; expected one of {PROGRAMS}")
-        # this env's own handle on SUMO, bound once: libsumo (traci after use_traci) for the first env
-        # of the process, else a TraCI connection to a SUMO of its own (made by the first _start)
-        self._sumo: Any = None
-        self._label = ""  # the TraCI connection's label ("": the slot)
-        self._isolated = env_cfg.engine == "isolated"  # a fresh SUMO process per episode (_start_isolated)
-        if self._isolated:
-            self._label = f"dist_tlc_iso{next(_labels)}"
-        elif _owner is None:
-            _owner = self
-            self._sumo = libsumo
-        else:
-            self._label = f"dist_tlc_env{next(_labels)}"
-            _say_traci_once(_owner)
+        # this env's own handle on SUMO (session.py): libsumo (traci after use_traci) for the first env
+        # of the process, else a TraCI connection to a SUMO of its own (made by the first _start);
+        # self._sumo is the session's handle, read on every call to SUMO
+        self._session = Session(scenario.net_file.name, isolated=env_cfg.engine == "isolated")
+        self._sumo: Any = self._session.sumo
         self.scenario, self.cfg, self.program = scenario, env_cfg, program
         self.begin, self.end = scenario.begin, scenario.end
         self.episode_seconds = int(round(self.end - self.begin))
@@ -293,33 +147,12 @@ class NetworkEnv:
 
     # ---------------------------------------------------------------- simulator lifecycle
     def _sumo_args(self, seed: int, network_load: bool = False) -> list[str]:
-        """SUMO's arguments for the episode of `seed`; network_load: the load that only reads the
-        network (at construction, and at close with a sumo_log_dir), whose log is network.log."""
-        routes = self.scenario.routes_for_seed(seed, self.workdir)
-        args = ["-n", str(self.scenario.net_file), "-r", ",".join(map(str, routes)),
-                "--seed", str(seed), "--no-step-log", "true", "--no-warnings", str(self.sumo_log_dir is None).lower(),
-                "--duration-log.disable", "true",
-                "--log", str(self.workdir / "sumo.log" if self.sumo_log_dir is None else
-                             self.sumo_log_dir / ("network.log" if network_load else f"seed{seed}.log")),
-                "--time-to-teleport", teleport_time(self.scenario, self.cfg),
-                "--waiting-time-memory", "1000000",  # waiting time accumulates over the whole trip
-                # SUMO's per-trip statistics, read at the episode's end; cheaper than a tripinfo device
-                # (--tripinfo-output), which costs ~25% of a step here; SUMO prints them at each load
-                "--duration-log.statistics", "true",
-                "--begin", f"{self.begin:g}", "--step-length", "1"]
-        if self.tripinfo_dir is not None and not network_load:
-            args += ["--tripinfo-output", str(self.tripinfo_dir / f"seed{seed}.xml"),
-                     "--tripinfo-output.write-unfinished", "true"]
-        if getattr(self, "_n_rngs", 0) > _SUMO_DEFAULT_RNGS:
-            args += ["--thread-rngs", str(self._n_rngs)]  # one random stream per lane: see _read_static
-        extra = list(self.scenario.extra_args)
-        if self.program == "actuated":  # SUMO refuses an option given twice: one list of additional files
-            if "--additional-files" in extra:
-                i = extra.index("--additional-files") + 1
-                extra[i] = f"{extra[i]},{self._actuated_file()}"
-            else:
-                extra += ["--additional-files", str(self._actuated_file())]
-        return args + extra
+        """SUMO's arguments for the episode of `seed` (session.sumo_args); network_load: the load that
+        only reads the network (at construction, and at close with a sumo_log_dir)."""
+        return sumo_args(self.scenario, self.cfg, seed, self.workdir, sumo_log_dir=self.sumo_log_dir,
+                         tripinfo_dir=self.tripinfo_dir, network_load=network_load,
+                         n_rngs=getattr(self, "_n_rngs", 0),  # one random stream per lane: see _read_static
+                         additional=self._actuated_file() if self.program == "actuated" else None)
 
     def _files(self) -> str:
         """The scenario's files, as an error message names them."""
@@ -328,36 +161,10 @@ class NetworkEnv:
         return f"network {sc.net_file} with {routes}"
 
     def _start(self, seed: int, network_load: bool = False) -> None:
-        global _started
-        args = self._sumo_args(seed, network_load)
         try:
-            with _stdout_to_log(self.workdir / "sumo.stdout"):  # SUMO prints its statistics at each load
-                if self._isolated:  # every load a fresh SUMO of its own
-                    if self._sumo is not None:
-                        _close_traci(self._sumo)
-                        self._sumo = None
-                    self._sumo = _start_isolated(args, self._label, self.workdir)
-                elif self._label:  # its own SUMO (the child process inherits this stdout)
-                    if self._sumo is None:
-                        self._sumo = _start_traci(args, self._label)
-                    else:
-                        self._sumo.load(args)
-                elif _started:
-                    self._sumo.load(args)
-                else:
-                    self._sumo.start(_binary.split("\0") + args)
-                    _started = True
-                if self._label:  # over TraCI SUMO reads the files after the connection: make it say so now
-                    self._sumo.simulation.getTime()
-        except _SUMO_ERRORS as e:
-            proc = getattr(self._sumo, "_process", None) if self._label else None
-            if proc is not None:  # let SUMO finish writing its log before reading why it quit
-                try:
-                    proc.wait(timeout=10)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-            why = _sumo_errors(args) if self._label else ""
-            raise SimulationError(f"SUMO could not load {self._files()}: {why or e or type(e).__name__}") from e
+            self._session.load(self._sumo_args(seed, network_load), self.workdir, self._files())
+        finally:
+            self._sumo = self._session.sumo
 
     def _read_static(self) -> None:
         self.agents: list[str] = list(self.scenario.tls_ids)
@@ -531,21 +338,17 @@ class NetworkEnv:
         return path
 
     def close(self) -> None:
-        global _owner
         if self._closed:
             return
         self._closed = True
-        if (self.sumo_log_dir is not None or self.tripinfo_dir is not None) and _owner is self:
+        if (self.sumo_log_dir is not None or self.tripinfo_dir is not None) and self._session.holds_libsumo:
             # SUMO writes an episode's log (and tripinfo) out when the next one loads: load the network
             # once more so that the last episode's seed<N>.log / seed<N>.xml is complete
             try:
                 self._start(seed=0, network_load=True)
             except SimulationError:
                 pass
-        if _owner is self:
-            _owner = None  # the next env made takes libsumo
-        elif self._sumo is not None:  # its own SUMO: ends here, writing out its last episode's log
-            _close_traci(self._sumo)
+        self._session.close()  # frees libsumo for the next env made, or ends its own SUMO (writing its log)
         if self._own_workdir:
             shutil.rmtree(self.workdir, ignore_errors=True)
 
@@ -957,4 +760,4 @@ class NetworkEnv:
         return self.observations[0].n_lanes
 
 
-__all__ = ["NetworkEnv", "Signal", "make_network_env", "PROGRAMS", "SimulationError", "Box"]
+__all__ = ["NetworkEnv", "Signal", "make_network_env", "PROGRAMS", "SimulationError", "Box", "use_traci"]
