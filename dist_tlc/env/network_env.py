@@ -39,6 +39,7 @@ from ..observations import Observation, SignalView, make_observation, observatio
 from ..scenario import Scenario, load_scenario, network_layout
 from . import session
 from .errors import SimulationError
+from .metrics import EpisodeTally, episode_metrics, read_end
 from .phases import PhaseMachine, green_phases, yellow_between
 from .rewards import StepMeasures, reward
 from .session import SUMO_ERRORS as _SUMO_ERRORS, TRACI_ERRORS as _TRACI_ERRORS, Session, sumo_args, use_traci
@@ -401,12 +402,9 @@ class NetworkEnv:
         self._on_incoming = {}
         self._pending_signal: dict[str, int] = {}  # pending vehicle -> first signal on its route (-1: none)
         self._pending_now = np.zeros(self.n_agents)  # vehicles waiting to enter, by the first signal on their way
-        self._seen: set[tuple[int, str]] = set()  # (agent, vehicle) seen on its incoming lanes this episode
+        self._tally = EpisodeTally(K, self.n_actions)  # the episode's metrics, decision by decision (metrics.py)
         self._read_lanes()
         self._read_vehicles()
-        self._ep = {"queue_sum": np.zeros(K), "seconds": 0, "reward_sum": np.zeros(K), "decisions": 0,
-                    "switches": np.zeros(K, np.int64), "forced": np.zeros(K, np.int64),
-                    "green_steps": np.zeros((K, self.n_actions), np.int64)}
         greens = self._current_greens()
         self._pressures_now = self.action_pressures()  # once a decision: the observations' and info's
         obs = self._new_batch()
@@ -457,8 +455,7 @@ class NetworkEnv:
             sim_error = str(e) or type(e).__name__
         # every halting vehicle waits one more second: the step's queue, second by second, per agent
         wait_added = (self._unit_halting[:seconds] @ self._unit_matrix.T).sum(axis=0)
-        self._ep["queue_sum"] += wait_added
-        self._ep["seconds"] += seconds
+        self._tally.add_seconds(wait_added, seconds)
         queue_now = self._in_matrix @ self._halting
         pressure = self._in_matrix @ self._counts - self._out_matrix @ self._counts
         r = np.array([reward(self.cfg.reward, StepMeasures(float(self._delay[k]), float(prev[k]), int(queue_now[k]),
@@ -478,11 +475,7 @@ class NetworkEnv:
             switched = self._current_greens() != before
             self._shown_for = np.where(switched, 0.0, self._shown_for + self.cfg.delta_t)
         greens = self._current_greens()
-        self._ep["reward_sum"] += r
-        self._ep["decisions"] += 1
-        self._ep["switches"] += switched
-        self._ep["forced"] += forced
-        self._ep["green_steps"][np.arange(K), greens] += 1
+        self._tally.add_decision(r, switched, forced, greens)
         self._pressures_now = self.action_pressures()  # once a decision: the observations' and info's
         obs = self._new_batch()
         for k, o in enumerate(self.observations):  # each writes its observation into its slot: one copy
@@ -565,7 +558,7 @@ class NetworkEnv:
             waiting = np.array([v[tc.VAR_ACCUMULATED_WAITING_TIME] for v in vs], np.float64)
             # bincount adds in the vehicles' order (SUMO's), so a sum is the same float however many agents
             self._delay = np.bincount(owner[mine], weights=waiting[mine], minlength=self.n_agents)
-            self._seen.update(zip(owner[mine].tolist(), itertools.compress(self._veh_ids, mine)))  # delay/vehicle
+            self._tally.seen.update(zip(owner[mine].tolist(), itertools.compress(self._veh_ids, mine)))  # delay/vehicle
             if self._lane_rule:
                 self._track_progress(lane, mine)
         else:
@@ -700,59 +693,10 @@ class NetworkEnv:
                 "action_mask": self.action_mask, "seed": self.seed}
 
     def _episode_metrics(self) -> dict[str, Any]:
-        """Per-episode metrics (docs/design.md, Definitions), network-wide, plus one dict per signal."""
-        def param(key: str) -> float:  # one of SUMO's simulation statistics, 0 where it has none
-            try:
-                return float(self._sumo.simulation.getParameter("", key))
-            except (*_TRACI_ERRORS, ValueError):
-                return 0.0
-
-        def stat(name: str) -> float:
-            return param(f"device.tripinfo.vehicleTripStatistics.{name}")
-        finished = int(stat("count"))
-        running = self._veh
-        wait = stat("waitingTime") * finished + sum(v[tc.VAR_ACCUMULATED_WAITING_TIME] for v in running)
-        # (an episode cut short by a SUMO error has no final read: its rows are left out of every table)
-        loss = stat("timeLoss") * finished + sum(v.get(tc.VAR_TIMELOSS, 0.0) for v in running)
-        n = max(finished + len(running), 1)
-        # A teleport is a vehicle SUMO moved on after it was blocked time_to_teleport s (a jam, a
-        # blocked turn it had to yield for, or a lane it could not change to: the signs of gridlock),
-        # or the rear vehicle of a collision of SUMO's car-following model (not a jam at all).
-        teleports = int(param("stats.teleports.total"))
-        blocked = sum(int(param(f"stats.teleports.{why}")) for why in ("jam", "yield", "wrongLane"))
-        collisions = int(param("stats.safety.collisions"))
-        # Vehicles due to depart that SUMO could not insert because their lane is full back to its
-        # start: a spill-back the waiting time above cannot see (they are not in the network yet).
-        pending = list(self._sumo.simulation.getPendingVehicles())
-        now = self._sumo.simulation.getTime()
-        pending_delay = sum(max(0.0, self._sumo.vehicle.getDepartDelay(p)) for p in pending)
-        delay = ((stat("timeLoss") + stat("departDelay")) * finished
-                 + sum(v.get(tc.VAR_TIMELOSS, 0.0) + max(0.0, v.get(tc.VAR_DEPART_DELAY, 0.0)) for v in running)
-                 + pending_delay)
-        ep = self._ep
-        seconds = max(ep["seconds"], 1)
-        decisions = max(ep["decisions"], 1)
-        # per signal: halted seconds on its incoming lanes per vehicle a decision's read saw there
-        served = np.bincount(np.array([k for k, _ in self._seen], np.int64), minlength=self.n_agents)
-        signals = [{"tls_id": s.tls_id, "mean_queue": float(ep["queue_sum"][k] / seconds),
-                    "delay_per_vehicle": float(ep["queue_sum"][k] / served[k]) if served[k] else 0.0,
-                    "vehicles": int(served[k]),
-                    "mean_reward": float(ep["reward_sum"][k] / decisions), "switches": int(ep["switches"][k]),
-                    "forced_switches": int(ep["forced"][k]),
-                    "green_share": (ep["green_steps"][k, : s.n_greens] / decisions).tolist()}
-                   for k, s in enumerate(self.signals)]
-        return {"mean_queue": float(ep["queue_sum"].mean() / seconds),
-                "mean_waiting_time": wait / n, "mean_time_loss": loss / n,
-                "mean_delay": delay / max(finished + len(running) + len(pending), 1),
-                "mean_trip_duration": stat("duration"),
-                "vehicles_finished": finished, "vehicles_unfinished": len(running), "vehicles_pending": len(pending),
-                "pending_delay_s": pending_delay,
-                "throughput_per_hour": finished * 3600.0 / max(now - self.begin, 1.0),
-                "mean_reward": float(ep["reward_sum"].mean() / decisions),
-                "teleports": teleports, "teleports_blocked": blocked, "collisions": collisions,
-                "switches": int(ep["switches"].sum()),
-                "forced_switches": int(ep["forced"].sum()), "decisions": ep["decisions"],
-                "seed": self.seed, "signals": signals}
+        """Per-episode metrics (docs/design.md, Definitions; metrics.py), network-wide, plus one dict per
+        signal: the tally of its decisions and SUMO's statistics now, with the last read's vehicles."""
+        return episode_metrics(self._tally, read_end(self._sumo, self._veh), self.agents,
+                               [s.n_greens for s in self.signals], self.begin, self.seed)
 
     # for builders and tools that read shapes without stepping
     @property
