@@ -481,3 +481,32 @@ def test_max_red_by_lane_serves_a_lane_that_cannot_move_within_the_bound(monkeyp
     by = {rule: lane_waits(monkeypatch, {"env.max_red": max_red, "env.max_red_by": rule}, turns)
           for rule in ("phase", "lane")}
     assert by["lane"][1] < by["phase"][1] and by["lane"][2] < by["phase"][2], by
+
+
+def test_building_the_info_writes_none_of_the_envs_state(tmp_path):
+    """info is a report: the next step's phase requests read the demand of the decision itself,
+    not a copy that only building the info kept (issue 25)."""
+    import pickle
+    from dist_tlc.env import make_network_env
+    cfg = mixed_grid(tmp_path, probability=0.2)
+    with make_network_env(cfg) as env:
+        _, info = env.reset(seed=2)
+        for t in range(12):
+            _, _, _, _, info = env.step(np.array([t % s.n_greens for s in env.signals]))
+        assert info["demand"].any(), "no green had a halting vehicle: the check below checks nothing"
+        state, written = pickle.dumps(env.__getstate__()), []
+        real_setattr = type(env).__setattr__
+
+        def record(obj, name, value):
+            written.append(name)
+            real_setattr(obj, name, value)
+        type(env).__setattr__ = record
+        try:
+            again = env._info(info["green"], info["switched"], info["wait_added"], info["forced"])
+        finally:
+            type(env).__setattr__ = real_setattr
+        assert written == [], f"building the info set {written}"
+        assert pickle.dumps(env.__getstate__()) == state, "building the info changed the env"
+        for key in ("demand", "queue", "green", "action_pressures"):
+            assert np.array_equal(again[key], info[key]), key
+        assert np.array_equal(env._demand(), info["demand"]), "the demand the next request reads is the info's"

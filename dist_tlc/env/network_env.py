@@ -407,10 +407,12 @@ class NetworkEnv:
         self._read_vehicles()
         greens = self._current_greens()
         self._pressures_now = self.action_pressures()  # once a decision: the observations' and info's
+        # which greens have a halting vehicle now: what the next step's phase request reads (info shows it)
+        self._demand_now = self._demand()
         obs = self._new_batch()
         for k, o in enumerate(self.observations):
             o.reset(self._view(k, greens[k]), out=obs[k])
-        return obs, self._info(np.zeros(K, bool), np.zeros(K), np.zeros(K, bool))
+        return obs, self._info(greens, np.zeros(K, bool), np.zeros(K), np.zeros(K, bool))
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, bool, bool, dict]:
         K = self.n_agents
@@ -418,7 +420,7 @@ class NetworkEnv:
         forced = np.zeros(K, bool)
         if self.program == "agent":
             acts = self._check_actions(actions)
-            demand = self._last_demand  # the state at the end of the last step (what its info showed)
+            demand = self._demand_now  # the state at the end of the last step (what its info showed)
             for k, s in enumerate(self.signals):
                 if self._lane_rule:  # each lane's halting and progress, read with the vehicles
                     idx = self._in_idx[k]
@@ -477,11 +479,13 @@ class NetworkEnv:
         greens = self._current_greens()
         self._tally.add_decision(r, switched, forced, greens)
         self._pressures_now = self.action_pressures()  # once a decision: the observations' and info's
+        # which greens have a halting vehicle now: what the next step's phase request reads (info shows it)
+        self._demand_now = self._demand()
         obs = self._new_batch()
         for k, o in enumerate(self.observations):  # each writes its observation into its slot: one copy
             o.step(self._view(k, greens[k]), out=obs[k])
         truncated = bool(sim_error) or self._sumo.simulation.getTime() >= self.end
-        info = self._info(switched, wait_added, forced)
+        info = self._info(greens, switched, wait_added, forced)
         if sim_error:
             info["sim_error"] = sim_error
         if truncated:
@@ -628,10 +632,6 @@ class NetworkEnv:
             k = next((self._edge_owner[e] for e in route if e in self._edge_owner), -1)
         return k
 
-    def _remember_demand(self) -> np.ndarray:
-        self._last_demand = self._demand()
-        return self._last_demand
-
     def _demand(self) -> np.ndarray:
         """(K, A) bool: which greens of each agent have a halting vehicle on one of their lanes now."""
         out = np.zeros((self.n_agents, self.n_actions), bool)
@@ -684,11 +684,13 @@ class NetworkEnv:
                           can_switch=bool(s.phase.can_switch()) if agent else self._shown_for[k] >= self.cfg.min_green,
                           pending=float(self._pending_now[k]))
 
-    def _info(self, switched: np.ndarray, wait_added: np.ndarray, forced: np.ndarray) -> dict[str, Any]:
+    def _info(self, greens: np.ndarray, switched: np.ndarray, wait_added: np.ndarray,
+              forced: np.ndarray) -> dict[str, Any]:
+        """The step's info: reads the env's state, writes none of it (the next step must not depend on it)."""
         return {"sim_time": self._sumo.simulation.getTime(),
                 "queue": (self._in_matrix @ self._halting).astype(np.int64),
-                "delay": self._delay.copy(), "wait_added": wait_added, "green": self._current_greens(),
-                "switched": switched, "forced": forced, "demand": self._remember_demand(),
+                "delay": self._delay.copy(), "wait_added": wait_added, "green": greens,
+                "switched": switched, "forced": forced, "demand": self._demand_now,
                 "action_pressures": self._pressures_now,
                 "action_mask": self.action_mask, "seed": self.seed}
 
