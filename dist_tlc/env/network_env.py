@@ -41,7 +41,7 @@ from . import session
 from .errors import SimulationError
 from .metrics import EpisodeTally, episode_metrics, read_end
 from .phases import PhaseMachine, green_phases, yellow_between
-from .rewards import StepMeasures, reward
+from .rewards import agent_rewards, shape
 from .session import SUMO_ERRORS as _SUMO_ERRORS, TRACI_ERRORS as _TRACI_ERRORS, Session, sumo_args, use_traci
 from .spaces import Box, Discrete
 
@@ -460,18 +460,12 @@ class NetworkEnv:
         self._tally.add_seconds(wait_added, seconds)
         queue_now = self._in_matrix @ self._halting
         pressure = self._in_matrix @ self._counts - self._out_matrix @ self._counts
-        r = np.array([reward(self.cfg.reward, StepMeasures(float(self._delay[k]), float(prev[k]), int(queue_now[k]),
-                                                           float(wait_added[k]), float(pressure[k])))
-                      for k in range(K)])
+        r = agent_rewards(self.cfg.reward, self._delay, prev, queue_now, wait_added, pressure)
         # spill-back past the network's edge: vehicles that cannot get in, by the first signal on their way
         self._pending_now = (self._pending_per_agent() if self.cfg.pending_weight or self._sees_pending
                              else np.zeros(K))
-        if self.cfg.pending_weight:
-            r = r - self.cfg.pending_weight * self._pending_now
-        r = r * self.cfg.reward_scale
-        if self.cfg.neighbour_reward_weight and K > 1:
-            r = r + self.cfg.neighbour_reward_weight * np.array(
-                [sum(r[j] for j in s.neighbours) for s in self.signals])
+        r = shape(r, self._pending_now, [s.neighbours for s in self.signals], self.cfg.pending_weight,
+                  self.cfg.reward_scale, self.cfg.neighbour_reward_weight)
         if self.program != "agent":  # SUMO switched on its own: count changes of the green shown
             before = self._green_idx.copy()
             switched = self._current_greens() != before
