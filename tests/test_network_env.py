@@ -453,7 +453,7 @@ def lane_waits(monkeypatch, overrides: dict, policy, seconds: int = 600, seed: i
                 left = bool(ids[lane] - on_edge[edge_of[lane]])
                 if by_lane:  # what the rule reads from the env's one vehicle read is what the lanes say
                     at = env._in_idx[0][i]
-                    assert env._lane_moved[at] == left and (env._halting[at] > 0) == halting, (t, lane)
+                    assert env._lane_moved[at] == left and (env._halting_at_decision[at] > 0) == halting, (t, lane)
                     moved_seen += left
                 served = any(st[j] == best[lane] for st in states for j, l in enumerate(s.link_in) if l == lane)
                 run[lane] = run[lane] + cfg.env.delta_t if halted[lane] and halting and not left and not served else 0

@@ -9,8 +9,8 @@ padded action count. Signals the scenario does not control keep their own progra
 
 Reads are batched, so the cost per decision does not grow as Python loops over agents x vehicles:
 - per simulated second: one `lane.getAllSubscriptionResults()` for every lane any agent needs
-  (halting vehicles, for the queue and the waiting seconds added), summed per agent with one
-  matrix product;
+  (halting each second: the waiting seconds added, the episode's mean queue), summed per agent
+  with one matrix product;
 - per decision: one context subscription of every vehicle in the network (position, heading,
   size, lane, accumulated waiting time, time loss, depart delay), active for the last simulated
   second only, from which every agent's delay and camera frame are computed in numpy;
@@ -55,8 +55,15 @@ PROGRAMS = ("agent", "actuated", "network")
 _VEH_BASE = [tc.VAR_LANE_ID, tc.VAR_ACCUMULATED_WAITING_TIME, tc.VAR_SPEED]
 _VEH_PICTURE = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_LENGTH, tc.VAR_WIDTH]
 _VEH_END = [tc.VAR_TIMELOSS, tc.VAR_DEPART_DELAY]
-_HALT = tc.LAST_STEP_VEHICLE_HALTING_NUMBER  # read every second, per edge where it can be (see _units)
-_HALTING_SPEED = 0.1  # m/s: SUMO's halting threshold (SUMO_const_haltingSpeed), for halting from vehicles
+# Two measures of halting, kept apart (issue 26 compares them before any is changed):
+# - halting each second (_halting_each_second): SUMO's own count, _HALT, read from the edge and lane
+#   subscriptions every simulated second; the waiting seconds added (wait_added, its reward) and the
+#   episode's mean queue and delay per vehicle;
+# - halting at the decision (_halting_at_decision): the vehicles of the decision's context read whose
+#   speed is below _HALTING_SPEED, per lane; info's queue, the queue reward, observations, demand
+#   (phase requests, baselines) and max_red by lane.
+_HALT = tc.LAST_STEP_VEHICLE_HALTING_NUMBER  # halting each second, per edge where it can be (see _units)
+_HALTING_SPEED = 0.1  # m/s: SUMO's halting threshold (SUMO_const_haltingSpeed), for halting at the decision
 _ACTUATED_ID = "dist_tlc_actuated"
 _MAX_VEHICLE_M = 30.0  # vehicles whose front is this far outside a frame cannot reach into it
 # the session's state, read here by tests and older code: network_env.libsumo is the slot's handle
@@ -255,8 +262,8 @@ class NetworkEnv:
         self.action_space = Discrete(self.n_actions)
 
     def _units(self) -> None:
-        """What is read every second: the halting vehicles of each agent's incoming lanes (the queue,
-        the waiting seconds added), one value per incoming edge whose lanes are all incoming lanes of
+        """What is read every second: the halting vehicles of each agent's incoming lanes (halting each
+        second: the waiting seconds added, the episode's mean queue), one value per incoming edge whose lanes are all incoming lanes of
         one agent (a lane's halting is then summed by SUMO), else per lane. One subscription read of
         each kind per second, summed per agent with one matrix product."""
         owner = {l: int(self._lane_owner[i]) for l, i in self._lane_index.items() if self._lane_owner[i] >= 0}
@@ -275,7 +282,7 @@ class NetworkEnv:
         self._unit_matrix = np.zeros((self.n_agents, len(units)))
         for u, lane in enumerate(units):
             self._unit_matrix[owner[lane], u] = 1.0
-        self._unit_halting = np.zeros((self.cfg.delta_t, len(units)))  # one row per second of a decision
+        self._halting_each_second = np.zeros((self.cfg.delta_t, len(units)))  # one row per second of a decision
 
     def _camera(self, sig: Signal) -> Camera:
         """The signal's camera: lanes within its view, the junction polygons, a stop bar per link."""
@@ -397,7 +404,7 @@ class NetworkEnv:
         self._green_idx = np.zeros(K, np.int64)
         self._shown_for = np.zeros(K)  # under SUMO's programs: seconds since the green shown last changed
         self._read_shown_states()
-        self._halting = np.zeros(len(self.lanes))
+        self._halting_at_decision = np.zeros(len(self.lanes))
         self._counts = np.zeros(len(self.lanes))
         self._on_incoming = {}
         self._pending_signal: dict[str, int] = {}  # pending vehicle -> first signal on its route (-1: none)
@@ -424,7 +431,8 @@ class NetworkEnv:
             for k, s in enumerate(self.signals):
                 if self._lane_rule:  # each lane's halting and progress, read with the vehicles
                     idx = self._in_idx[k]
-                    switched[k] = s.phase.request(int(acts[k]), demand[k], self._halting[idx] > 0,
+                    switched[k] = s.phase.request(int(acts[k]), demand[k],
+                                                  self._halting_at_decision[idx] > 0,  # halting at the decision
                                                   self._lane_moved[idx])
                 else:
                     switched[k] = s.phase.request(int(acts[k]), demand[k])
@@ -456,9 +464,9 @@ class NetworkEnv:
         except _SUMO_ERRORS as e:  # end the episode, keep the actor alive
             sim_error = str(e) or type(e).__name__
         # every halting vehicle waits one more second: the step's queue, second by second, per agent
-        wait_added = (self._unit_halting[:seconds] @ self._unit_matrix.T).sum(axis=0)
+        wait_added = (self._halting_each_second[:seconds] @ self._unit_matrix.T).sum(axis=0)  # halting each second
         self._tally.add_seconds(wait_added, seconds)
-        queue_now = self._in_matrix @ self._halting
+        queue_now = self._in_matrix @ self._halting_at_decision  # halting at the decision (the queue reward)
         pressure = self._in_matrix @ self._counts - self._out_matrix @ self._counts
         r = agent_rewards(self.cfg.reward, self._delay, prev, queue_now, wait_added, pressure)
         # spill-back past the network's edge: vehicles that cannot get in, by the first signal on their way
@@ -516,8 +524,9 @@ class NetworkEnv:
                                           wanted, now, now + 1)
 
     def _read_lanes(self, second: int = 0) -> None:
-        """Halting vehicles per unit now, into row `second`, from one read per kind of unit."""
-        halting = self._unit_halting[second]
+        """Halting each second: SUMO's halting count per unit now, into row `second`, from one read per
+        kind of unit."""
+        halting = self._halting_each_second[second]
         u = 0
         for names, domain in ((self._unit_edges, self._sumo.edge), (self._unit_lanes, self._sumo.lane)):
             if names:
@@ -551,8 +560,9 @@ class NetworkEnv:
             self._counts = np.bincount(lane[known], minlength=len(self.lanes)).astype(np.float64)
             owner = np.where(known, self._lane_owner[np.maximum(lane, 0)], -1)
             mine = owner >= 0
+            # halting at the decision: slower than SUMO's threshold at this read (not SUMO's count)
             halted = np.array([v[tc.VAR_SPEED] < _HALTING_SPEED for v in vs], np.float64)
-            self._halting = np.bincount(lane[known], weights=halted[known], minlength=len(self.lanes))
+            self._halting_at_decision = np.bincount(lane[known], weights=halted[known], minlength=len(self.lanes))
             waiting = np.array([v[tc.VAR_ACCUMULATED_WAITING_TIME] for v in vs], np.float64)
             # bincount adds in the vehicles' order (SUMO's), so a sum is the same float however many agents
             self._delay = np.bincount(owner[mine], weights=waiting[mine], minlength=self.n_agents)
@@ -561,7 +571,7 @@ class NetworkEnv:
                 self._track_progress(lane, mine)
         else:
             self._counts = np.zeros(len(self.lanes))
-            self._halting = np.zeros(len(self.lanes))
+            self._halting_at_decision = np.zeros(len(self.lanes))
             self._delay = np.zeros(self.n_agents)
             if self._lane_rule:
                 self._track_progress(np.zeros(0, np.int64), np.zeros(0, bool))
@@ -630,7 +640,7 @@ class NetworkEnv:
         """(K, A) bool: which greens of each agent have a halting vehicle on one of their lanes now."""
         out = np.zeros((self.n_agents, self.n_actions), bool)
         for k, s in enumerate(self.signals):
-            out[k, : s.n_greens] = s.green_in @ self._halting[self._in_idx[k]] > 0
+            out[k, : s.n_greens] = s.green_in @ self._halting_at_decision[self._in_idx[k]] > 0  # at the decision
         return out
 
     def action_pressures(self) -> np.ndarray:
@@ -672,7 +682,8 @@ class NetworkEnv:
         idx = self._in_idx[k]
         s = self.signals[k]
         agent = self.program == "agent"
-        return SignalView(self._halting[idx], self._counts[idx], int(green), self.n_actions, lambda: self._frame(k),
+        return SignalView(self._halting_at_decision[idx],  # halting at the decision
+                          self._counts[idx], int(green), self.n_actions, lambda: self._frame(k),
                           pressures=self._pressures_now[k, : s.n_greens],
                           elapsed=float(s.phase.green_elapsed) if agent else float(self._shown_for[k]),
                           can_switch=bool(s.phase.can_switch()) if agent else self._shown_for[k] >= self.cfg.min_green,
@@ -682,7 +693,7 @@ class NetworkEnv:
               forced: np.ndarray) -> dict[str, Any]:
         """The step's info: reads the env's state, writes none of it (the next step must not depend on it)."""
         return {"sim_time": self._sumo.simulation.getTime(),
-                "queue": (self._in_matrix @ self._halting).astype(np.int64),
+                "queue": (self._in_matrix @ self._halting_at_decision).astype(np.int64),  # halting at the decision
                 "delay": self._delay.copy(), "wait_added": wait_added, "green": greens,
                 "switched": switched, "forced": forced, "demand": self._demand_now,
                 "action_pressures": self._pressures_now,
