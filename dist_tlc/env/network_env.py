@@ -25,7 +25,6 @@ from __future__ import annotations
 import itertools
 import shutil
 import tempfile
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +43,7 @@ from .phases import PhaseMachine, green_phases, yellow_between
 from .rewards import agent_rewards, shape
 from .session import SUMO_ERRORS as _SUMO_ERRORS, TRACI_ERRORS as _TRACI_ERRORS, Session, sumo_args, use_traci
 from .spaces import Box, Discrete
+from .topology import Signal, Topology, green_lanes, link_neighbours
 
 # "agent": step(actions) picks the greens; "actuated": SUMO's actuated program over each signal's
 # greens (built by _actuated_file); "network": the programs in the network file, as they are. Under
@@ -88,31 +88,6 @@ def _controlled_junctions(sumo: Any, tls: str, link_in: list[str]) -> list[str]:
 def make_network_env(cfg: Config, program: str = "agent", workdir: Path | None = None,
                      sumo_log_dir: Path | None = None, tripinfo_dir: Path | None = None) -> "NetworkEnv":
     return NetworkEnv(load_scenario(cfg.scenario), cfg.env, program, workdir, sumo_log_dir, tripinfo_dir)
-
-
-@dataclass
-class Signal:
-    """One controlled traffic light (an agent): its program, lanes and camera. Static per network."""
-
-    tls_id: str
-    greens: list[str]
-    junctions: list[str]
-    center: tuple[float, float]
-    link_in: list[str]  # per link index: its first link's incoming lane ('' for an unused index)
-    link_out: list[str]
-    incoming: list[str]  # sorted distinct incoming lanes
-    outgoing: list[str]
-    phase: PhaseMachine
-    camera: Camera | None = None
-    neighbours: list[int] = field(default_factory=list)  # agents one edge away
-    # per green: which of `incoming` have a green link in it (G x n_in), for the demand of a phase
-    green_in: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), bool))
-    # per link index: every (incoming lane, outgoing lane) pair it controls
-    moves: list[list[tuple[str, str]]] = field(default_factory=list)
-
-    @property
-    def n_greens(self) -> int:
-        return len(self.greens)
 
 
 class NetworkEnv:
@@ -208,8 +183,7 @@ class NetworkEnv:
                          PhaseMachine(greens, self.cfg.yellow_time, self.cfg.min_green, self.cfg.max_green,
                                       self.cfg.max_red, self.cfg.all_red, self.cfg.max_red_by, link_in))
             sig.moves = moves
-            sig.green_in = np.array([[any(g[i] in "Gg" and any(a == lane for a, _ in moves[i]) for i in range(len(g)))
-                                      for lane in sig.incoming] for g in greens], bool).reshape(len(greens), -1)
+            sig.green_in = green_lanes(greens, sig.incoming, moves)
             if observation_class(self.cfg.observation).uses_camera:  # else built on a first render()
                 sig.camera = self._camera(sig)
             self.signals.append(sig)
@@ -218,31 +192,21 @@ class NetworkEnv:
         self.action_mask = np.zeros((self.n_agents, self.n_actions), bool)
         for k, s in enumerate(self.signals):
             self.action_mask[k, : s.n_greens] = True
-        self._link_neighbours()
-        # one table of every lane an agent reads; per-agent sums are matrix products over it
-        self.lanes = sorted({l for s in self.signals for l in (*s.incoming, *s.outgoing)})
-        index = {l: i for i, l in enumerate(self.lanes)}
-        L, K = len(self.lanes), self.n_agents
-        self._in_matrix = np.zeros((K, L))
-        self._out_matrix = np.zeros((K, L))
-        self._lane_index = index
-        self._lane_owner = np.full(L, -1, np.int64)  # incoming lane -> its agent (delay is measured there)
-        for k, s in enumerate(self.signals):
-            self._in_matrix[k, [index[l] for l in s.incoming]] = 1.0
-            self._out_matrix[k, [index[l] for l in s.outgoing]] = 1.0
-            for lane in s.incoming:
-                if self._lane_owner[index[lane]] < 0:
-                    self._lane_owner[index[lane]] = k
-        self._units()
-        self._in_idx = [np.array([index[l] for l in s.incoming], np.int64) for s in self.signals]
+        link_neighbours(self.signals)
+        # one table of every lane an agent reads; per-agent sums are matrix products over it (topology.py)
+        topo = Topology(self.signals, self._edge_lanes)
+        self.lanes, self._lane_index = topo.lanes, topo.index
+        self._in_matrix, self._out_matrix = topo.in_matrix, topo.out_matrix
+        self._lane_owner = topo.lane_owner  # incoming lane -> its agent (delay is measured there)
+        self._in_idx, self._lane_edge, self._pressure = topo.in_idx, topo.lane_edge, topo.pressure
+        # what is read every second (halting each second), per unit: an incoming edge or lane
+        self._edge_owner = topo.edge_owner  # an incoming road's signal
+        self._unit_edges, self._unit_lanes, self._unit_matrix = topo.unit_edges, topo.unit_lanes, topo.unit_matrix
+        self._halting_each_second = np.zeros((self.cfg.delta_t, topo.unit_matrix.shape[1]))  # a row per second
         # max_red by lane needs, per decision, which incoming lanes a vehicle has left (PhaseMachine)
         self._lane_rule = self.program == "agent" and bool(self.cfg.max_red) and self.cfg.max_red_by == "lane"
-        edge_ids: dict[str, int] = {}
-        self._lane_edge = np.array([edge_ids.setdefault(l.rsplit("_", 1)[0], len(edge_ids)) for l in self.lanes],
-                                   np.int64)
         self._on_incoming: dict[str, int] = {}  # vehicle -> the incoming lane it was on at the last read
         self._lane_moved = np.zeros(len(self.lanes), bool)
-        self._pressure = [self._pressure_matrix(s, index) for s in self.signals]
         # one vehicle context subscription covers the whole network: centred on the junction nearest
         # the middle of the lanes' bounding box, reaching every lane end
         pts = np.concatenate(list(self._lane_shapes.values()))
@@ -261,29 +225,6 @@ class NetworkEnv:
         self.observation_space = self.observations[0].space()
         self.action_space = Discrete(self.n_actions)
 
-    def _units(self) -> None:
-        """What is read every second: the halting vehicles of each agent's incoming lanes (halting each
-        second: the waiting seconds added, the episode's mean queue), one value per incoming edge whose lanes are all incoming lanes of
-        one agent (a lane's halting is then summed by SUMO), else per lane. One subscription read of
-        each kind per second, summed per agent with one matrix product."""
-        owner = {l: int(self._lane_owner[i]) for l, i in self._lane_index.items() if self._lane_owner[i] >= 0}
-        self._edge_owner = {lane.rsplit("_", 1)[0]: k for lane, k in owner.items()}  # an incoming road's signal
-        by_edge: dict[str, list[str]] = {}
-        for lane in owner:
-            by_edge.setdefault(lane.rsplit("_", 1)[0], []).append(lane)
-        self._unit_edges, self._unit_lanes = [], []
-        for edge, lanes in sorted(by_edge.items()):
-            whole = edge in self._edge_lanes and sorted(self._edge_lanes[edge]) == sorted(lanes)
-            if whole and len({owner[l] for l in lanes}) == 1:
-                self._unit_edges.append(edge)
-            else:
-                self._unit_lanes += sorted(lanes)
-        units = [self._edge_lanes[e][0] for e in self._unit_edges] + self._unit_lanes  # a lane stands for its owner
-        self._unit_matrix = np.zeros((self.n_agents, len(units)))
-        for u, lane in enumerate(units):
-            self._unit_matrix[owner[lane], u] = 1.0
-        self._halting_each_second = np.zeros((self.cfg.delta_t, len(units)))  # one row per second of a decision
-
     def _camera(self, sig: Signal) -> Camera:
         """The signal's camera: lanes within its view, the junction polygons, a stop bar per link."""
         shapes, widths = self._lane_shapes, self._lane_widths
@@ -299,31 +240,6 @@ class NetworkEnv:
         polys = [np.array(self._sumo.junction.getShape(j), np.float64).reshape(-1, 2) for j in sig.junctions]
         geometry = RoadGeometry(sig.center, lanes, polys[0], stop_bars_for_lanes(ends, sig.link_in), polys[1:])
         return Camera(geometry, self.cfg.fov_m, self.cfg.frame_size)
-
-    def _link_neighbours(self) -> None:
-        """Agents are neighbours when an edge leaves one and enters the other."""
-        edge = lambda lane: lane.rsplit("_", 1)[0]  # noqa: E731  (SUMO lane ids are EDGE_INDEX)
-        ins = [{edge(l) for l in s.incoming} for s in self.signals]
-        outs = [{edge(l) for l in s.outgoing} for s in self.signals]
-        for i, s in enumerate(self.signals):
-            s.neighbours = [j for j in range(self.n_agents) if j != i and (outs[i] & ins[j] or outs[j] & ins[i])]
-
-    def _pressure_matrix(self, sig: Signal, index: dict[str, int]) -> np.ndarray:
-        """(G x L) weights: a phase's pressure = weights @ vehicle counts, movement by movement.
-
-        A movement is an (incoming lane, outgoing lane) pair; it is served by a phase when one of its
-        links shows G or g. Each movement counts once per phase, however many link indices it has,
-        and the vehicles of an incoming lane are shared equally among the lane's movements, so a
-        lane that feeds two movements is not counted twice (a permissive left and the through)."""
-        moves = sorted({m for ms in sig.moves for m in ms})
-        per_lane = {a: sum(1 for m in moves if m[0] == a) for a, _ in moves}
-        w = np.zeros((sig.n_greens, len(self.lanes)))
-        for g, state in enumerate(sig.greens):
-            served = {m for i, ms in enumerate(sig.moves) if state[i] in "Gg" for m in ms}
-            for a, b in served:
-                w[g, index[a]] += 1.0 / per_lane[a]
-                w[g, index[b]] -= 1.0 / per_lane[a]
-        return w
 
     def _actuated_file(self) -> Path:
         """SUMO's actuated controller over each controlled signal's own greens (in program order)."""
