@@ -233,3 +233,20 @@ def test_by_lane_needs_the_links_lanes_and_each_lanes_state():
         pm.request(0, [True, True])
     # off (max_red 0), or by phase: the lanes are not read
     assert PhaseMachine([T, L], 3, 5, max_red_by="lane").lanes == []
+
+
+def test_the_actuated_program_runs_each_signals_greens_with_yellow_and_clearance_between():
+    import xml.etree.ElementTree as ET
+
+    from dist_tlc.env.phases import actuated_program
+    root = ET.fromstring(actuated_program({"A": ["GGrr", "rrGG"], "B": ["Gr"]}, "mine", min_green=3,
+                                          yellow_time=3, all_red=2))
+    a, b = root.findall("tlLogic")
+    assert (a.get("id"), a.get("programID"), a.get("type")) == ("A", "mine", "actuated")
+    rows = [(p.get("state"), p.get("duration"), p.get("minDur"), p.get("maxDur")) for p in a.findall("phase")]
+    assert rows == [("GGrr", "5", "5", "50"), ("yyrr", "3", None, None), ("rrrr", "2", None, None),
+                    ("rrGG", "5", "5", "50"), ("rryy", "3", None, None), ("rrrr", "2", None, None)], \
+        "min green at least 5 s"
+    assert [p.get("state") for p in b.findall("phase")] == ["Gr"], "one green: nothing to switch to"
+    plain = ET.fromstring(actuated_program({"A": ["GGrr", "rrGG"]}, "mine", min_green=8, yellow_time=0, all_red=0))
+    assert [(p.get("state"), p.get("minDur")) for p in plain.iter("phase")] == [("GGrr", "8"), ("rrGG", "8")]

@@ -39,7 +39,7 @@ from ..scenario import Scenario, load_scenario, network_layout
 from . import session
 from .errors import SimulationError
 from .metrics import EpisodeTally, episode_metrics, read_end
-from .phases import PhaseMachine, green_phases, yellow_between
+from .phases import PhaseMachine, actuated_program, green_phases
 from .rewards import agent_rewards, shape
 from .session import SUMO_ERRORS as _SUMO_ERRORS, TRACI_ERRORS as _TRACI_ERRORS, Session, sumo_args, use_traci
 from .spaces import Box, Discrete
@@ -244,21 +244,10 @@ class NetworkEnv:
     def _actuated_file(self) -> Path:
         """SUMO's actuated controller over each controlled signal's own greens (in program order)."""
         path = self.workdir / "actuated.add.xml"
-        if not path.exists():
-            min_dur = max(self.cfg.min_green, 5)
-            logics = []
-            for tls, (greens, _) in network_layout(self.scenario).items():  # from the file: SUMO may not run yet
-                rows = []
-                for i, g in enumerate(greens):
-                    rows.append(f'    <phase duration="{min_dur}" minDur="{min_dur}" maxDur="50" state="{g}"/>')
-                    y = yellow_between(g, greens[(i + 1) % len(greens)])
-                    if y != g and self.cfg.yellow_time > 0:
-                        rows.append(f'    <phase duration="{self.cfg.yellow_time}" state="{y}"/>')
-                    if y != g and self.cfg.all_red > 0:
-                        rows.append(f'    <phase duration="{self.cfg.all_red}" state="{"r" * len(g)}"/>')
-                logics.append(f'  <tlLogic id="{tls}" programID="{_ACTUATED_ID}" type="actuated" offset="0">\n'
-                              + "\n".join(rows) + "\n  </tlLogic>")
-            path.write_text("<additional>\n" + "\n".join(logics) + "\n</additional>\n")
+        if not path.exists():  # the greens from the file: SUMO may not run yet
+            layout = {tls: greens for tls, (greens, _) in network_layout(self.scenario).items()}
+            path.write_text(actuated_program(layout, _ACTUATED_ID, self.cfg.min_green, self.cfg.yellow_time,
+                                             self.cfg.all_red))
         return path
 
     def close(self) -> None:

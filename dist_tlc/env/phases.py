@@ -8,7 +8,7 @@ from typing import Sequence
 
 from ..scenario.signals import GREEN, STOP, green_phases, yellow_between
 
-__all__ = ["GREEN", "STOP", "MAX_RED_BY", "green_phases", "yellow_between", "PhaseMachine"]
+__all__ = ["GREEN", "STOP", "MAX_RED_BY", "green_phases", "yellow_between", "PhaseMachine", "actuated_program"]
 
 MAX_RED_BY = ("phase", "lane")  # what max_red protects (env.max_red_by)
 
@@ -174,3 +174,24 @@ class PhaseMachine:
                 if shown >= 0:
                     for i in self._served_best[shown]:
                         clock[i] = 0
+
+
+def actuated_program(layout: dict[str, Sequence[str]], program_id: str, min_green: float, yellow_time: float,
+                     all_red: float) -> str:
+    """SUMO's actuated controller (an additional file) over each signal's own greens, in program
+    order: tls id -> its greens. A green lasts min_green (at least 5) to 50 s; a switch shows its
+    yellow for yellow_time and then all_red of red on every link (either left out when 0)."""
+    min_dur = max(min_green, 5)
+    logics = []
+    for tls, greens in layout.items():
+        rows = []
+        for i, g in enumerate(greens):
+            rows.append(f'    <phase duration="{min_dur}" minDur="{min_dur}" maxDur="50" state="{g}"/>')
+            y = yellow_between(g, greens[(i + 1) % len(greens)])
+            if y != g and yellow_time > 0:
+                rows.append(f'    <phase duration="{yellow_time}" state="{y}"/>')
+            if y != g and all_red > 0:
+                rows.append(f'    <phase duration="{all_red}" state="{"r" * len(g)}"/>')
+        logics.append(f'  <tlLogic id="{tls}" programID="{program_id}" type="actuated" offset="0">\n'
+                      + "\n".join(rows) + "\n  </tlLogic>")
+    return "<additional>\n" + "\n".join(logics) + "\n</additional>\n"
