@@ -14,7 +14,7 @@ import math
 import random
 import time
 import uuid
-from collections import Counter, deque
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, Sequence
@@ -23,6 +23,7 @@ import numpy as np
 import torch
 
 from .algos.core import Algo, LearnerCore
+from .books import SUMMARY, Books, Clock, Drops, Progress, mean_of
 from .config import Config, ConfigError
 from .events import evaluator_id, evaluator_index
 from .models import state_to_arrays
@@ -30,23 +31,7 @@ from .rundir import CheckpointError, RestoreError, RunDir, one_line
 from .transport import Message
 from .transport.messages import LearnerTransport, evaluator_channel
 
-
-# metrics.csv has the same columns from its first row on (a CSV cannot grow columns later)
-TRAIN_EPISODE_METRICS = ("train/mean_reward", "train/mean_waiting_time", "train/mean_queue", "train/mean_delay")
-EVAL_METRICS = ("eval/epoch", "eval/mean_waiting_time", "eval/mean_queue", "eval/mean_reward", "eval/mean_delay")
-# an episode's figures the learner averages (logs, metrics.csv, eval history); mean_delay is the
-# network-wide one (docs/design.md); episodes reported by older actors may lack it
-SUMMARY = ("mean_waiting_time", "mean_queue", "mean_reward", "mean_delay")
 HIGHER_IS_BETTER = ("mean_reward",)
-
-
-def _minutes(seconds: float) -> str:
-    return f"{seconds / 60.0:.0f} min" if seconds >= 90 else f"{seconds:.0f} s"
-
-
-def _mean_of(rows: list[dict], key: str) -> float | str:
-    values = [float(r[key]) for r in rows if key in r and r[key] != ""]
-    return float(np.mean(values)) if values else ""
 
 
 @dataclass
@@ -222,7 +207,7 @@ class Learner:
         self.eval_epoch = 0
         self.actor_episodes: dict[int, int] = {}
         self.eval_history: list[dict] = []
-        self.elapsed_before = 0.0  # wall-clock seconds of earlier segments of a resumed run
+        elapsed_before = 0.0  # wall-clock seconds of earlier segments of a resumed run
         self.contributions: Counter[int] = Counter()  # actor id -> messages applied, over the whole run
         # A fresh token per learner process, sent with the parameters and echoed by actors in their
         # messages: after a restart (--resume) the update counter goes back to the checkpoint, so a
@@ -231,46 +216,41 @@ class Learner:
         self.incarnation = uuid.uuid4().hex[:12]
         if resume is not None:
             try:
-                self._restore(resume)
+                elapsed_before = self._restore(resume)
             except Exception as e:  # noqa: BLE001 - whatever does not fit: --resume tries the previous checkpoint
                 raise RestoreError(one_line(e)) from e
         if cfg.train.writes_tensorboard:
             from .tensorboard import TensorBoardSink
             rundir.sinks.append(TensorBoardSink(rundir.path))
-        self.t0 = time.monotonic()
-        t = cfg.train
-        self._budget_start = max((self.elapsed_before / (60.0 * t.max_minutes)) if t.max_minutes else 0.0,
-                                 (self.steps / t.max_steps) if t.max_steps else 0.0)
+        self.clock = Clock(cfg.train, elapsed_before, self.steps)
         self.last_seen: dict[int, float] = {}
         self.last_work: dict[int, float] = {}  # actor id -> when its last gradients/transitions arrived
         self.failure: str | None = None  # set by fail(): the run ended because it could not make progress
-        self.dropped: Counter[str] = Counter()
         self._last_seq: dict[int, tuple[int, int]] = {}
         # ids the supervisor runs -> the incarnations of the processes it started under them, newest
         # last (process_started): liveness is credited to the newest only, and an incarnation it never
         # started is refused. Ids it does not run (remote actors, the debug loop) are not bound.
         self.processes: dict[int, list[int]] = {}
         self.max_message_steps = algo.decisions_per_message(cfg)  # what one message can spend of the budget
-        self._transport_drops: Counter[str] = Counter()  # the transport's drops already counted in self.dropped
         self.seq_gaps = int(resume["counters"].get("seq_gaps", 0)) if resume else 0  # see handle()
-        self.recent: deque[dict] = deque(maxlen=20)
         self._published_version = -1
         self._published_at = 0.0
         # evaluation requests: parameters as they were when each epoch ended, and who evaluates which
         n_evaluators = cfg.train.evaluators if evaluators is None else evaluators
         self.evals = EvalPool([evaluator_id(i) for i in range(n_evaluators)], self.EVAL_REPEAT_SECONDS)
         self.eval_skipped: Counter[str] = Counter()  # why -> epochs not evaluated (eval_skipped events)
-        self._last_eval_echo = -float("inf")
         self.best = self.rundir.read_best()  # {"epoch", "metric", "value", ...} of checkpoints/best.pt
-        self._last_log = time.monotonic()
-        self._log_mark = (self.steps, self.core.updates, time.monotonic())
+        # the run's books (CSV rows, log lines, events, the progress line) and what was dropped
+        self.books = Books(rundir, echo, cfg.train.log_every_seconds, core.metric_names, self.steps, core.updates)
+        self.drops = Drops(self.books)
+        self.dropped = self.drops.counts
         self._last_ckpt_updates = self.core.updates
         self.stop_requested = False
         self.stopped_by: str | None = None  # the signal that asked for the stop (request_stop), if one did
         every = cfg.train.eval_every_epochs
         if cfg.train.eval_every_episodes and every > 1:
-            self.rundir.log(f"evaluating epochs {every}, {2 * every}, ... (train.eval_every_epochs = {every}); "
-                            "the others are not requested (events.jsonl: eval_skipped, not_requested)", echo=echo)
+            self.books.log(f"evaluating epochs {every}, {2 * every}, ... (train.eval_every_epochs = {every}); "
+                           "the others are not requested (events.jsonl: eval_skipped, not_requested)")
 
     # ------------------------------------------------------------- parameters
     def publish(self, force: bool = False, stop: bool = False) -> None:
@@ -325,20 +305,20 @@ class Learner:
 
     def _eval_not_done(self, epoch: int, why: str, **fields: Any) -> None:
         self.eval_skipped[why] += 1
-        self.rundir.event("eval_skipped", epoch=epoch, why=why, **fields, time_s=round(self.elapsed, 2))
+        self.books.event("eval_skipped", epoch=epoch, why=why, **fields, time_s=round(self.elapsed, 2))
         if why != "not_requested":  # by design, every epoch but each k-th: the event is enough
             n = len(self.evals.ids)
-            self.rundir.log(f"epoch {epoch} is not evaluated: {'the' if n > 1 else 'the one'} evaluator"
-                            f"{'s were' if n > 1 else ' was'} {why.removeprefix('evaluators_')} when epoch "
-                            f"{fields.get('superseded_by')} ended (train.evaluators = {n})", echo=False)
+            self.books.log(f"epoch {epoch} is not evaluated: {'the' if n > 1 else 'the one'} evaluator"
+                           f"{'s were' if n > 1 else ' was'} {why.removeprefix('evaluators_')} when epoch "
+                           f"{fields.get('superseded_by')} ended (train.evaluators = {n})", echo=False)
 
     def evaluator_lost(self, eid: int, down: bool = False) -> None:
         """The supervisor's word that evaluator `eid`'s process is gone (restarted, or left `down`):
         the epoch it was evaluating goes to the next free evaluator."""
         epoch = self.evals.lost(eid, down)
         if epoch is not None:
-            self.rundir.log(f"epoch {epoch}, which evaluator {evaluator_index(eid)} had, goes to the next free "
-                            "evaluator", echo=False)
+            self.books.log(f"epoch {epoch}, which evaluator {evaluator_index(eid)} had, goes to the next free "
+                           "evaluator", echo=False)
 
     # ------------------------------------------------------------- messages
     def process_started(self, actor_id: int, incarnation: int) -> None:
@@ -368,8 +348,8 @@ class Learner:
         if evaluator_index(msg.actor_id) is not None:
             lost = self.evals.seen(msg.actor_id, incarnation)
             if lost is not None:
-                self.rundir.log(f"evaluator {evaluator_index(msg.actor_id)} is a new process: epoch {lost}, which the "
-                                "old one had, goes to the next free evaluator", echo=False)
+                self.books.log(f"evaluator {evaluator_index(msg.actor_id)} is a new process: epoch {lost}, which the "
+                               "old one had, goes to the next free evaluator", echo=False)
         if self._accept(msg) and (started is None or incarnation == started[-1]):
             # the supervisor's liveness: what the process it runs now sent, and what was taken
             self.last_seen[msg.actor_id] = time.monotonic()
@@ -411,36 +391,20 @@ class Learner:
         return True
 
     def _drop(self, reason: str, msg: Message) -> None:
-        self._count_drop(reason, 1, f"{msg.kind} from actor {msg.actor_id}")
-
-    def _count_drop(self, reason: str, n: int, what: str) -> None:
-        """n more drops for `reason`; a log line at the 1st, 10th, 100th, 1000th and every 10000th."""
-        before = self.dropped[reason]
-        self.dropped[reason] = after = before + n
-        if any(before < m <= after for m in (1, 10, 100, 1000)) or after // 10000 > before // 10000:
-            self.rundir.log(f"dropped {what}: {reason} (x{after} so far)", echo=self.echo)
+        self.drops.add(reason, 1, f"{msg.kind} from actor {msg.actor_id}")
 
     def _count_transport_drops(self) -> None:
         """What the transport refused (undecodable, over a cap, another run's: messages.decode) joins
         the learner's own drops by reason, so metrics.csv's train/dropped and the done event hold both."""
-        for reason, n in list(getattr(self.transport, "dropped", {}).items()):
-            new = n - self._transport_drops[reason]
-            self._transport_drops[reason] = n
-            if new > 0:
-                self._count_drop(reason, new, "messages the transport refused")
+        self.drops.add_transport(getattr(self.transport, "dropped", {}))
 
     def _on_episode(self, msg: Message) -> None:
         self.episodes += 1
-        ep = dict(msg.meta)
+        ep = msg.meta
         self.actor_episodes[msg.actor_id] = max(self.actor_episodes.get(msg.actor_id, 0),
                                                 ep.get("episode_index", 0) + 1)
-        self.recent.append(ep)
-        row = {"episodes": self.episodes, "steps": self.steps, "updates": self.core.updates,
-               "actor_id": msg.actor_id, "param_version": msg.param_version}
-        row.update({k: ep.get(k, "") for k in ("seed", "mean_queue", "mean_waiting_time", "mean_time_loss",
-                                               "vehicles_finished", "mean_reward", "teleports", "sim_error",
-                                               "mean_delay", "vehicles_pending")})
-        self.rundir.append_row("episodes", row)
+        self.books.episode({"episodes": self.episodes, "steps": self.steps, "updates": self.core.updates,
+                            "actor_id": msg.actor_id, "param_version": msg.param_version}, ep)
         every = self.cfg.train.eval_every_episodes
         if every and self.episodes // every > self.eval_epoch:
             self.eval_epoch = self.episodes // every
@@ -462,32 +426,21 @@ class Learner:
             extra["evaluator"] = index
         if self.cfg.train.eval_every_epochs > 1:
             extra["eval_every_epochs"] = self.cfg.train.eval_every_epochs
-        time_s = round(self.elapsed, 2)
-        for r in rows:  # time_s: the run's wall-clock when these parameters were published (learning speed)
-            time_s = r.pop("params_elapsed_s", round(self.elapsed, 2))
-            self.rundir.append_row("eval", {"time_s": time_s,
-                                            "eval_seconds": round(msg.meta.get("seconds", 0.0), 2), **r, **extra})
+        time_s = self.books.eval_rows(rows, msg.meta.get("seconds", 0.0), extra, self.elapsed)
         if rows:
             summary = {"epoch": msg.meta.get("epoch"), "param_version": msg.param_version,
-                       **{k: _mean_of(rows, k) for k in SUMMARY}}
+                       **{k: mean_of(rows, k) for k in SUMMARY}}
             bisect.insort(self.eval_history, summary, key=lambda h: int(h.get("epoch") or 0))
-            self.rundir.event("eval", **summary, episodes=len(rows), evaluator=index, time_s=time_s)
+            self.books.event("eval", **summary, episodes=len(rows), evaluator=index, time_s=time_s)
             new_best = self._keep_if_best(summary, len(rows), sent)
             delay = f", delay {summary['mean_delay']:.2f} s" if summary["mean_delay"] != "" else ""
             by = f", evaluator {index}" if len(self.evals.ids) > 1 else ""
-            self.rundir.log(f"eval epoch {summary['epoch']} (params v{msg.param_version}{by}): waiting "
-                            f"{summary['mean_waiting_time']:.2f} s, queue {summary['mean_queue']:.2f}{delay}, "
-                            f"reward {summary['mean_reward']:.3f}{' (best so far: checkpoints/best.pt)' if new_best else ''}",
-                            echo=self.echo and self._eval_echo_due())
-        return True
-
-    def _eval_echo_due(self) -> bool:
-        """At most one evaluation line per log interval on the terminal (log.txt has every one; the
-        progress line carries the last and the best)."""
-        now = time.monotonic()
-        if now - self._last_eval_echo < self.cfg.train.log_every_seconds:
-            return False
-        self._last_eval_echo = now
+            # at most one evaluation line per log interval on the terminal (log.txt has every one;
+            # the progress line carries the last and the best)
+            self.books.log_throttled(
+                f"eval epoch {summary['epoch']} (params v{msg.param_version}{by}): waiting "
+                f"{summary['mean_waiting_time']:.2f} s, queue {summary['mean_queue']:.2f}{delay}, "
+                f"reward {summary['mean_reward']:.3f}{' (best so far: checkpoints/best.pt)' if new_best else ''}")
         return True
 
     def _keep_if_best(self, summary: dict[str, Any], n_episodes: int, sent: Message) -> bool:
@@ -514,19 +467,16 @@ class Learner:
         self.rundir.save_best({"model": model, "config": self.cfg.to_toml(), "run_id": self.run_id, "best": self.best,
                                "counters": {"steps": self.best["steps"], "episodes": int(sent.meta.get("episodes", 0)),
                                             "updates": sent.param_version, "eval_epoch": self.best["epoch"]}})
-        self.rundir.event("best", **self.best)
+        self.books.event("best", **self.best)
         return True
 
     # ------------------------------------------------------------- loop
     @property
     def elapsed(self) -> float:
-        return self.elapsed_before + time.monotonic() - self.t0
+        return self.clock.elapsed
 
     def budget_reached(self) -> bool:
-        t = self.cfg.train
-        if t.max_steps and self.steps >= t.max_steps:
-            return True
-        return bool(t.max_minutes and self.elapsed >= 60.0 * t.max_minutes)
+        return self.clock.reached(self.steps)
 
     def step(self, timeout_ms: int = 50, max_messages: int = 64) -> bool:
         """Drain messages, update once if the core can, publish, log, checkpoint. False once done."""
@@ -551,22 +501,6 @@ class Learner:
         self._maybe_log()
         return not (self.stop_requested or self.budget_reached())
 
-    def _budget_text(self) -> str:
-        """' | 43% of 30 min, ~17 min left': the share of the budget that will run out first."""
-        t, shares = self.cfg.train, []
-        if t.max_minutes:
-            shares.append((self.elapsed / (60.0 * t.max_minutes), f"{t.max_minutes:g} min"))
-        if t.max_steps:
-            shares.append((self.steps / t.max_steps, f"{t.max_steps} steps"))
-        if not shares:
-            return ""
-        share, of = max(shares)
-        spent = self.elapsed - self.elapsed_before
-        started = min(self._budget_start, share)  # a resumed run: what was left when this segment began
-        eta = spent * (1.0 - share) / (share - started) if share > started + 1e-6 else None
-        left = "" if eta is None or share >= 1 else f", ~{_minutes(eta)} left"
-        return f" | {100.0 * min(share, 1.0):.0f}% of {of}{left}"
-
     def _eval_text(self) -> str:
         if not self.eval_history:
             return "no evaluation yet"
@@ -583,31 +517,12 @@ class Learner:
 
     def _maybe_log(self, force: bool = False) -> None:
         now = time.monotonic()
-        if not force and now - self._last_log < self.cfg.train.log_every_seconds:
+        if not (force or self.books.progress_due(now)):
             return
         self._count_transport_drops()  # also what arrived since the last step (finish() logs last)
-        steps0, upd0, t0 = self._log_mark
-        dt = max(now - t0, 1e-9)
-        row = {"time_s": round(self.elapsed, 2), "train/steps": self.steps, "train/episodes": self.episodes,
-               "train/updates": self.core.updates, "perf/steps_per_s": (self.steps - steps0) / dt,
-               "perf/updates_per_s": (self.core.updates - upd0) / dt,
-               "train/dropped": sum(self.dropped.values()), "train/dropped_stale": self.dropped.get("stale", 0)}
-        row.update({k: "" for k in (*TRAIN_EPISODE_METRICS, *self.core.metric_names, *EVAL_METRICS)})
-        if self.recent:
-            for k in SUMMARY:
-                row[f"train/{k}"] = _mean_of(list(self.recent), k)
-        row.update(self.core.metrics())
-        if self.eval_history:
-            last = self.eval_history[-1]
-            row["eval/epoch"] = last["epoch"]
-            for k in SUMMARY:
-                row[f"eval/{k}"] = last.get(k, "")
-        self.rundir.append_row("metrics", row)
-        self.rundir.log(f"steps {self.steps} ({row['perf/steps_per_s']:.1f}/s) | episodes {self.episodes} | "
-                        f"updates {self.core.updates} ({row['perf/updates_per_s']:.1f}/s){self._budget_text()} | "
-                        f"{self._eval_text()}", echo=self.echo)
-        self._last_log = now
-        self._log_mark = (self.steps, self.core.updates, now)
+        self.books.progress(now, Progress(
+            self.elapsed, self.steps, self.episodes, self.core.updates, self.dropped, self.core.metrics(),
+            self.eval_history[-1] if self.eval_history else None, self.clock.text(self.steps), self._eval_text()))
 
     # ------------------------------------------------------------- checkpoints
     def checkpoint(self, emergency: str = "") -> Path:
@@ -625,7 +540,7 @@ class Learner:
         if emergency:
             state["emergency"] = emergency
         path = self.rundir.save_checkpoint(state, self.core.updates)
-        self.rundir.event("checkpoint", updates=self.core.updates, steps=self.steps, file=path.name,
+        self.books.event("checkpoint", updates=self.core.updates, steps=self.steps, file=path.name,
                           time_s=round(self.elapsed, 2), **({"emergency": emergency} if emergency else {}))
         self._last_ckpt_updates = self.core.updates
         return path
@@ -634,7 +549,6 @@ class Learner:
         self.core.load_state_dict(state)
         c = state["counters"]
         self.steps, self.episodes, self.eval_epoch = int(c["steps"]), int(c["episodes"]), int(c["eval_epoch"])
-        self.elapsed_before = float(c.get("elapsed_s", 0.0))
         self.actor_episodes = {int(k): int(v) for k, v in c.get("actor_episodes", {}).items()}
         self.eval_history = list(state.get("eval_history", []))
         self.contributions = Counter({int(k): int(v) for k, v in c.get("contributions", {}).items()})
@@ -642,6 +556,7 @@ class Learner:
             torch.set_rng_state(state["torch_rng"])
         if "rng" in state:
             self._set_rng_states(state["rng"])
+        return float(c.get("elapsed_s", 0.0))  # the earlier segments' wall-clock
 
     def _rng_states(self) -> dict[str, str]:
         """Every random stream the learner draws from, as JSON text (a weights_only checkpoint holds
@@ -669,7 +584,7 @@ class Learner:
         try:
             yield
         except KeyboardInterrupt:
-            self.rundir.log("interrupted: writing a final checkpoint", echo=self.echo)
+            self.books.log("interrupted: writing a final checkpoint")
             self.finish(why="interrupted")
             raise
         except Exception as e:
@@ -687,8 +602,8 @@ class Learner:
     def fail(self, reason: str) -> None:
         """The run cannot make progress: say why (log, events); the launcher exits non-zero."""
         self.failure = reason
-        self.rundir.log(f"FAILED: {reason}", echo=self.echo)
-        self.rundir.event("failed", why=reason, time_s=round(self.elapsed, 2))
+        self.books.log(f"FAILED: {reason}")
+        self.books.event("failed", why=reason, time_s=round(self.elapsed, 2))
 
     def _crashed(self, e: BaseException) -> None:
         """An error ended the training loop. Write an emergency checkpoint if the state is
@@ -710,9 +625,9 @@ class Learner:
         self.failure = self.failure or f"the learner stopped on an error: {reason}"
         note = f"emergency checkpoint {saved}" if saved else f"no emergency checkpoint: {why_not}"
         with contextlib.suppress(Exception):
-            self.rundir.log(f"FAILED: {reason}; {note}", echo=self.echo)
+            self.books.log(f"FAILED: {reason}; {note}")
         with contextlib.suppress(Exception):
-            self.rundir.event("failed", why=self.failure, error=reason, emergency_checkpoint=saved,
+            self.books.event("failed", why=self.failure, error=reason, emergency_checkpoint=saved,
                               time_s=round(self.elapsed, 2))
         with contextlib.suppress(Exception):
             for _ in range(3):
@@ -725,7 +640,7 @@ class Learner:
                       "budget" if self.budget_reached() else "stopped")
         if self.stopped_by:
             word = "interrupted" if self.stopped_by == "SIGINT" else "terminated"
-            self.rundir.log(f"{word}: writing a final checkpoint ({self.stopped_by})", echo=self.echo)
+            self.books.log(f"{word}: writing a final checkpoint ({self.stopped_by})")
         self._maybe_log(force=True)
         try:
             self.checkpoint()
@@ -735,11 +650,11 @@ class Learner:
         for _ in range(3):  # PUB/SUB may drop one message; actors that miss all three time out on their own
             self.publish(stop=True)
             time.sleep(0.05)
-        self.rundir.event("done", why=why, **({"signal": self.stopped_by} if self.stopped_by else {}),
+        self.books.event("done", why=why, **({"signal": self.stopped_by} if self.stopped_by else {}),
                           steps=self.steps, episodes=self.episodes, updates=self.core.updates,
                           seconds=round(self.elapsed, 2), dropped=dict(self.dropped), seq_gaps=self.seq_gaps,
                           eval_unanswered=sorted(self.evals.requests), time_s=round(self.elapsed, 2))
-        self.rundir.log(f"done: {self.steps} steps, {self.episodes} episodes, {self.core.updates} updates in "
-                        f"{self.elapsed:.1f} s; dropped {dict(self.dropped) or 'none'}; "
-                        f"messages missing in sequence {self.seq_gaps}", echo=self.echo)
+        self.books.log(f"done: {self.steps} steps, {self.episodes} episodes, {self.core.updates} updates in "
+                       f"{self.elapsed:.1f} s; dropped {dict(self.dropped) or 'none'}; "
+                       f"messages missing in sequence {self.seq_gaps}")
         self.rundir.close_sinks()
