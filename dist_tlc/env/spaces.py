@@ -1,7 +1,9 @@
-"""Gymnasium spaces when gymnasium is installed; a minimal stand-in with the same fields otherwise.
+"""Gymnasium's `Box` and `Discrete`: the spaces the env and the observations declare.
 
-gymnasium is not a dependency: our actors need only shapes and dtypes. A user who drives the env
-from Stable-Baselines3 or CleanRL has gymnasium installed and gets the real spaces.
+gymnasium is a dependency (pyproject.toml), and `import dist_tlc` imports it (env/gym.py registers
+the Gymnasium ids), so Stable-Baselines3, CleanRL and PettingZoo users get the real spaces. The
+stand-in below (the same fields; the env itself needs only shapes and dtypes) is used only where
+gymnasium cannot be imported, and `import dist_tlc` fails there before it gets this far.
 """
 from __future__ import annotations
 
