@@ -40,6 +40,7 @@ from . import session
 from .errors import SimulationError
 from .metrics import EpisodeTally, episode_metrics, read_end
 from .phases import PhaseMachine, actuated_program, green_phases
+from .reads import count_vehicles, first_signal, progress
 from .rewards import agent_rewards, shape
 from .session import SUMO_ERRORS as _SUMO_ERRORS, TRACI_ERRORS as _TRACI_ERRORS, Session, sumo_args, use_traci
 from .spaces import Box, Discrete
@@ -60,10 +61,9 @@ _VEH_END = [tc.VAR_TIMELOSS, tc.VAR_DEPART_DELAY]
 #   subscriptions every simulated second; the waiting seconds added (wait_added, its reward) and the
 #   episode's mean queue and delay per vehicle;
 # - halting at the decision (_halting_at_decision): the vehicles of the decision's context read whose
-#   speed is below _HALTING_SPEED, per lane; info's queue, the queue reward, observations, demand
-#   (phase requests, baselines) and max_red by lane.
-_HALT = tc.LAST_STEP_VEHICLE_HALTING_NUMBER  # halting each second, per edge where it can be (see _units)
-_HALTING_SPEED = 0.1  # m/s: SUMO's halting threshold (SUMO_const_haltingSpeed), for halting at the decision
+#   speed is below reads.HALTING_SPEED, per lane (reads.count_vehicles); info's queue, the queue
+#   reward, observations, demand (phase requests, baselines) and max_red by lane.
+_HALT = tc.LAST_STEP_VEHICLE_HALTING_NUMBER  # halting each second, per edge where it can be (Topology.units)
 _ACTUATED_ID = "dist_tlc_actuated"
 _MAX_VEHICLE_M = 30.0  # vehicles whose front is this far outside a frame cannot reach into it
 # the session's state, read here by tests and older code: network_env.libsumo is the slot's handle
@@ -458,47 +458,23 @@ class NetworkEnv:
             self._veh_angle = np.array([v[tc.VAR_ANGLE] for v in vs], np.float64)
             self._veh_len = np.array([v[tc.VAR_LENGTH] for v in vs], np.float64)
             self._veh_wid = np.array([v[tc.VAR_WIDTH] for v in vs], np.float64)
-        if vs:
-            index = self._lane_index
-            lane = np.array([index.get(v[tc.VAR_LANE_ID], -1) for v in vs], np.int64)
-            known = lane >= 0
-            self._counts = np.bincount(lane[known], minlength=len(self.lanes)).astype(np.float64)
-            owner = np.where(known, self._lane_owner[np.maximum(lane, 0)], -1)
-            mine = owner >= 0
-            # halting at the decision: slower than SUMO's threshold at this read (not SUMO's count)
-            halted = np.array([v[tc.VAR_SPEED] < _HALTING_SPEED for v in vs], np.float64)
-            self._halting_at_decision = np.bincount(lane[known], weights=halted[known], minlength=len(self.lanes))
-            waiting = np.array([v[tc.VAR_ACCUMULATED_WAITING_TIME] for v in vs], np.float64)
-            # bincount adds in the vehicles' order (SUMO's), so a sum is the same float however many agents
-            self._delay = np.bincount(owner[mine], weights=waiting[mine], minlength=self.n_agents)
-            self._tally.seen.update(zip(owner[mine].tolist(), itertools.compress(self._veh_ids, mine)))  # delay/vehicle
-            if self._lane_rule:
-                self._track_progress(lane, mine)
-        else:
-            self._counts = np.zeros(len(self.lanes))
-            self._halting_at_decision = np.zeros(len(self.lanes))
-            self._delay = np.zeros(self.n_agents)
-            if self._lane_rule:
-                self._track_progress(np.zeros(0, np.int64), np.zeros(0, bool))
+        read = count_vehicles(vs, self._lane_index, self._lane_owner, self.n_agents)  # reads.py
+        self._counts, self._delay = read.counts, read.delay
+        self._halting_at_decision = read.halting  # halting at the decision
+        mine = read.mine
+        # which vehicles each agent saw (its metrics' delay per vehicle)
+        self._tally.seen.update(zip(read.owner[mine].tolist(), itertools.compress(self._veh_ids, mine)))
+        if self._lane_rule:
+            self._track_progress(read.lane, mine)
         if not vs or not self._picture:
             z = np.zeros(0, np.float64)
             self._veh_x = self._veh_y = self._veh_angle = self._veh_len = self._veh_wid = z
 
     def _track_progress(self, lane: np.ndarray, on_incoming: np.ndarray) -> None:
         """Which incoming lanes a vehicle has left across the stop line since the last read (max_red
-        by lane): one that was on the lane then and is now on another road, inside the junction
-        (an internal lane) or gone. A lane change to a lane of the same road is no progress."""
-        moved = np.zeros(len(self.lanes), bool)
-        if self._on_incoming:
-            now = dict(zip(self._veh_ids, lane.tolist()))
-            edge = self._lane_edge
-            for vid, was in self._on_incoming.items():
-                at = now.get(vid, -1)
-                if at < 0 or edge[at] != edge[was]:
-                    moved[was] = True
-        ids = self._veh_ids
-        self._on_incoming = {ids[i]: int(lane[i]) for i in np.flatnonzero(on_incoming)}
-        self._lane_moved = moved
+        by lane; reads.progress)."""
+        self._lane_moved, self._on_incoming = progress(self._on_incoming, self._veh_ids, lane, on_incoming,
+                                                       self._lane_edge)
 
     def _read_geometry_now(self) -> None:
         """Positions, headings and sizes of the vehicles of the last read, one call each (render() of
@@ -529,17 +505,14 @@ class NetworkEnv:
         return out
 
     def _first_signal(self, route: tuple[str, ...]) -> int:
-        """The first controlled signal on a route (-1: none). A <trip>/<flow from= to=> waiting to be
-        inserted may not be routed yet (its route is just its two ends): then SUMO's own router
-        gives the way it would take now."""
-        k = next((self._edge_owner[e] for e in route if e in self._edge_owner), -1)
-        if k < 0 and len(route) >= 2:
+        """The first controlled signal on a route (-1: none; reads.first_signal), SUMO's router asked
+        for the way of a vehicle not routed yet."""
+        def find_route(start: str, to: str) -> Any:
             try:
-                route = self._sumo.simulation.findRoute(route[0], route[-1]).edges
+                return self._sumo.simulation.findRoute(start, to).edges
             except _TRACI_ERRORS:
-                return -1
-            k = next((self._edge_owner[e] for e in route if e in self._edge_owner), -1)
-        return k
+                return None
+        return first_signal(route, self._edge_owner, find_route)
 
     def _demand(self) -> np.ndarray:
         """(K, A) bool: which greens of each agent have a halting vehicle on one of their lanes now."""
