@@ -73,6 +73,25 @@ def stop_bars_for_lanes(lane_ends: dict[str, tuple[np.ndarray, np.ndarray, float
     return bars
 
 
+def junction_geometry(center: tuple[float, float], incoming: list[str], link_lanes: list[str],
+                      lane_shapes: dict[str, np.ndarray], lane_widths: dict[str, float],
+                      junction_polygons: list[np.ndarray], fov_m: float) -> RoadGeometry:
+    """What one signal's camera draws: every lane with a point within 1.5 x fov_m of `center` (the
+    frame's square and a margin), its junctions' polygons (the first is the main one), and a stop
+    bar per link index across the end of the link's incoming lane (`link_lanes`, '' where unused)."""
+    fov = fov_m * 1.5
+    c = np.array(center)
+    lanes = [(shape, lane_widths[lane]) for lane, shape in lane_shapes.items()
+             if np.any(np.abs(shape - c).max(axis=1) <= fov)]
+    ends = {}
+    for lane in incoming:
+        shape = lane_shapes[lane]
+        d = shape[-1] - shape[-2]
+        ends[lane] = (shape[-1], d / (np.linalg.norm(d) or 1.0), lane_widths[lane])
+    return RoadGeometry(center, lanes, junction_polygons[0], stop_bars_for_lanes(ends, link_lanes),
+                        junction_polygons[1:])
+
+
 class Camera:
     """Renders snapshots of one junction to size x size uint8 frames covering +-fov_m metres."""
 

@@ -125,3 +125,19 @@ def test_stop_bars_split_a_lane_with_several_links_side_by_side():
     assert centres_x[0] > centres_x[1] > centres_x[2], "right turn on the right (east), left turn on the left"
     for b in bars:
         assert b[:, 1].max() == pytest.approx(-10.0) and b[:, 1].min() == pytest.approx(-14.0)
+
+
+def test_a_signals_geometry_has_the_lanes_in_view_its_junctions_and_a_bar_per_link():
+    from dist_tlc.camera import junction_geometry
+    shapes = {"in_0": np.array([[-100.0, -1.6], [-10.0, -1.6]]), "out_0": np.array([[10.0, -1.6], [100.0, -1.6]]),
+              "far_0": np.array([[400.0, 0.0], [500.0, 0.0]])}
+    widths = {"in_0": 3.2, "out_0": 3.2, "far_0": 3.2}
+    main, other = np.array([[-10.0, -10], [10, -10], [10, 10], [-10, 10]]), np.array([[30.0, 0], [31, 0], [31, 1]])
+    g = junction_geometry((0.0, 0.0), ["in_0"], ["in_0", "", "in_0"], shapes, widths, [main, other], fov_m=100.0)
+    assert [w for _, w in g.lanes] == [3.2, 3.2] and all(s is not shapes["far_0"] for s, _ in g.lanes), \
+        "a lane 400 m away is out of view (1.5 x fov)"
+    assert g.junction_shape is main and len(g.more_junctions) == 1 and g.more_junctions[0] is other
+    assert [len(b) for b in g.stop_bars] == [4, 0, 4], "no bar for an unused link index"
+    # the two links of in_0 share its stop line side by side, at its end (x = -10), behind it by 4 m
+    assert {round(x, 6) for b in g.stop_bars if len(b) for x in b[:, 0]} == {-10.0, -14.0}
+    assert g.stop_bars[0][:, 1].max() <= g.stop_bars[2][:, 1].min() + 1e-9

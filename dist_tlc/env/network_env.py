@@ -1,11 +1,19 @@
 """NetworkEnv: the controlled signals of one SUMO network as agents of one SUMO simulation.
 
-It talks to SUMO through its session (session.py: the backend, SUMO's arguments, start / load /
-close). The first env of a process runs on libsumo (one simulation per process); an env made while
-it is open runs its own `sumo` over TraCI, slower, with the same episodes (docs/design.md). All agents decide
-together every `delta_t` simulated seconds; each has its own phase machine (yellow on a switch,
-min green, optional max green and max red), observation, reward and action mask over a common
-padded action count. Signals the scenario does not control keep their own programs.
+The first env of a process runs on libsumo (one simulation per process); an env made while it is
+open runs its own `sumo` over TraCI, slower, with the same episodes (docs/design.md). All agents
+decide together every `delta_t` simulated seconds; each has its own phase machine (yellow on a
+switch, min green, optional max green and max red), observation, reward and action mask over a
+common padded action count. Signals the scenario does not control keep their own programs.
+
+This module is the step loop and what it reads from SUMO; each of its parts can be read and
+tested alone:
+- session.py: the SUMO session (which backend, SUMO's arguments, start / load / close);
+- topology.py: the signals and the matrices over their lanes, from the network read once;
+- reads.py: what a decision's vehicle read counts (per lane, per agent; max_red by lane's progress);
+- phases.py: each signal's phase machine, and the actuated program's XML;
+- rewards.py: each agent's reward of its measures and the shaping (pending, scale, neighbours);
+- metrics.py: the episode's tally and its metrics, from SUMO's end-of-episode statistics.
 
 Reads are batched, so the cost per decision does not grow as Python loops over agents x vehicles:
 - per simulated second: one `lane.getAllSubscriptionResults()` for every lane any agent needs
@@ -32,7 +40,7 @@ import numpy as np
 
 from libsumo import constants as tc
 
-from ..camera import Camera, RoadGeometry, stop_bars_for_lanes, vehicle_corners
+from ..camera import Camera, junction_geometry, vehicle_corners
 from ..config import Config, EnvConfig
 from ..observations import Observation, SignalView, make_observation, observation_class
 from ..scenario import Scenario, load_scenario, network_layout
@@ -227,18 +235,9 @@ class NetworkEnv:
 
     def _camera(self, sig: Signal) -> Camera:
         """The signal's camera: lanes within its view, the junction polygons, a stop bar per link."""
-        shapes, widths = self._lane_shapes, self._lane_widths
-        fov = self.cfg.fov_m * 1.5
-        center = np.array(sig.center)
-        lanes = [(shape, widths[lane]) for lane, shape in shapes.items()
-                 if np.any(np.abs(shape - center).max(axis=1) <= fov)]
-        ends = {}
-        for lane in sig.incoming:
-            shape = shapes[lane]
-            d = shape[-1] - shape[-2]
-            ends[lane] = (shape[-1], d / (np.linalg.norm(d) or 1.0), widths[lane])
         polys = [np.array(self._sumo.junction.getShape(j), np.float64).reshape(-1, 2) for j in sig.junctions]
-        geometry = RoadGeometry(sig.center, lanes, polys[0], stop_bars_for_lanes(ends, sig.link_in), polys[1:])
+        geometry = junction_geometry(sig.center, sig.incoming, sig.link_in, self._lane_shapes, self._lane_widths,
+                                     polys, self.cfg.fov_m)
         return Camera(geometry, self.cfg.fov_m, self.cfg.frame_size)
 
     def _actuated_file(self) -> Path:
