@@ -60,3 +60,18 @@ def test_greens_serve_their_lanes_and_signals_one_road_apart_are_neighbours():
     alone = signals()[:1]
     link_neighbours(alone)
     assert alone[0].neighbours == []
+
+
+def test_the_demand_and_pressures_of_each_green_padded_to_the_action_count():
+    sigs = signals()
+    for s in sigs:
+        s.green_in = green_lanes(s.greens, s.incoming, s.moves)
+    t = Topology(sigs, EDGE_LANES)
+    halting = np.zeros(len(t.lanes))
+    halting[t.index["sA_0"]] = 2  # waiting for A's south green
+    assert t.demand(halting, 3).tolist() == [[False, True, False], [False, False, False]]
+    halting[t.index["AB_0"]] = 1
+    assert t.demand(halting, 3).tolist() == [[False, True, False], [True, False, False]]
+    counts = np.array([2.0, 0, 1, 0, 0, 3, 4])
+    p = t.pressures(counts, 3)
+    assert p[0].tolist() == [4.0, -2.0, -np.inf] and p[1].tolist() == [2.0 - 1, -1.0, -np.inf]

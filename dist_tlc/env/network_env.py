@@ -202,11 +202,11 @@ class NetworkEnv:
             self.action_mask[k, : s.n_greens] = True
         link_neighbours(self.signals)
         # one table of every lane an agent reads; per-agent sums are matrix products over it (topology.py)
-        topo = Topology(self.signals, self._edge_lanes)
+        topo = self._topology = Topology(self.signals, self._edge_lanes)
         self.lanes, self._lane_index = topo.lanes, topo.index
         self._in_matrix, self._out_matrix = topo.in_matrix, topo.out_matrix
         self._lane_owner = topo.lane_owner  # incoming lane -> its agent (delay is measured there)
-        self._in_idx, self._lane_edge, self._pressure = topo.in_idx, topo.lane_edge, topo.pressure
+        self._in_idx, self._lane_edge = topo.in_idx, topo.lane_edge
         # what is read every second (halting each second), per unit: an incoming edge or lane
         self._edge_owner = topo.edge_owner  # an incoming road's signal
         self._unit_edges, self._unit_lanes, self._unit_matrix = topo.unit_edges, topo.unit_lanes, topo.unit_matrix
@@ -515,17 +515,11 @@ class NetworkEnv:
 
     def _demand(self) -> np.ndarray:
         """(K, A) bool: which greens of each agent have a halting vehicle on one of their lanes now."""
-        out = np.zeros((self.n_agents, self.n_actions), bool)
-        for k, s in enumerate(self.signals):
-            out[k, : s.n_greens] = s.green_in @ self._halting_at_decision[self._in_idx[k]] > 0  # at the decision
-        return out
+        return self._topology.demand(self._halting_at_decision, self.n_actions)  # halting at the decision
 
     def action_pressures(self) -> np.ndarray:
         """(K, A): per agent and green, the movement-based pressure (vehicles in - out); -inf where masked."""
-        out = np.full((self.n_agents, self.n_actions), -np.inf)
-        for k, w in enumerate(self._pressure):
-            out[k, : w.shape[0]] = w @ self._counts
-        return out
+        return self._topology.pressures(self._counts, self.n_actions)
 
     def _read_shown_states(self) -> None:
         """Under SUMO's own programs, read once per decision which state each signal shows."""

@@ -85,7 +85,7 @@ class Topology:
     -> the first agent it enters, where its delay is measured; -1 elsewhere), in_idx (each agent's
     incoming lanes as rows of the table, in its `incoming` order), lane_edge (each lane's edge as a
     number), edge_owner (an incoming road -> its signal), the pressure weights per agent, and the
-    units read every second (`units`)."""
+    units read every second (`units`); the demand and the pressures of the greens from them."""
 
     def __init__(self, signals: Sequence[Signal], edge_lanes: dict[str, list[str]]):
         """edge_lanes: every normal edge of the network -> its lanes."""
@@ -106,6 +106,24 @@ class Topology:
         edge_ids: dict[str, int] = {}
         self.lane_edge = np.array([edge_ids.setdefault(edge_of(l), len(edge_ids)) for l in self.lanes], np.int64)
         self.pressure = [pressure_matrix(s, index) for s in signals]
+        self.green_in = [s.green_in for s in signals]
+
+    # what baselines read (and the phase requests: demand), per agent and green, padded to n_actions
+    def demand(self, halting: np.ndarray, n_actions: int) -> np.ndarray:
+        """(K, A) bool: which greens of each agent have a halting vehicle on one of their lanes
+        (`halting` per lane of the table)."""
+        out = np.zeros((len(self.in_idx), n_actions), bool)
+        for k, g in enumerate(self.green_in):
+            out[k, : g.shape[0]] = g @ halting[self.in_idx[k]] > 0
+        return out
+
+    def pressures(self, counts: np.ndarray, n_actions: int) -> np.ndarray:
+        """(K, A): per agent and green, the movement-based pressure (vehicles in - out, `counts` per
+        lane of the table); -inf where masked."""
+        out = np.full((len(self.pressure), n_actions), -np.inf)
+        for k, w in enumerate(self.pressure):
+            out[k, : w.shape[0]] = w @ counts
+        return out
 
     def units(self, n_agents: int, edge_lanes: dict[str, list[str]]) -> None:
         """What is read every second: the halting vehicles of each agent's incoming lanes, one value
