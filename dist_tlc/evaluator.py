@@ -5,7 +5,7 @@ runs, so training-time rows carry the same columns. Runs as its own process (one
 `train.evaluators`, each with its own id, broadcast channel and simulation), or shares the
 actor's env in the debug mode.
 
-Which evaluator runs which epoch is the learner's decision (learner.EvalPool): it sends a request
+Which evaluator runs which epoch is the learner's decision (eval_schedule.EvalPool): it sends a request
 only to a free evaluator, on that evaluator's own channel, and repeats it until the answer
 arrives. So an evaluator evaluates whatever epoch it is sent, older or newer than its last one,
 and only ignores the repeats of an epoch it has already answered."""

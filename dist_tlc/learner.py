@@ -7,178 +7,29 @@ and what to drop across a learner restart.
 """
 from __future__ import annotations
 
-import bisect
 import contextlib
 import json
-import math
 import random
 import time
 import uuid
 from collections import Counter
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator, Sequence
+from typing import Any, Iterator
 
 import numpy as np
 import torch
 
 from .algos.core import Algo, LearnerCore
-from .books import SUMMARY, Books, Clock, Drops, Progress, mean_of
+from .books import Books, Clock, Drops, Progress
 from .config import Config, ConfigError
-from .events import evaluator_id, evaluator_index
+from .eval_schedule import EvalPool, EvalSchedule
+from .events import evaluator_index
 from .models import state_to_arrays
 from .rundir import CheckpointError, RestoreError, RunDir, one_line
 from .transport import Message
-from .transport.messages import LearnerTransport, evaluator_channel
+from .transport.messages import LearnerTransport
 
-HIGHER_IS_BETTER = ("mean_reward",)
-
-
-@dataclass
-class _Assignment:
-    epoch: int
-    sent_at: float  # when the request last went out (it is repeated every repeat_seconds until answered)
-    incarnation: int | None  # of the evaluator process it went to; None until that evaluator is heard from
-
-
-class EvalPool:
-    """Which evaluator evaluates which epoch: the learner's books of its evaluation requests.
-
-    Pure bookkeeping (no transport, no clock of its own: callers pass `now`), so it is tested
-    without processes. Every evaluator has its own broadcast channel; a request goes to one free
-    evaluator only, so no two evaluate the same epoch. An evaluator is busy from the moment it is
-    sent a request until its answer for that epoch arrives, and the request is repeated to it every
-    `repeat_seconds` meanwhile (PUB/SUB may drop a message; a restarted evaluator has missed it).
-
-    When every evaluator is busy, the newest unassigned epoch waits (`fresh`); a newer epoch
-    replaces it, and the replaced one is skipped: newest wins, as with the one evaluator of old.
-    When an evaluator is lost (its process died, was restarted, or answers under a new process
-    incarnation), its unanswered epoch goes back to `requeued`, and the next free evaluator gets
-    it before any fresh epoch: a lost request is re-assigned, never skipped. Answers may arrive in
-    any order; `result` hands back the request of the first answer for an epoch (the parameters
-    that were evaluated, for best.pt) and None for any later one.
-    """
-
-    def __init__(self, evaluator_ids: Sequence[int], repeat_seconds: float):
-        if not evaluator_ids or any(evaluator_index(e) is None for e in evaluator_ids):
-            raise ValueError(f"evaluator ids must be <= -1 (events.evaluator_id), got {list(evaluator_ids)}")
-        self.ids = list(evaluator_ids)
-        self.repeat_seconds = repeat_seconds
-        self.requests: dict[int, Message] = {}  # epoch -> its request, while in flight (for best.pt)
-        self.assigned: dict[int, _Assignment] = {}  # evaluator id -> what it is evaluating
-        self.fresh: int | None = None  # the newest epoch no evaluator has been given yet
-        self.requeued: list[int] = []  # epochs whose evaluator was lost, oldest first
-        self.incarnation: dict[int, int] = {}  # evaluator id -> the process incarnation its messages carry
-        self.retired: dict[int, set[int]] = {}  # evaluator id -> incarnations of its processes that are gone
-        self.down: set[int] = set()  # evaluators left down: nothing is assigned to them any more
-        self.evaluated: Counter[int] = Counter()  # evaluator id -> epochs it answered first
-        self._turns = 0  # assignments so far; self._last_turn[eid]: when eid last got one
-        self._last_turn: dict[int, int] = {}
-
-    def submit(self, epoch: int, request: Message) -> int | None:
-        """A new epoch to evaluate; returns the epoch it supersedes (skipped: never assigned), if any."""
-        if epoch in self.requests:
-            raise ValueError(f"epoch {epoch} was submitted twice")
-        skipped, self.fresh = self.fresh, epoch
-        if skipped is not None:
-            del self.requests[skipped]
-        self.requests[epoch] = request
-        return skipped
-
-    def free(self) -> list[int]:
-        """Evaluators with nothing to do, in the order they get work: those already heard from
-        first (a process still starting may not listen yet), then the one idle longest, so the work
-        spreads over all of them (and a broken one shows up early), then by index."""
-        idle = [e for e in self.ids if e not in self.assigned and e not in self.down]
-        return sorted(idle, key=lambda e: (e not in self.incarnation, self._last_turn.get(e, -1), evaluator_index(e)))
-
-    def due(self, now: float) -> list[tuple[int, Message]]:
-        """(evaluator id, request) to send now: waiting epochs handed to free evaluators (re-queued
-        ones first), and requests unanswered for repeat_seconds sent again to the same evaluator."""
-        out = []
-        for eid, a in self.assigned.items():
-            if now - a.sent_at >= self.repeat_seconds:
-                a.sent_at = now
-                out.append((eid, self.requests[a.epoch]))
-        for eid in self.free():
-            if self.requeued:
-                epoch = self.requeued.pop(0)
-            elif self.fresh is not None:
-                epoch, self.fresh = self.fresh, None
-            else:
-                break
-            self.assigned[eid] = _Assignment(epoch, now, self.incarnation.get(eid))
-            self._turns += 1
-            self._last_turn[eid] = self._turns
-            out.append((eid, self.requests[epoch]))
-        return out
-
-    def seen(self, eid: int, incarnation: int) -> int | None:
-        """A message from evaluator `eid` under process `incarnation`. If it comes from a new
-        process while the old one held a request, that request is lost: returns its epoch
-        (re-queued). Messages of a retired incarnation (a process already known to be gone) change nothing."""
-        if eid not in self.ids or incarnation in self.retired.get(eid, ()):
-            return None
-        previous = self.incarnation.get(eid)
-        self.incarnation[eid] = incarnation
-        a = self.assigned.get(eid)
-        if a is None:
-            return None
-        if a.incarnation is None:  # assigned before we knew it: it went to this process...
-            a.incarnation = incarnation
-            # ...which may not have been listening yet (a process speaks once its socket is up and
-            # its simulation built): send it again now rather than repeat_seconds later
-            a.sent_at = -math.inf
-            return None
-        if a.incarnation != incarnation:
-            self.retired.setdefault(eid, set()).add(a.incarnation)
-            if previous is not None:
-                self.retired[eid].add(previous)
-            return self._requeue(eid)
-        return None
-
-    def lost(self, eid: int, down: bool = False) -> int | None:
-        """Evaluator `eid`'s process is gone (the supervisor restarts it, or leaves it `down`):
-        returns the epoch it held, re-queued for the next free evaluator."""
-        if eid not in self.ids:
-            return None
-        if eid in self.incarnation:
-            self.retired.setdefault(eid, set()).add(self.incarnation.pop(eid))
-        if down:
-            self.down.add(eid)
-        return self._requeue(eid) if eid in self.assigned else None
-
-    def _requeue(self, eid: int) -> int | None:
-        epoch = self.assigned.pop(eid).epoch
-        if epoch in self.requests:  # not answered meanwhile by another evaluator
-            bisect.insort(self.requeued, epoch)
-            return epoch
-        return None
-
-    def result(self, eid: int, epoch: int) -> Message | None:
-        """Evaluator `eid` answered `epoch`: it is free again (if that was its request). Returns the
-        request (the parameters it evaluated) for the first answer, None for a repeat or an epoch
-        never requested (its rows must not be recorded twice), or from something not an evaluator."""
-        if eid not in self.ids:
-            return None
-        a = self.assigned.get(eid)
-        if a is not None and a.epoch == epoch:
-            del self.assigned[eid]
-        request = self.requests.pop(epoch, None)
-        if request is None:
-            return None
-        self.evaluated[eid] += 1
-        if epoch in self.requeued:
-            self.requeued.remove(epoch)
-        if self.fresh == epoch:
-            self.fresh = None
-        for other, held in list(self.assigned.items()):  # re-assigned after a loss, answered by the first after all
-            if held.epoch == epoch:
-                del self.assigned[other]
-        return request
-
-    def channel(self, eid: int) -> str:
-        return evaluator_channel(evaluator_index(eid))  # type: ignore[arg-type]  # ids are checked in __init__
+__all__ = ["EvalPool", "Learner", "resolve_device"]  # EvalPool: its home is eval_schedule.py
 
 
 def resolve_device(name: str) -> torch.device:
@@ -206,8 +57,7 @@ class Learner:
         self.episodes = 0
         self.eval_epoch = 0
         self.actor_episodes: dict[int, int] = {}
-        self.eval_history: list[dict] = []
-        elapsed_before = 0.0  # wall-clock seconds of earlier segments of a resumed run
+        elapsed_before, restored_history = 0.0, []  # wall-clock seconds of earlier segments of a resumed run
         self.contributions: Counter[int] = Counter()  # actor id -> messages applied, over the whole run
         # A fresh token per learner process, sent with the parameters and echoed by actors in their
         # messages: after a restart (--resume) the update counter goes back to the checkpoint, so a
@@ -216,7 +66,7 @@ class Learner:
         self.incarnation = uuid.uuid4().hex[:12]
         if resume is not None:
             try:
-                elapsed_before = self._restore(resume)
+                elapsed_before, restored_history = self._restore(resume)
             except Exception as e:  # noqa: BLE001 - whatever does not fit: --resume tries the previous checkpoint
                 raise RestoreError(one_line(e)) from e
         if cfg.train.writes_tensorboard:
@@ -235,22 +85,36 @@ class Learner:
         self.seq_gaps = int(resume["counters"].get("seq_gaps", 0)) if resume else 0  # see handle()
         self._published_version = -1
         self._published_at = 0.0
-        # evaluation requests: parameters as they were when each epoch ended, and who evaluates which
-        n_evaluators = cfg.train.evaluators if evaluators is None else evaluators
-        self.evals = EvalPool([evaluator_id(i) for i in range(n_evaluators)], self.EVAL_REPEAT_SECONDS)
-        self.eval_skipped: Counter[str] = Counter()  # why -> epochs not evaluated (eval_skipped events)
-        self.best = self.rundir.read_best()  # {"epoch", "metric", "value", ...} of checkpoints/best.pt
         # the run's books (CSV rows, log lines, events, the progress line) and what was dropped
         self.books = Books(rundir, echo, cfg.train.log_every_seconds, core.metric_names, self.steps, core.updates)
         self.drops = Drops(self.books)
         self.dropped = self.drops.counts
+        # evaluation requests (parameters as they were when each epoch ended, and who evaluates
+        # which), their answers, the history and checkpoints/best.pt
+        self.evaluation = EvalSchedule(
+            cfg, self.books, rundir, run_id, self.clock, cfg.train.evaluators if evaluators is None else evaluators,
+            self.EVAL_REPEAT_SECONDS, lambda msg, channel: self.transport.publish(msg, channel=channel),
+            history=restored_history)
         self._last_ckpt_updates = self.core.updates
         self.stop_requested = False
         self.stopped_by: str | None = None  # the signal that asked for the stop (request_stop), if one did
-        every = cfg.train.eval_every_epochs
-        if cfg.train.eval_every_episodes and every > 1:
-            self.books.log(f"evaluating epochs {every}, {2 * every}, ... (train.eval_every_epochs = {every}); "
-                           "the others are not requested (events.jsonl: eval_skipped, not_requested)")
+
+    # the evaluation's books, as tests and tools read them
+    @property
+    def evals(self) -> EvalPool:
+        return self.evaluation.pool
+
+    @property
+    def eval_history(self) -> list[dict]:
+        return self.evaluation.history
+
+    @property
+    def best(self) -> dict[str, Any]:
+        return self.evaluation.best
+
+    @property
+    def eval_skipped(self) -> Counter[str]:
+        return self.evaluation.skipped
 
     # ------------------------------------------------------------- parameters
     def publish(self, force: bool = False, stop: bool = False) -> None:
@@ -261,8 +125,8 @@ class Learner:
         msg = self._params_message(stop)
         self.transport.publish(self._on_the_wire(msg), channel="actors")
         if stop:  # each evaluator listens on its own channel
-            for eid in self.evals.ids:
-                self.transport.publish(msg, channel=self.evals.channel(eid))
+            for channel in self.evaluation.channels():
+                self.transport.publish(msg, channel=channel)
         self._published_version, self._published_at = self.core.updates, now
 
     def _on_the_wire(self, msg: Message) -> Message:
@@ -285,40 +149,18 @@ class Learner:
         return Message("params", self.run_id, 0, self.core.updates, meta=meta, arrays=state_to_arrays(self.core.model))
 
     def request_eval(self, new_epoch: bool = False, now: float | None = None) -> None:
-        """At the end of an epoch (new_epoch) that train.eval_every_epochs asks for, take a snapshot
-        of the parameters as they are now; then send what EvalPool says is due: a waiting request
-        to a free evaluator, on that evaluator's channel, and a request unanswered for
-        EVAL_REPEAT_SECONDS again to the evaluator it went to. Epochs not asked for, and epochs
-        superseded while every evaluator was busy, are recorded (eval_skipped) with why."""
+        """At the end of an epoch (new_epoch), hand EvalSchedule a snapshot of the parameters as
+        they are now (taken only if train.eval_every_epochs asks for the epoch); then send what is
+        due (EvalSchedule.send_due)."""
         now = time.monotonic() if now is None else now
         if new_epoch:
-            if self.eval_epoch % self.cfg.train.eval_every_epochs:
-                self._eval_not_done(self.eval_epoch, "not_requested")
-            else:
-                superseded = self.evals.submit(self.eval_epoch, self._params_message(stop=False))
-                if superseded is not None:
-                    down = len(self.evals.down) == len(self.evals.ids)
-                    self._eval_not_done(superseded, "evaluators_down" if down else "evaluators_busy",
-                                        superseded_by=self.eval_epoch)
-        for eid, request in self.evals.due(now):
-            self.transport.publish(request, channel=self.evals.channel(eid))
-
-    def _eval_not_done(self, epoch: int, why: str, **fields: Any) -> None:
-        self.eval_skipped[why] += 1
-        self.books.event("eval_skipped", epoch=epoch, why=why, **fields, time_s=round(self.elapsed, 2))
-        if why != "not_requested":  # by design, every epoch but each k-th: the event is enough
-            n = len(self.evals.ids)
-            self.books.log(f"epoch {epoch} is not evaluated: {'the' if n > 1 else 'the one'} evaluator"
-                           f"{'s were' if n > 1 else ' was'} {why.removeprefix('evaluators_')} when epoch "
-                           f"{fields.get('superseded_by')} ended (train.evaluators = {n})", echo=False)
+            self.evaluation.epoch_ended(self.eval_epoch, lambda: self._params_message(stop=False))
+        self.evaluation.send_due(now)
 
     def evaluator_lost(self, eid: int, down: bool = False) -> None:
         """The supervisor's word that evaluator `eid`'s process is gone (restarted, or left `down`):
         the epoch it was evaluating goes to the next free evaluator."""
-        epoch = self.evals.lost(eid, down)
-        if epoch is not None:
-            self.books.log(f"epoch {epoch}, which evaluator {evaluator_index(eid)} had, goes to the next free "
-                           "evaluator", echo=False)
+        self.evaluation.lost(eid, down)
 
     # ------------------------------------------------------------- messages
     def process_started(self, actor_id: int, incarnation: int) -> None:
@@ -346,10 +188,7 @@ class Learner:
             self.seq_gaps += number - prev[1] - 1
         self._last_seq[msg.actor_id] = (incarnation, number)
         if evaluator_index(msg.actor_id) is not None:
-            lost = self.evals.seen(msg.actor_id, incarnation)
-            if lost is not None:
-                self.books.log(f"evaluator {evaluator_index(msg.actor_id)} is a new process: epoch {lost}, which the "
-                               "old one had, goes to the next free evaluator", echo=False)
+            self.evaluation.seen(msg.actor_id, incarnation)
         if self._accept(msg) and (started is None or incarnation == started[-1]):
             # the supervisor's liveness: what the process it runs now sent, and what was taken
             self.last_seen[msg.actor_id] = time.monotonic()
@@ -364,7 +203,10 @@ class Learner:
             self._on_episode(msg)
             return True
         if msg.kind == "eval":
-            return self._on_eval(msg)
+            reason = self.evaluation.answer(msg)
+            if reason is not None:
+                self._drop(reason, msg)
+            return reason is None
         if msg.kind == "heartbeat":
             return True
         self._drop("unexpected_kind", msg)
@@ -410,66 +252,6 @@ class Learner:
             self.eval_epoch = self.episodes // every
             self.request_eval(new_epoch=True)
 
-    def _on_eval(self, msg: Message) -> bool:
-        """An evaluator's rows for one epoch. Results may come in any order (several evaluators, a
-        re-assigned request): the history stays sorted by epoch, best.pt is decided by value, then by
-        the earlier epoch, and a second answer for one epoch is dropped, never recorded twice."""
-        epoch = msg.meta.get("epoch", 0)
-        sent = self.evals.result(msg.actor_id, epoch)
-        if sent is None:
-            self._drop("eval_not_in_flight", msg)
-            return False
-        rows = msg.meta.get("rows", [])
-        index = evaluator_index(msg.actor_id)
-        extra: dict[str, Any] = {}  # columns that exist only when they say something (k = 1, N = 1: as before)
-        if len(self.evals.ids) > 1:
-            extra["evaluator"] = index
-        if self.cfg.train.eval_every_epochs > 1:
-            extra["eval_every_epochs"] = self.cfg.train.eval_every_epochs
-        time_s = self.books.eval_rows(rows, msg.meta.get("seconds", 0.0), extra, self.elapsed)
-        if rows:
-            summary = {"epoch": msg.meta.get("epoch"), "param_version": msg.param_version,
-                       **{k: mean_of(rows, k) for k in SUMMARY}}
-            bisect.insort(self.eval_history, summary, key=lambda h: int(h.get("epoch") or 0))
-            self.books.event("eval", **summary, episodes=len(rows), evaluator=index, time_s=time_s)
-            new_best = self._keep_if_best(summary, len(rows), sent)
-            delay = f", delay {summary['mean_delay']:.2f} s" if summary["mean_delay"] != "" else ""
-            by = f", evaluator {index}" if len(self.evals.ids) > 1 else ""
-            # at most one evaluation line per log interval on the terminal (log.txt has every one;
-            # the progress line carries the last and the best)
-            self.books.log_throttled(
-                f"eval epoch {summary['epoch']} (params v{msg.param_version}{by}): waiting "
-                f"{summary['mean_waiting_time']:.2f} s, queue {summary['mean_queue']:.2f}{delay}, "
-                f"reward {summary['mean_reward']:.3f}{' (best so far: checkpoints/best.pt)' if new_best else ''}")
-        return True
-
-    def _keep_if_best(self, summary: dict[str, Any], n_episodes: int, sent: Message) -> bool:
-        """Save the evaluated parameters (`sent`: the request the evaluator ran) as
-        checkpoints/best.pt when their train.best_metric beats every other evaluated epoch's, the
-        earlier epoch winning a tie: the same choice whatever order the results arrive in. These are
-        the parameters the evaluator ran, not the learner's newer ones, so best.pt is the policy that
-        scored. It was chosen on the evaluation seeds: judge it on others (evaluate's default seeds
-        start past them)."""
-        metric = self.cfg.train.best_metric
-        value = summary.get(metric, "")
-        epoch = int(summary.get("epoch") or 0)
-        if value == "":
-            return False
-        if self.best.get("metric") == metric:
-            best, best_epoch = self.best["value"], int(self.best.get("epoch") or 0)
-            better = (value > best) if metric in HIGHER_IS_BETTER else (value < best)
-            if not (better or (value == best and epoch < best_epoch)):
-                return False
-        model = {k: torch.from_numpy(np.array(v, copy=True)) for k, v in sent.arrays.items()}
-        self.best = {"epoch": epoch, "metric": metric, "value": float(value),
-                     "episodes": n_episodes, "param_version": sent.param_version,
-                     "steps": int(sent.meta.get("steps", 0)), "time_s": float(sent.meta.get("elapsed_s", 0.0))}
-        self.rundir.save_best({"model": model, "config": self.cfg.to_toml(), "run_id": self.run_id, "best": self.best,
-                               "counters": {"steps": self.best["steps"], "episodes": int(sent.meta.get("episodes", 0)),
-                                            "updates": sent.param_version, "eval_epoch": self.best["epoch"]}})
-        self.books.event("best", **self.best)
-        return True
-
     # ------------------------------------------------------------- loop
     @property
     def elapsed(self) -> float:
@@ -501,20 +283,6 @@ class Learner:
         self._maybe_log()
         return not (self.stop_requested or self.budget_reached())
 
-    def _eval_text(self) -> str:
-        if not self.eval_history:
-            return "no evaluation yet"
-        last, metric = self.eval_history[-1], self.cfg.train.best_metric
-        name = metric.removeprefix("mean_").replace("_", " ")
-        if last.get(metric, "") == "":
-            return f"last eval waiting {last['mean_waiting_time']:.2f} s (epoch {last['epoch']})"
-        unit = {"mean_delay": " s", "mean_waiting_time": " s"}.get(metric, "")
-        best = (f"; best {self.best['value']:.2f}{unit} at epoch {self.best['epoch']}"
-                if self.best.get("metric") == metric else "")
-        busy = self.eval_skipped["evaluators_busy"] + self.eval_skipped["evaluators_down"]
-        skipped = f"; {busy} epoch{'s' if busy > 1 else ''} skipped, evaluators busy" if busy else ""
-        return f"eval {name} {last[metric]:.2f}{unit} (epoch {last['epoch']}{best}){skipped}"
-
     def _maybe_log(self, force: bool = False) -> None:
         now = time.monotonic()
         if not (force or self.books.progress_due(now)):
@@ -522,7 +290,7 @@ class Learner:
         self._count_transport_drops()  # also what arrived since the last step (finish() logs last)
         self.books.progress(now, Progress(
             self.elapsed, self.steps, self.episodes, self.core.updates, self.dropped, self.core.metrics(),
-            self.eval_history[-1] if self.eval_history else None, self.clock.text(self.steps), self._eval_text()))
+            self.eval_history[-1] if self.eval_history else None, self.clock.text(self.steps), self.evaluation.text()))
 
     # ------------------------------------------------------------- checkpoints
     def checkpoint(self, emergency: str = "") -> Path:
@@ -545,18 +313,18 @@ class Learner:
         self._last_ckpt_updates = self.core.updates
         return path
 
-    def _restore(self, state: dict[str, Any]) -> None:
+    def _restore(self, state: dict[str, Any]) -> tuple[float, list[dict]]:
         self.core.load_state_dict(state)
         c = state["counters"]
         self.steps, self.episodes, self.eval_epoch = int(c["steps"]), int(c["episodes"]), int(c["eval_epoch"])
         self.actor_episodes = {int(k): int(v) for k, v in c.get("actor_episodes", {}).items()}
-        self.eval_history = list(state.get("eval_history", []))
         self.contributions = Counter({int(k): int(v) for k, v in c.get("contributions", {}).items()})
         if "torch_rng" in state:
             torch.set_rng_state(state["torch_rng"])
         if "rng" in state:
             self._set_rng_states(state["rng"])
-        return float(c.get("elapsed_s", 0.0))  # the earlier segments' wall-clock
+        # the earlier segments' wall-clock, and the evaluation history
+        return float(c.get("elapsed_s", 0.0)), list(state.get("eval_history", []))
 
     def _rng_states(self) -> dict[str, str]:
         """Every random stream the learner draws from, as JSON text (a weights_only checkpoint holds
@@ -653,7 +421,7 @@ class Learner:
         self.books.event("done", why=why, **({"signal": self.stopped_by} if self.stopped_by else {}),
                           steps=self.steps, episodes=self.episodes, updates=self.core.updates,
                           seconds=round(self.elapsed, 2), dropped=dict(self.dropped), seq_gaps=self.seq_gaps,
-                          eval_unanswered=sorted(self.evals.requests), time_s=round(self.elapsed, 2))
+                          eval_unanswered=self.evaluation.unanswered(), time_s=round(self.elapsed, 2))
         self.books.log(f"done: {self.steps} steps, {self.episodes} episodes, {self.core.updates} updates in "
                        f"{self.elapsed:.1f} s; dropped {dict(self.dropped) or 'none'}; "
                        f"messages missing in sequence {self.seq_gaps}")

@@ -29,7 +29,7 @@ from .host import code_version, read_csv
 
 LOG = logging.getLogger("dist_tlc")
 KEEP_CHECKPOINTS = 3
-BEST = "best.pt"  # the evaluated parameters that scored best (Learner._keep_if_best)
+BEST = "best.pt"  # the evaluated parameters that scored best (eval_schedule.EvalSchedule.keep_if_best)
 RUN_FILE = "run.json"  # {"run_id", "created", "code"}: whose folder this is
 TABLES = ("episodes", "metrics", "eval")  # the CSVs the learner appends to (rolled back on --resume)
 ROLLED_BACK = "rolled_back"  # <table>.rolled_back.csv: rows a resume took out of <table>.csv

@@ -17,7 +17,7 @@ import torch
 from dist_tlc.config import ConfigError, load_config
 from dist_tlc.events import evaluator_id, evaluator_index, process_name, read_events
 from dist_tlc.host import read_csv
-from dist_tlc.learner import EvalPool
+from dist_tlc.eval_schedule import EvalPool
 from dist_tlc.rundir import RunDir, load_checkpoint
 from dist_tlc.transport import InProcHub, Message
 from dist_tlc.transport.messages import channel_topic, evaluator_channel
@@ -195,7 +195,7 @@ def test_learner_two_evaluators_out_of_order_results_history_best_and_skips(tmp_
     assert learner.dropped["eval_not_in_flight"] == 1
     learner.handle(_answer(nxt, E1, 2, waiting=7.0))
     assert [h["epoch"] for h in learner.eval_history] == [1, 2, 4]  # sorted by epoch, not by arrival
-    assert "(epoch 4; best 5.00 s at epoch 1); 1 epoch skipped, evaluators busy" in learner._eval_text()
+    assert "(epoch 4; best 5.00 s at epoch 1); 1 epoch skipped, evaluators busy" in learner.evaluation.text()
 
     rows = read_csv(rundir.path / "eval.csv")
     assert [(int(r["epoch"]), int(r["evaluator"])) for r in rows] == [(2, 1), (1, 0), (4, 1)]

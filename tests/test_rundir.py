@@ -262,7 +262,7 @@ def test_a_torn_best_json_does_not_let_a_worse_epoch_replace_best_pt(tmp_path):
 
     first = learner()
     sent = first._params_message(stop=False)
-    assert first._keep_if_best({"epoch": 1, "mean_waiting_time": 10.0}, 1, sent)
+    assert first.evaluation.keep_if_best({"epoch": 1, "mean_waiting_time": 10.0}, 1, sent)
     best_pt = (rd.path / "checkpoints" / "best.pt").read_bytes()
     for torn in ('{"epoch": 1, "met', None):  # a torn best.json, then none at all
         if torn is None:
@@ -271,10 +271,10 @@ def test_a_torn_best_json_does_not_let_a_worse_epoch_replace_best_pt(tmp_path):
             (rd.path / "checkpoints" / "best.json").write_text(torn)
         second = learner()
         assert second.best["value"] == 10.0  # read from best.pt itself
-        assert not second._keep_if_best({"epoch": 2, "mean_waiting_time": 20.0}, 1, sent)
+        assert not second.evaluation.keep_if_best({"epoch": 2, "mean_waiting_time": 20.0}, 1, sent)
         assert (rd.path / "checkpoints" / "best.pt").read_bytes() == best_pt
     assert "took the best score from best.pt" in (rd.path / "log.txt").read_text()
-    assert second._keep_if_best({"epoch": 3, "mean_waiting_time": 5.0}, 1, sent)  # a better one still does
+    assert second.evaluation.keep_if_best({"epoch": 3, "mean_waiting_time": 5.0}, 1, sent)  # a better one still does
     assert json.loads((rd.path / "checkpoints" / "best.json").read_text())["epoch"] == 3
 
 
