@@ -326,6 +326,36 @@ class NetworkEnv:
         return obs, self._info(greens, np.zeros(K, bool), np.zeros(K), np.zeros(K, bool))
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, bool, bool, dict]:
+        switched, forced = self._request_greens(actions)
+        prev = self._delay
+        seconds, sim_error = self._simulate()
+        # every halting vehicle waits one more second: the step's queue, second by second, per agent
+        wait_added = (self._halting_each_second[:seconds] @ self._unit_matrix.T).sum(axis=0)  # halting each second
+        self._tally.add_seconds(wait_added, seconds)
+        r = self._rewards(prev, wait_added)
+        if self.program != "agent":  # SUMO switched on its own: count changes of the green shown
+            before = self._green_idx.copy()
+            switched = self._current_greens() != before
+            self._shown_for = np.where(switched, 0.0, self._shown_for + self.cfg.delta_t)
+        greens = self._current_greens()
+        self._tally.add_decision(r, switched, forced, greens)
+        self._pressures_now = self.action_pressures()  # once a decision: the observations' and info's
+        # which greens have a halting vehicle now: what the next step's phase request reads (info shows it)
+        self._demand_now = self._demand()
+        obs = self._new_batch()
+        for k, o in enumerate(self.observations):  # each writes its observation into its slot: one copy
+            o.step(self._view(k, greens[k]), out=obs[k])
+        truncated = bool(sim_error) or self._sumo.simulation.getTime() >= self.end
+        info = self._info(greens, switched, wait_added, forced)
+        if sim_error:
+            info["sim_error"] = sim_error
+        if truncated:
+            info["episode_metrics"] = self._episode_metrics()
+        return obs, r, False, truncated, info
+
+    def _request_greens(self, actions: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Each agent's action asked of its phase machine, with the demand of the last decision (and,
+        for max_red by lane, each lane's halting and progress then): which switched, which were forced."""
         K = self.n_agents
         switched = np.zeros(K, bool)
         forced = np.zeros(K, bool)
@@ -343,8 +373,12 @@ class NetworkEnv:
                 forced[k] = s.phase.forced
         elif actions is not None:
             raise ValueError(f"step(actions) under program {self.program!r}: SUMO drives the signals, pass None")
-        sim_error = ""
-        prev = self._delay
+        return switched, forced
+
+    def _simulate(self) -> tuple[int, str]:
+        """delta_t simulated seconds: the signal states written when they change, halting each second
+        read, and at the end the decision's vehicle read. Returns the seconds simulated and, when
+        SUMO failed, its error (the episode ends there; the actor lives on)."""
         last = self.cfg.delta_t - 1
         seconds = 0
         try:
@@ -366,37 +400,20 @@ class NetworkEnv:
             self._read_vehicles()
             self._read_shown_states()
         except _SUMO_ERRORS as e:  # end the episode, keep the actor alive
-            sim_error = str(e) or type(e).__name__
-        # every halting vehicle waits one more second: the step's queue, second by second, per agent
-        wait_added = (self._halting_each_second[:seconds] @ self._unit_matrix.T).sum(axis=0)  # halting each second
-        self._tally.add_seconds(wait_added, seconds)
+            return seconds, str(e) or type(e).__name__
+        return seconds, ""
+
+    def _rewards(self, prev_delay: np.ndarray, wait_added: np.ndarray) -> np.ndarray:
+        """The agents' rewards of the step (rewards.py), with the pending vehicles read when a weight
+        or the observation needs them."""
         queue_now = self._in_matrix @ self._halting_at_decision  # halting at the decision (the queue reward)
         pressure = self._in_matrix @ self._counts - self._out_matrix @ self._counts
-        r = agent_rewards(self.cfg.reward, self._delay, prev, queue_now, wait_added, pressure)
+        r = agent_rewards(self.cfg.reward, self._delay, prev_delay, queue_now, wait_added, pressure)
         # spill-back past the network's edge: vehicles that cannot get in, by the first signal on their way
         self._pending_now = (self._pending_per_agent() if self.cfg.pending_weight or self._sees_pending
-                             else np.zeros(K))
-        r = shape(r, self._pending_now, [s.neighbours for s in self.signals], self.cfg.pending_weight,
-                  self.cfg.reward_scale, self.cfg.neighbour_reward_weight)
-        if self.program != "agent":  # SUMO switched on its own: count changes of the green shown
-            before = self._green_idx.copy()
-            switched = self._current_greens() != before
-            self._shown_for = np.where(switched, 0.0, self._shown_for + self.cfg.delta_t)
-        greens = self._current_greens()
-        self._tally.add_decision(r, switched, forced, greens)
-        self._pressures_now = self.action_pressures()  # once a decision: the observations' and info's
-        # which greens have a halting vehicle now: what the next step's phase request reads (info shows it)
-        self._demand_now = self._demand()
-        obs = self._new_batch()
-        for k, o in enumerate(self.observations):  # each writes its observation into its slot: one copy
-            o.step(self._view(k, greens[k]), out=obs[k])
-        truncated = bool(sim_error) or self._sumo.simulation.getTime() >= self.end
-        info = self._info(greens, switched, wait_added, forced)
-        if sim_error:
-            info["sim_error"] = sim_error
-        if truncated:
-            info["episode_metrics"] = self._episode_metrics()
-        return obs, r, False, truncated, info
+                             else np.zeros(self.n_agents))
+        return shape(r, self._pending_now, [s.neighbours for s in self.signals], self.cfg.pending_weight,
+                     self.cfg.reward_scale, self.cfg.neighbour_reward_weight)
 
     def _new_batch(self) -> np.ndarray:
         o = self.observations[0]
