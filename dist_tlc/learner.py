@@ -1,9 +1,13 @@
 """The learner: applies what actors send, publishes parameters, keeps the run's books.
 
-`Learner` is the shell (messages, duplicates and gaps, counters, budgets, evaluation schedule,
-metrics, checkpoints, learner incarnations); the algorithm is a `LearnerCore` (algos/core.py)
-built from the `ALGOS` entry, whose `message_kind` and `on_policy` tell the shell what to pass it
-and what to drop across a learner restart.
+`Learner` is the shell: it receives, hands work to the core, publishes (float16 on the wire where
+that loses nothing), keeps the run's counters and checkpoints them with every random stream, and
+stops at the budget or on a signal. Its parts, each alone: `liveness.Senders` (who may speak, in
+order: duplicates, sequence gaps, liveness for the supervisor), `eval_schedule.EvalSchedule`
+(which epochs are evaluated by whom, the history, checkpoints/best.pt) and `books.Books` (CSV
+rows, log lines, events, the progress line; `books.Clock`: the budgets). The algorithm is a
+`LearnerCore` (algos/core.py) built from the `ALGOS` entry, whose `message_kind` and `on_policy`
+tell the shell what to pass it and what to drop across a learner restart.
 """
 from __future__ import annotations
 
@@ -24,6 +28,7 @@ from .books import Books, Clock, Drops, Progress
 from .config import Config, ConfigError
 from .eval_schedule import EvalPool, EvalSchedule
 from .events import evaluator_index
+from .liveness import Senders
 from .models import state_to_arrays
 from .rundir import CheckpointError, RestoreError, RunDir, one_line
 from .transport import Message
@@ -73,16 +78,13 @@ class Learner:
             from .tensorboard import TensorBoardSink
             rundir.sinks.append(TensorBoardSink(rundir.path))
         self.clock = Clock(cfg.train, elapsed_before, self.steps)
-        self.last_seen: dict[int, float] = {}
-        self.last_work: dict[int, float] = {}  # actor id -> when its last gradients/transitions arrived
         self.failure: str | None = None  # set by fail(): the run ended because it could not make progress
-        self._last_seq: dict[int, tuple[int, int]] = {}
-        # ids the supervisor runs -> the incarnations of the processes it started under them, newest
-        # last (process_started): liveness is credited to the newest only, and an incarnation it never
-        # started is refused. Ids it does not run (remote actors, the debug loop) are not bound.
-        self.processes: dict[int, list[int]] = {}
+        # who sends, in order (duplicates, gaps), the processes the supervisor started, and liveness;
+        # the same dicts under the names tests and tools read
+        self.senders = Senders(int(resume["counters"].get("seq_gaps", 0)) if resume else 0)
+        self.last_seen, self.last_work = self.senders.last_seen, self.senders.last_work
+        self.processes, self._last_seq = self.senders.processes, self.senders.last_seq
         self.max_message_steps = algo.decisions_per_message(cfg)  # what one message can spend of the budget
-        self.seq_gaps = int(resume["counters"].get("seq_gaps", 0)) if resume else 0  # see handle()
         self._published_version = -1
         self._published_at = 0.0
         # the run's books (CSV rows, log lines, events, the progress line) and what was dropped
@@ -98,6 +100,11 @@ class Learner:
         self._last_ckpt_updates = self.core.updates
         self.stop_requested = False
         self.stopped_by: str | None = None  # the signal that asked for the stop (request_stop), if one did
+
+    @property
+    def seq_gaps(self) -> int:
+        """Messages missing from a sender's sequence, over the whole run (liveness.Senders)."""
+        return self.senders.seq_gaps
 
     # the evaluation's books, as tests and tools read them
     @property
@@ -166,34 +173,23 @@ class Learner:
     def process_started(self, actor_id: int, incarnation: int) -> None:
         """The supervisor started a process under `actor_id` whose messages carry `incarnation`
         (a secret random number it handed the process): only that process keeps the id alive."""
-        self.processes.setdefault(actor_id, []).append(incarnation)
+        self.senders.started(actor_id, incarnation)
 
     def handle(self, msg: Message) -> None:
         """One decoded message: decode() checked every field's type and range (messages.SCHEMAS),
         so the meta is read as it is. Counters, budgets and liveness move only for a message that
         is accepted: from a process the supervisor started (for an id it runs), in sequence, and
         taken by its kind's handler (the learner token and the core's checks, for work)."""
-        incarnation, number = msg.meta.get("incarnation", 0), msg.meta.get("seq", 0)
-        started = self.processes.get(msg.actor_id)
-        if started is not None and incarnation not in started:  # forged, or from no process of ours
-            self._drop("unknown_process", msg)
+        incarnation = msg.meta.get("incarnation", 0)
+        refused = self.senders.admit(msg.actor_id, incarnation, msg.meta.get("seq", 0))
+        if refused is not None:
+            self._drop(refused, msg)
             return
-        prev = self._last_seq.get(msg.actor_id)
-        if prev is not None and incarnation == prev[0]:
-            if number <= prev[1]:
-                self._drop("duplicate", msg)
-                return
-            # one actor process, one ordered TCP stream: a skipped number is a message lost in
-            # transit (or dropped undecodable by the transport), which should never happen
-            self.seq_gaps += number - prev[1] - 1
-        self._last_seq[msg.actor_id] = (incarnation, number)
         if evaluator_index(msg.actor_id) is not None:
             self.evaluation.seen(msg.actor_id, incarnation)
-        if self._accept(msg) and (started is None or incarnation == started[-1]):
+        if self._accept(msg) and self.senders.current(msg.actor_id, incarnation):
             # the supervisor's liveness: what the process it runs now sent, and what was taken
-            self.last_seen[msg.actor_id] = time.monotonic()
-            if msg.kind == self.algo.message_kind:
-                self.last_work[msg.actor_id] = self.last_seen[msg.actor_id]
+            self.senders.heard(msg.actor_id, time.monotonic(), work=msg.kind == self.algo.message_kind)
 
     def _accept(self, msg: Message) -> bool:
         """Hand `msg` to its kind's handler; True if it was taken, False if dropped."""
@@ -261,20 +257,12 @@ class Learner:
         return self.clock.reached(self.steps)
 
     def step(self, timeout_ms: int = 50, max_messages: int = 64) -> bool:
-        """Drain messages, update once if the core can, publish, log, checkpoint. False once done."""
-        got = 0
-        msg = self.transport.recv(0)
-        while msg is not None and got < max_messages:
-            self.handle(msg)
-            got += 1
-            msg = self.transport.recv(0)
-        if msg is not None:
-            self.handle(msg)
+        """Receive, hand to the core, publish; then what is due of evaluation, checkpoints and the
+        books. With nothing received and nothing learned, wait up to timeout_ms for a message. False once done."""
+        got = self._receive(max_messages)
         updated = self.core.update()
         if not got and not updated and timeout_ms:
-            msg = self.transport.recv(timeout_ms)
-            if msg is not None:
-                self.handle(msg)
+            self._receive(0, timeout_ms)
         self._count_transport_drops()
         self.publish()
         self.request_eval()
@@ -282,6 +270,20 @@ class Learner:
             self.checkpoint()
         self._maybe_log()
         return not (self.stop_requested or self.budget_reached())
+
+    def _receive(self, most: int, timeout_ms: int = 0) -> int:
+        """Handle the messages waiting, up to `most` and the one after them (that showed there are
+        more), or, with `most` 0, one message if it arrives within timeout_ms; returns how many of
+        the first `most` came."""
+        got = 0
+        msg = self.transport.recv(timeout_ms if not most else 0)
+        while msg is not None and got < most:
+            self.handle(msg)
+            got += 1
+            msg = self.transport.recv(0)
+        if msg is not None:
+            self.handle(msg)
+        return got
 
     def _maybe_log(self, force: bool = False) -> None:
         now = time.monotonic()
