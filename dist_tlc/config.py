@@ -195,10 +195,10 @@ class WarmStartConfig:
     teacher: str = doc("start from a baseline: before learning, the shared policy imitates this controller's "
                        "decisions (behaviour cloning; for Ape-X a DQfD-style large-margin loss) and its value "
                        "head learns the teacher's returns. '' (off), a controller spec (max-pressure, actuated, "
-                       "fixed-time, ...), or 'best': each of max-pressure and actuated runs one episode and the "
-                       "one with the lower network delay teaches (docs/design.md, 'Warm start')", "")
+                       "fixed-time, ...), or 'best': max-pressure and actuated each run every demonstration seed "
+                       "and the one with the lower mean network delay over them teaches (docs/design.md, 'Warm start')", "")
     episodes: int = doc("teacher episodes recorded as demonstrations (on seeds of their own, below train.eval_seed); "
-                        "with teacher 'best' the candidates' episodes count", 2)
+                        "with teacher 'best' each candidate runs these seeds", 2)
     updates: int = doc("supervised minibatch updates on the demonstrations before the first parameters go out", 1500)
     batch_size: int = doc("demonstration samples (signal-decisions) per update", 64)
     lr: float = doc("Adam learning rate of the warm start (the algorithm's own optimizer starts fresh after it)", 5e-4)

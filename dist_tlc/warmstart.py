@@ -91,12 +91,17 @@ def choose_and_record(cfg: Config, record_fn: Callable[[list[tuple[str, int]]], 
     seeds = demo_seeds(cfg, ws.episodes)
     if ws.teacher != "best":
         return ws.teacher, record_fn([(ws.teacher, s) for s in seeds])
-    trial = record_fn([(c, seeds[0]) for c in CANDIDATES])  # the same seed for every candidate
-    best = min(trial, key=lambda e: e.metrics["mean_delay"])
+    # Every candidate on every demonstration seed, chosen by its mean network delay over them: one
+    # seed each picked the worse one where the two are close (a10kw: max-pressure 22.2 against
+    # actuated 24.6 s/trip on the one seed, 35.1 against 32.1 on the evaluation seeds).
+    jobs = [(c, s) for c in CANDIDATES for s in seeds]
+    trial = dict(zip(jobs, record_fn(jobs)))
+    mean = {c: float(np.mean([trial[c, s].metrics["mean_delay"] for s in seeds])) for c in CANDIDATES}
+    best = min(CANDIDATES, key=lambda c: mean[c])
     if progress is not None:
-        progress("warm start: teacher 'best' is " + best.teacher + " ("
-                 + ", ".join(f"{e.teacher} {e.metrics['mean_delay']:.2f}" for e in trial) + f" s/trip on seed {seeds[0]})")
-    return best.teacher, [best] + (record_fn([(best.teacher, s) for s in seeds[1:]]) if len(seeds) > 1 else [])
+        progress(f"warm start: teacher 'best' is {best} (mean network delay over {len(seeds)} seed(s): "
+                 + ", ".join(f"{c} {mean[c]:.2f}" for c in CANDIDATES) + " s/trip)")
+    return best, [trial[best, s] for s in seeds]
 
 
 def discounted(rewards: np.ndarray, gamma: float) -> np.ndarray:

@@ -100,3 +100,36 @@ def test_a_debug_run_evaluates_the_warm_started_policy_as_epoch_0(tmp_path):
     assert kinds.index("warm_start") < kinds.index("start"), "the warm start comes before the first parameters"
     evals = [e for e in events if e["event"] == "eval"]
     assert evals and evals[0]["epoch"] == 0 and evals[0]["param_version"] == 0, evals[:1]
+
+
+def test_teacher_best_is_chosen_on_every_demonstration_seed_not_the_first():
+    """'best' compares max-pressure and actuated by their mean delay over all demonstration seeds:
+    here max-pressure wins the first seed but loses the mean, so actuated must teach, and its own
+    episodes (every seed, in order) are the demonstrations."""
+    import numpy as np
+
+    from dist_tlc.config import load_config
+    from dist_tlc.warmstart import CANDIDATES, Episode, choose_and_record, demo_seeds
+
+    cfg = load_config(None, {"warm_start.teacher": "best", "warm_start.episodes": 3})
+    seeds = demo_seeds(cfg, 3)
+    delay = {("max-pressure", seeds[0]): 20.0, ("actuated", seeds[0]): 25.0,
+             ("max-pressure", seeds[1]): 40.0, ("actuated", seeds[1]): 30.0,
+             ("max-pressure", seeds[2]): 40.0, ("actuated", seeds[2]): 30.0}
+    asked = []
+
+    def record_fn(jobs):
+        asked.extend(jobs)
+        return [Episode(t, s, np.zeros((1, 1, 2)), np.zeros((1, 1), np.int64), np.zeros((1, 1)),
+                        {"mean_delay": delay[t, s]}) for t, s in jobs]
+    said = []
+    teacher, episodes = choose_and_record(cfg, record_fn, said.append)
+    assert set(asked) == {(c, s) for c in CANDIDATES for s in seeds}  # every candidate, every seed, once
+    assert len(asked) == len(set(asked))
+    assert teacher == "actuated"
+    assert [(e.teacher, e.seed) for e in episodes] == [("actuated", s) for s in seeds]
+    assert "actuated 28.33" in said[0] and "max-pressure 33.33" in said[0]
+    fixed = load_config(None, {"warm_start.teacher": "max-pressure", "warm_start.episodes": 2})
+    asked.clear()
+    teacher, episodes = choose_and_record(fixed, record_fn)
+    assert teacher == "max-pressure" and asked == [("max-pressure", s) for s in demo_seeds(fixed, 2)]
