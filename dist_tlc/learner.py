@@ -34,7 +34,7 @@ from .rundir import CheckpointError, RestoreError, RunDir, one_line
 from .transport import Message
 from .transport.messages import LearnerTransport
 
-__all__ = ["EvalPool", "Learner", "resolve_device"]  # EvalPool: its home is eval_schedule.py
+__all__ = ["EvalPool", "ForSupervisor", "Learner", "resolve_device"]  # EvalPool: its home is eval_schedule.py
 
 
 def resolve_device(name: str) -> torch.device:
@@ -62,7 +62,7 @@ class Learner:
         self.episodes = 0
         self.eval_epoch = 0
         self.actor_episodes: dict[int, int] = {}
-        elapsed_before, restored_history = 0.0, []  # wall-clock seconds of earlier segments of a resumed run
+        elapsed_before, restored_history = 0.0, []  # a resumed run's: earlier segments' seconds, evaluations
         self.contributions: Counter[int] = Counter()  # actor id -> messages applied, over the whole run
         # A fresh token per learner process, sent with the parameters and echoed by actors in their
         # messages: after a restart (--resume) the update counter goes back to the checkpoint, so a
@@ -100,6 +100,10 @@ class Learner:
         self._last_ckpt_updates = self.core.updates
         self.stop_requested = False
         self.stopped_by: str | None = None  # the signal that asked for the stop (request_stop), if one did
+        # what wiring ran this learner with, for tests and post-mortems: run_debug's actor, run_distributed's
+        # Supervisor (both are built after the learner, from what it restored)
+        self.debug_actor: Any = None
+        self.supervisor: Any = None
 
     @property
     def seq_gaps(self) -> int:
@@ -168,6 +172,9 @@ class Learner:
         """The supervisor's word that evaluator `eid`'s process is gone (restarted, or left `down`):
         the epoch it was evaluating goes to the next free evaluator."""
         self.evaluation.lost(eid, down)
+
+    def for_supervisor(self) -> "ForSupervisor":
+        return ForSupervisor(self)
 
     # ------------------------------------------------------------- messages
     def process_started(self, actor_id: int, incarnation: int) -> None:
@@ -428,3 +435,39 @@ class Learner:
                        f"{self.elapsed:.1f} s; dropped {dict(self.dropped) or 'none'}; "
                        f"messages missing in sequence {self.seq_gaps}")
         self.rundir.close_sinks()
+
+
+class ForSupervisor:
+    """What the Supervisor (wiring.py) reads of a learner and tells it, and nothing more: the
+    processes it starts, when each was last heard and last sent work, the evaluators and their
+    losses, where an actor's episodes go on, and whether anyone has made a decision yet."""
+
+    def __init__(self, learner: Learner):
+        self._learner = learner
+
+    @property
+    def evaluator_ids(self) -> list[int]:
+        return self._learner.evaluation.pool.ids
+
+    def first_episode(self, actor_id: int) -> int:
+        """The episode a (re)started actor begins with: its episodes so far (its seed stream goes on)."""
+        return self._learner.actor_episodes.get(actor_id, 0)
+
+    def started(self, actor_id: int, incarnation: int) -> None:
+        self._learner.process_started(actor_id, incarnation)
+
+    def last_heard(self, actor_id: int, since: float) -> float:
+        return self._learner.senders.last_heard(actor_id, since)
+
+    def worked_since(self, actor_id: int, since: float) -> bool:
+        return self._learner.senders.worked_since(actor_id, since)
+
+    def evaluator_lost(self, eid: int, down: bool = False) -> None:
+        self._learner.evaluator_lost(eid, down)
+
+    def decided(self) -> bool:
+        """Has any actor's decision been taken (counted in the step budget) yet?"""
+        return self._learner.steps > 0
+
+    def time_s(self) -> float:
+        return round(self._learner.elapsed, 2)

@@ -36,7 +36,7 @@ from .config import Config, from_dict, merge_for_resume
 from .evaluator import Evaluator
 from .events import EVALUATOR_ID, LEARNER_PROCESS, evaluator_id, evaluator_index, process_name
 from .host import code_version, name_process
-from .learner import Learner, resolve_device
+from .learner import ForSupervisor, Learner, resolve_device
 from .algos.core import Signals
 from .policy import build_policy, network_spec
 from .rundir import RestoreError, RunDir, RunDirError
@@ -246,7 +246,7 @@ def run_debug(cfg: Config, rundir: RunDir, resume: Resume | dict[str, Any] | Non
                     break
     finally:
         actor.runner.env.close()
-    learner.debug_actor = actor  # type: ignore[attr-defined]  # for tests and post-mortems
+    learner.debug_actor = actor  # for tests and post-mortems
     return learner
 
 
@@ -365,8 +365,11 @@ class Supervisor:
 
     FAILED_STARTS = 3
 
-    def __init__(self, cfg: Config, learner: Learner, endpoint: LearnerEndpoint, workers: int, keys_dir: str):
+    def __init__(self, cfg: Config, learner: ForSupervisor, endpoint: LearnerEndpoint, workers: int, keys_dir: str,
+                 rundir: RunDir, run_id: str):
+        """learner: what the supervisor reads of the learner and tells it (Learner.for_supervisor)."""
         self.cfg, self.learner, self.endpoint, self.workers, self.keys_dir = cfg, learner, endpoint, workers, keys_dir
+        self.rundir, self.run_id = rundir, run_id
         self.ctx = mp.get_context("spawn")
         self.text = cfg.to_toml()
         self.procs: dict[int, Any] = {}
@@ -376,7 +379,7 @@ class Supervisor:
         self.failure: str | None = None  # why the run cannot go on
         self.started_wall: dict[int, float] = {}  # wall time of each process's start (its error file is newer)
         self._t0 = self._last_check = time.monotonic()
-        self.errors_dir = learner.rundir.path / "errors"
+        self.errors_dir = rundir.path / "errors"
 
     def error_path(self, actor_id: int) -> Path:
         return self.errors_dir / f"{process_name(actor_id)}.txt"
@@ -401,17 +404,17 @@ class Supervisor:
         incarnation = new_incarnation()
         if index is not None:
             # a restarted evaluator gets no floor: the learner re-sends or re-assigns what it held
-            args = (self.text, self.endpoint.data_address, self.endpoint.param_address, self.learner.run_id,
+            args = (self.text, self.endpoint.data_address, self.endpoint.param_address, self.run_id,
                     index, self.keys_dir, os.getpid(), str(self.error_path(actor_id)))
             proc = self.ctx.Process(target=evaluator_main, args=args, kwargs={"incarnation": incarnation}, daemon=True,
                                     name="dist_tlc-evaluator" + (f"-{index}" if index else ""))
         else:
             args = (self.text, actor_id, self.endpoint.data_address, self.endpoint.param_address,
-                    self.learner.run_id, self.learner.actor_episodes.get(actor_id, 0), self.workers,
+                    self.run_id, self.learner.first_episode(actor_id), self.workers,
                     self.keys_dir, os.getpid(), str(self.error_path(actor_id)))
             proc = self.ctx.Process(target=actor_main, args=args, kwargs={"incarnation": incarnation},
                                     name=f"dist_tlc-actor-{actor_id}", daemon=True)
-        self.learner.process_started(actor_id, incarnation)
+        self.learner.started(actor_id, incarnation)
         self.started_wall[actor_id] = time.time() - 1.0
         proc.start()
         self.procs[actor_id] = proc
@@ -421,7 +424,7 @@ class Supervisor:
         for i in range(self.workers):
             self.start(i)
         if self.cfg.train.eval_every_episodes:
-            for eid in self.learner.evals.ids:  # train.evaluators of them: ids -1, -2, ...
+            for eid in self.learner.evaluator_ids:  # train.evaluators of them: ids -1, -2, ...
                 self.start(eid)
 
     def check(self) -> None:
@@ -432,8 +435,7 @@ class Supervisor:
         t = self.cfg.transport
         timeout = t.actor_timeout_seconds
         for actor_id, proc in list(self.procs.items()):
-            seen = self.learner.last_seen.get(actor_id, self.started_at[actor_id])
-            silent = now - max(seen, self.started_at[actor_id]) > timeout
+            silent = now - self.learner.last_heard(actor_id, since=self.started_at[actor_id]) > timeout
             if proc.is_alive() and not silent:
                 continue
             exit_code = None if proc.is_alive() else proc.exitcode
@@ -443,13 +445,13 @@ class Supervisor:
                 proc.join(5)
             error = self.last_error(actor_id)
             index = evaluator_index(actor_id)
-            many = len(self.learner.evals.ids) > 1
+            many = len(self.learner.evaluator_ids) > 1
             name = f"actor {actor_id}" if index is None else f"evaluator {index}" if many else "evaluator"
-            rd = self.learner.rundir
+            rd = self.rundir
             fields = dict(process=process_name(actor_id), actor_id=actor_id, why=why, exit_code=exit_code,
-                          last_error=error, time_s=round(self.learner.elapsed, 2))
+                          last_error=error, time_s=self.learner.time_s())
             if index is None:
-                worked = self.learner.last_work.get(actor_id, 0.0) >= self.started_at[actor_id]
+                worked = self.learner.worked_since(actor_id, self.started_at[actor_id])
                 self.failed_starts[actor_id] = 0 if worked else self.failed_starts.get(actor_id, 0) + 1
                 n = self.failed_starts[actor_id]
                 if n >= min(self.FAILED_STARTS, t.max_restarts + 1):
@@ -475,12 +477,12 @@ class Supervisor:
             if index is not None:  # before the new process is heard from: its first word is a fresh start
                 self.learner.evaluator_lost(actor_id)
             self.start(actor_id)
-        if self.learner.steps == 0 and now - self._t0 > t.startup_timeout_seconds:
+        if not self.learner.decided() and now - self._t0 > t.startup_timeout_seconds:
             errors = [f"actor {i}: {e}" for i in range(self.workers) if (e := self.last_error(i))]
             self.failure = (f"no decision from any actor in the first {t.startup_timeout_seconds:.0f} s "
                             f"(transport.startup_timeout_seconds); the run cannot make progress"
                             + (f". Last errors: {'; '.join(errors)}" if errors else ""))
-        elif not any(evaluator_index(i) is None for i in self.procs) and self.learner.steps == 0:
+        elif not any(evaluator_index(i) is None for i in self.procs) and not self.learner.decided():
             self.failure = "every actor is down and none made a decision; the run cannot make progress"
 
     def stop(self, grace_s: float = 10.0) -> None:
@@ -517,7 +519,7 @@ def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: Resume | 
     except BaseException:
         endpoint.close()
         raise
-    sup = Supervisor(cfg, learner, endpoint, workers, t.keys_dir)
+    sup = Supervisor(cfg, learner.for_supervisor(), endpoint, workers, t.keys_dir, rundir, run_id)
     rundir.log(f"run {run_id}: {cfg.train.algo}, {workers} actor processes; learner at {endpoint.data_address} "
                f"(params {endpoint.param_address}); remote actors join with "
                f"--connect {endpoint.data_address}", echo=echo)
@@ -526,7 +528,7 @@ def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: Resume | 
     learner.publish(force=True)
     sup.start_all()
     _evaluate_the_warm_start(cfg, learner, warm)
-    learner.supervisor = sup  # type: ignore[attr-defined]
+    learner.supervisor = sup  # for post-mortems
     peers = 0
     try:
         with _stop_on_signals(learner):  # also while the children exit: a second signal stops at once
