@@ -56,7 +56,11 @@ def test_every_city_config_starts_and_steps_one_decision(config: str) -> None:
     # the window is the sumocfg's 07:00-08:00; one decision needs only delta_t of it
     cfg = load_config(CONFIGS / f"{config}.toml", overrides={"scenario.end": 25200 + 2 * 5})
     assert cfg.scenario.tls_ids == "all" and cfg.scenario.sumocfg.endswith(f"nets/{name}/{name}.sumocfg")
-    assert cfg.env.observation == ("vector" if "baselines" in config else "camera")
+    # the agents' configs carry the real-city settings (launch/build_cities.py, CITY_ENV)
+    assert cfg.env.observation == ("vector" if "baselines" in config else "traffic")
+    if "baselines" not in config:
+        assert cfg.env.max_red_by == "lane" and cfg.env.pending_weight > 0
+        assert cfg.warm_start.teacher == "best" and cfg.warm_start.keep_weight > 0
     with make_network_env(cfg) as env:
         assert env.n_agents == SIGNALS[name]
         assert env.begin == 25200
