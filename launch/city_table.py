@@ -8,7 +8,7 @@ Rows: the parts (e.g. two evaluate processes on seeds 1001000-09 and 1001010-19)
 file, then one line per seed of each controller's network delay (s/trip; the lowest in bold),
 blocked teleports and episodes with more than one vehicle locked out, the mean ± std, and for each
 learned controller its ratio to each baseline, on how many seeds it was lower and its worst ratio.
-Signals: each signal's delay per vehicle (s) with its level of service (HCM: 10/20/35/55/80 s) and
+Signals: each signal's delay per vehicle (s) with its level of service (episodes.level_of_service) and
 its queue, averaged over the parts (each part's figures are means over its episodes).
 """
 from __future__ import annotations
@@ -19,6 +19,10 @@ import csv
 import json
 import statistics as st
 from pathlib import Path
+
+import _path  # noqa: F401  (launch/_path.py: lets `python launch/...` run from a checkout without installing)
+
+from dist_tlc.episodes import level_of_service
 
 BASELINES = ("max-pressure", "actuated", "fixed-time", "network-program")
 
@@ -69,10 +73,6 @@ def rows_table(parts: list[Path], out: Path | None) -> str:
     return "\n".join(lines)
 
 
-def los(delay: float) -> str:
-    return "ABCDEF"[sum(delay > t for t in (10, 20, 35, 55, 80))]
-
-
 def signals_table(parts: list[Path]) -> str:
     rows = [r for p in parts for r in csv.DictReader(p.open())]
     acc = collections.defaultdict(list)
@@ -86,7 +86,7 @@ def signals_table(parts: list[Path]) -> str:
         for c in ctrls:
             rs = acc[(s, c)]
             d = st.mean(float(r["delay_per_vehicle"]) for r in rs)
-            cells.append(f"{d:.1f} ({los(d)}), {st.mean(float(r['mean_queue']) for r in rs):.2f}")
+            cells.append(f"{d:.1f} ({level_of_service(d)}), {st.mean(float(r['mean_queue']) for r in rs):.2f}")
         lines.append(f"| {s if len(s) < 28 else s[:25] + '...'} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
