@@ -21,7 +21,7 @@ import torch
 
 from .books import SUMMARY, Books, Clock, mean_of
 from .config import Config
-from .events import evaluator_id, evaluator_index
+from .events import evaluator_id, evaluator_index, is_evaluator
 from .rundir import RunDir
 from .transport import Message
 from .transport.messages import evaluator_channel
@@ -55,7 +55,7 @@ class EvalPool:
     """
 
     def __init__(self, evaluator_ids: Sequence[int], repeat_seconds: float):
-        if not evaluator_ids or any(evaluator_index(e) is None for e in evaluator_ids):
+        if not evaluator_ids or not all(map(is_evaluator, evaluator_ids)):
             raise ValueError(f"evaluator ids must be <= -1 (events.evaluator_id), got {list(evaluator_ids)}")
         self.ids = list(evaluator_ids)
         self.repeat_seconds = repeat_seconds
@@ -177,8 +177,8 @@ class EvalPool:
 
 
 class EvalSchedule:
-    """The learner's evaluation: requests (an EvalPool over `n_evaluators` evaluators, ids -1, -2,
-    ...), their answers, the history sorted by epoch, and checkpoints/best.pt. publish(message,
+    """The learner's evaluation: requests (an EvalPool over `n_evaluators` evaluators, ids
+    events.evaluator_id(0), (1), ...), their answers, the history sorted by epoch, and checkpoints/best.pt. publish(message,
     channel) is how a request goes out; clock gives the run's time for events."""
 
     def __init__(self, cfg: Config, books: Books, rundir: RunDir, run_id: str, clock: Clock, n_evaluators: int,

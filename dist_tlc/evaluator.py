@@ -18,7 +18,7 @@ from torch import nn
 
 from .config import Config
 from .episodes import run_episodes
-from .events import EVALUATOR_ID, evaluator_index
+from .events import EVALUATOR_ID, is_evaluator
 from .models import load_arrays
 from .policy import GreedyPolicy
 from .transport import Message
@@ -42,7 +42,7 @@ class Evaluator:
         """last_epoch: epochs up to it were answered before (a resumed debug run) and are ignored.
         evaluator_id: EVALUATOR_ID or below (events.evaluator_id); the id its messages carry.
         incarnation: the number its messages carry (the supervisor's; None: drawn here)."""
-        if evaluator_index(evaluator_id) is None:
+        if not is_evaluator(evaluator_id):
             raise ValueError(f"evaluator_id {evaluator_id} is an actor's id; evaluators have ids <= {EVALUATOR_ID}")
         self.cfg, self.model, self.env, self.transport, self.run_id = cfg, model, env, transport, run_id
         self.policy = GreedyPolicy(model, name=f"{cfg.train.algo}-{cfg.env.observation}")

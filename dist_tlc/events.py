@@ -39,12 +39,20 @@ LEARNER_PROCESS = "dtlc-learner"
 ACTOR_PROCESS_PREFIX = "dtlc-actor-"
 EVALUATOR_PROCESS = "dtlc-evaluator"  # the first evaluator (the only one unless train.evaluators > 1)
 EVALUATOR_PROCESS_PREFIX = "dtlc-eval"  # every evaluator's name starts with it (the others: dtlc-eval-1, ...)
-EVALUATOR_ID = -1  # the first evaluator's id where actor ids are expected (messages, the supervisor)
+# Evaluators and actors share one id space, the `actor_id` of every message and the supervisor's keys:
+# actors are 0, 1, ... and evaluator k (0, 1, ...) is -1 - k. The three helpers below are the only
+# code that builds or tests that sign; everything else asks them.
+EVALUATOR_ID = -1  # evaluator 0's id (the only evaluator unless train.evaluators > 1)
+
+
+def is_evaluator(actor_id: int) -> bool:
+    """Whether an id where actor ids are expected is an evaluator's (-1, -2, ...) rather than an actor's."""
+    return actor_id <= EVALUATOR_ID
 
 
 def evaluator_id(index: int) -> int:
-    """The id of evaluator `index` (0, 1, ...) where actor ids are expected: -1, -2, ... Actor ids
-    are >= 0, so the two never meet, and evaluator 0 keeps the id the only evaluator always had."""
+    """The id of evaluator `index` (0, 1, ...): -1, -2, ...; evaluator 0 keeps the id the only
+    evaluator always had."""
     if index < 0:
         raise ValueError(f"evaluator index {index} < 0")
     return EVALUATOR_ID - index
@@ -52,7 +60,7 @@ def evaluator_id(index: int) -> int:
 
 def evaluator_index(actor_id: int) -> int | None:
     """The evaluator index behind an id (-1 -> 0, -2 -> 1, ...), or None for an actor's id."""
-    return EVALUATOR_ID - actor_id if actor_id <= EVALUATOR_ID else None
+    return EVALUATOR_ID - actor_id if is_evaluator(actor_id) else None
 
 
 def process_name(actor_id: int) -> str:

@@ -27,7 +27,7 @@ from .algos.core import Algo, LearnerCore
 from .books import Books, Clock, Drops, Progress
 from .config import Config, ConfigError
 from .eval_schedule import EvalPool, EvalSchedule
-from .events import evaluator_index
+from .events import is_evaluator
 from .liveness import Senders
 from .models import state_to_arrays
 from .rundir import CheckpointError, RestoreError, RunDir, one_line
@@ -53,7 +53,7 @@ class Learner:
 
     def __init__(self, cfg: Config, algo: Algo, core: LearnerCore, transport: LearnerTransport, rundir: RunDir,
                  run_id: str, resume: dict[str, Any] | None = None, echo: bool = True, evaluators: int | None = None):
-        """evaluators: how many evaluators answer this learner (ids -1, -2, ...; channels "evaluator",
+        """evaluators: how many evaluators answer this learner (ids events.evaluator_id(k); channels "evaluator",
         "evaluator/1", ...); None: train.evaluators. The debug loop has one whatever the config says."""
         self.cfg, self.algo, self.core, self.transport, self.rundir, self.run_id = cfg, algo, core, transport, rundir, run_id
         self.echo = echo
@@ -192,7 +192,7 @@ class Learner:
         if refused is not None:
             self._drop(refused, msg)
             return
-        if evaluator_index(msg.actor_id) is not None:
+        if is_evaluator(msg.actor_id):
             self.evaluation.seen(msg.actor_id, incarnation)
         if self._accept(msg) and self.senders.current(msg.actor_id, incarnation):
             # the supervisor's liveness: what the process it runs now sent, and what was taken

@@ -34,7 +34,7 @@ from .actor import Actor, EpisodeRunner, train_seed
 from .algos import get_algo
 from .config import Config, from_dict, merge_for_resume
 from .evaluator import Evaluator
-from .events import EVALUATOR_ID, LEARNER_PROCESS, evaluator_id, evaluator_index, process_name
+from .events import EVALUATOR_ID, LEARNER_PROCESS, evaluator_id, evaluator_index, is_evaluator, process_name
 from .host import code_version, name_process
 from .learner import ForSupervisor, Learner, resolve_device
 from .algos.core import Signals
@@ -424,7 +424,7 @@ class Supervisor:
         for i in range(self.workers):
             self.start(i)
         if self.cfg.train.eval_every_episodes:
-            for eid in self.learner.evaluator_ids:  # train.evaluators of them: ids -1, -2, ...
+            for eid in self.learner.evaluator_ids:  # train.evaluators of them: evaluator_id(0), (1), ...
                 self.start(eid)
 
     def check(self) -> None:
@@ -482,7 +482,7 @@ class Supervisor:
             self.failure = (f"no decision from any actor in the first {t.startup_timeout_seconds:.0f} s "
                             f"(transport.startup_timeout_seconds); the run cannot make progress"
                             + (f". Last errors: {'; '.join(errors)}" if errors else ""))
-        elif not any(evaluator_index(i) is None for i in self.procs) and not self.learner.decided():
+        elif all(map(is_evaluator, self.procs)) and not self.learner.decided():
             self.failure = "every actor is down and none made a decision; the run cannot make progress"
 
     def stop(self, grace_s: float = 10.0) -> None:

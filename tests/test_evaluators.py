@@ -15,7 +15,7 @@ import pytest
 import torch
 
 from dist_tlc.config import ConfigError, load_config
-from dist_tlc.events import evaluator_id, evaluator_index, process_name, read_events
+from dist_tlc.events import evaluator_id, evaluator_index, is_evaluator, process_name, read_events
 from dist_tlc.host import read_csv
 from dist_tlc.eval_schedule import EvalPool
 from dist_tlc.rundir import RunDir, load_checkpoint
@@ -37,6 +37,7 @@ def test_evaluator_ids_names_and_channels_never_collide():
     ids = [evaluator_id(i) for i in range(12)]
     assert ids[0] == -1 and all(evaluator_index(e) == i for i, e in enumerate(ids))
     assert evaluator_index(0) is None and evaluator_index(7) is None  # actors
+    assert all(map(is_evaluator, ids)) and not is_evaluator(0) and not is_evaluator(7)
     names = [process_name(e) for e in ids]
     assert names[0] == "dtlc-evaluator" and len(set(names)) == 12 and all(len(n) <= 15 for n in names)
     assert process_name(evaluator_id(12345)) == "dtlc-eval-12345"

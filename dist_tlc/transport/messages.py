@@ -15,6 +15,8 @@ from typing import Any, Callable, Collection, Mapping, Protocol, Sequence
 
 import numpy as np
 
+from ..events import is_evaluator
+
 PROTOCOL_VERSION = 3  # 2: parameter broadcasts travel under a channel topic (CHANNEL_TOPICS)
 # 3: one channel per evaluator ("dtlc.e0.", "dtlc.e1.", ...; was one "dtlc.e" for all), so a
 # version-2 evaluator would subscribe by prefix to every evaluator's requests; it is refused instead
@@ -56,7 +58,7 @@ FINITE_KINDS = frozenset({"gradients", "transitions"})
 _FIELDS = {"protocol": int, "run_id": str, "kind": str, "actor_id": int, "param_version": int,
            "meta": dict, "arrays": list}
 COUNT_MAX = 2**53  # counters and versions (seq, steps, episodes, epochs): exact in a float64, past any run
-ID_MAX = 2**31  # |actor id| (evaluators are -1, -2, ...)
+ID_MAX = 2**31  # |actor id| (an evaluator's is negative: events.evaluator_id)
 INCARNATION_MAX = 2**63 - 1
 STAT_MAX = 1e15  # |a statistic|: far past any delay, queue or loss, so sums and means of them stay finite
 TEXT_MAX = 256  # characters of a string field: ids, tokens, names
@@ -221,8 +223,8 @@ _EVAL_ROW = Fields({k: _SUMMARY[k] for k in ("mean_waiting_time", "mean_queue", 
 
 @dataclass(frozen=True)
 class Schema:
-    """What the meta of one kind may hold, and which ids may send it ("actor": >= 0,
-    "evaluator": <= -1, "any")."""
+    """What the meta of one kind may hold, and which ids may send it ("actor", "evaluator":
+    events.is_evaluator, or "any")."""
     meta: Fields
     sender: str = "any"
 
@@ -253,7 +255,7 @@ def new_incarnation() -> int:
 def check_meta(kind: str, actor_id: int, meta: dict[str, Any]) -> None:
     """Raise MessageError ("actor_id" or "bad_meta") unless `meta` fits the schema of `kind`."""
     schema = SCHEMAS[kind]
-    if (schema.sender == "actor" and actor_id < 0) or (schema.sender == "evaluator" and actor_id >= 0):
+    if schema.sender in ("actor", "evaluator") and is_evaluator(actor_id) != (schema.sender == "evaluator"):
         raise MessageError("actor_id", f"{kind} comes from {'actors' if schema.sender == 'actor' else 'evaluators'}, "
                                        f"not id {actor_id}")
     if (p := schema.meta.problem(meta)) is not None:
