@@ -4,7 +4,7 @@ import sys
 
 import _path  # noqa: F401  (launch/_path.py: lets `python launch/...` run from a checkout without installing)
 
-from dist_tlc.commands.compare import compare, main  # noqa: F401  (compare: the tail, for scripts and tests)
+from dist_tlc.commands.compare import main
 
 if __name__ == "__main__":
     sys.exit(main())

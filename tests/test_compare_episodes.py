@@ -1,4 +1,4 @@
-"""dist-tlc compare (dist_tlc/commands/compare.py) on hand-made evaluate rows: the tail a mean hides."""
+"""dist-tlc compare (dist_tlc/tools/compare.py, run by commands/compare.py) on hand-made evaluate rows: the tail a mean hides."""
 from __future__ import annotations
 
 import json
@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from dist_tlc.commands.compare import compare
+from dist_tlc.tools.compare import episode_tail as compare
 
 ROOT = Path(__file__).resolve().parents[1]
 

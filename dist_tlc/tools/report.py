@@ -34,6 +34,7 @@ from typing import Any, Callable, Iterable, Sequence
 from ..config import Config, ConfigError, load_config
 from ..events import read_events
 from ..host import git_commit, read_csv
+from .compare import episode_tail, finite_number as _num, gridlock_signs
 
 DEFAULT_BASELINES = ("fixed-time", "actuated", "max-pressure", "random")
 # report name -> eval.csv column
@@ -170,58 +171,6 @@ def evaluation_gaps(cfg: Config, evaluated: Iterable[int]) -> list[str]:
         notes.append(f"{len(skipped)} requested epoch(s) never evaluated (skipped: every evaluator was busy when a "
                      f"newer epoch ended, train.evaluators = {cfg.train.evaluators}): {_ranges(skipped)}")
     return notes
-
-
-def _num(value: Any) -> float | None:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        return None
-    return x if math.isfinite(x) else None
-
-
-def episode_tail(rows: list[dict], against: str, metric: str = "mean_waiting_time") -> list[dict]:
-    """Per controller of `rows` (one per episode, with "controller" and "seed"): episodes, median and
-    worst of `metric`, on how many shared seeds it did worse than `against`, and its episodes with
-    gridlock signs. The tail a mean with a large std hides."""
-    import statistics
-    by: dict[str, dict[str, dict]] = {}
-    for r in rows:  # episodes are matched by seed (an agent's may be "epoch:seed")
-        by.setdefault(r["controller"], {})[str(r["seed"])] = r
-    if against not in by:
-        raise ValueError(f"--against {against!r}: no rows for it; controllers are {', '.join(by)}")
-    ref = by[against]
-    out = []
-    for name, eps in by.items():
-        values = [float(r[metric]) for r in eps.values()]
-        shared = [s for s in eps if s in ref]
-        out.append({"controller": name, "episodes": len(values), "median": statistics.median(values),
-                    "worst": max(values), "worse_than_ref": sum(float(eps[s][metric]) > float(ref[s][metric])
-                                                                 for s in shared),
-                    "shared_seeds": len(shared), "gridlock_signs": len(gridlock_signs(eps.values())),
-                    "collision_only": len(collision_only(eps.values()))})
-    return out
-
-
-def collision_only(rows: Iterable[dict]) -> list[dict]:
-    """Of the episodes with gridlock signs, those whose only sign is a collision teleport: at most
-    one vehicle pending and every teleport the rear vehicle of a collision of SUMO's car-following
-    model, none a vehicle blocked for time_to_teleport s. Rows without the split (before session
-    6) are never counted here."""
-    out = []
-    for r in gridlock_signs(rows):
-        teleports, blocked, collisions = (_num(r.get(k)) for k in ("teleports", "teleports_blocked", "collisions"))
-        if blocked is None or collisions is None:
-            continue
-        if (_num(r.get("vehicles_pending")) or 0) <= 1 and blocked == 0 and collisions >= (teleports or 0):
-            out.append(r)
-    return out
-
-
-def gridlock_signs(rows: Iterable[dict]) -> list[dict]:
-    """Episodes that ended with more than one vehicle SUMO could not insert (its lane full back to
-    its start) or with a teleport: no waiting-time mean shows these for what they are."""
-    return [r for r in rows if (_num(r.get("vehicles_pending")) or 0) > 1 or (_num(r.get("teleports")) or 0) > 0]
 
 
 def epoch_means(rows: list[dict], times: dict[int, float]) -> list[Epoch]:
