@@ -45,12 +45,6 @@ from .transport.messages import (DEFAULT_LIMITS, ActorTransport, ArraySpec, Kind
                                  evaluator_channel, learner_limits, new_incarnation)
 
 # ----------------------------------------------------------------- builders
-def make_env(cfg: Config):
-    """The NetworkEnv of the configured scenario: every controlled signal (one or many) an agent."""
-    from .env import make_network_env  # libsumo is imported only by processes that simulate
-    return make_network_env(cfg)
-
-
 def env_signals(env: Any) -> Signals:
     net = getattr(env, "network", env)
     return Signals(net.observations[0], net.action_mask)
@@ -60,7 +54,9 @@ def make_actor(cfg: Config, actor_id: int, transport: ActorTransport, run_id: st
                env: Any = None, n_actors: int | None = None, incarnation: int | None = None) -> Actor:
     """incarnation: the number its messages carry (the supervisor's, binding them to this process);
     None: one the actor draws itself."""
-    env = env or make_env(cfg)
+    if env is None:
+        from .env import make_network_env  # libsumo is imported only by processes that simulate
+        env = make_network_env(cfg)
     algo = get_algo(cfg.train.algo)
     signals = env_signals(env)
     model = build_policy(cfg, signals.observation.shape, signals.n_actions, signals.n_agents)
@@ -341,7 +337,8 @@ def _evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id
     cfg = _config_from_text(cfg_text)
     curve = ClientKeys.load(keys_dir) if keys_dir else None
     transport = ActorEndpoint(run_id, data_address, param_address, curve=curve, channel=evaluator_channel(index))
-    env = make_env(cfg)
+    from .env import make_network_env
+    env = make_network_env(cfg)
     signals = env_signals(env)
     model = build_policy(cfg, signals.observation.shape, signals.n_actions, signals.n_agents)
     try:

@@ -21,7 +21,7 @@ import _path  # noqa: F401  (launch/_path.py: lets `python launch/...` run from 
 import numpy as np
 
 from dist_tlc.config import load_config
-from dist_tlc.env import make_env
+from dist_tlc.env import make_signal_env
 
 ROOT = Path(__file__).resolve().parent.parent
 KEPT = ("mean_queue", "mean_waiting_time", "mean_time_loss", "vehicles_finished", "vehicles_unfinished",
@@ -37,7 +37,7 @@ def main() -> int:
                     continue
                 cfg = load_config(ROOT / config, {"env.observation": observation, "scenario.episode_seconds": 400})
                 digest, rewards = hashlib.sha256(), []
-                with make_env(cfg, program=program) as env:
+                with make_signal_env(cfg, program=program) as env:
                     rng = np.random.default_rng(0)
                     for seed in (5, 6):
                         obs, info = env.reset(seed=seed)

@@ -23,11 +23,11 @@ from dist_tlc.config import load_config
 
 
 def busiest_frame(cfg, seed: int) -> tuple[np.ndarray, float]:
-    from dist_tlc.env import make_env
+    from dist_tlc.env import make_signal_env
 
     controller = FixedTime(30)
     best, best_count, best_time = None, -1, 0.0
-    with make_env(cfg) as env:
+    with make_signal_env(cfg) as env:
         obs, info = env.reset(seed=seed)
         controller.reset(env)
         while "episode_metrics" not in info:

@@ -42,11 +42,11 @@ def random_waiting(env, seeds, rng_seed=0) -> float:
 
 def train_and_compare(tmp_path: Path, algo: str, steps: int) -> tuple[float, float]:
     """(trained greedy mean waiting time, random mean waiting time) on held-out seeds."""
-    from dist_tlc.env import make_env
+    from dist_tlc.env import make_signal_env
     cfg = one_axis_cfg(tmp_path, algo, steps)
     learner = run_debug(cfg, RunDir(tmp_path / f"{algo}-run"), echo=False)
     assert learner.core.updates > 0
-    with make_env(cfg) as env:
+    with make_signal_env(cfg) as env:
         trained = float(np.mean([r["mean_waiting_time"] for r in run_episodes(env, GreedyPolicy(learner.core.model), EVAL_SEEDS)]))
         rand = random_waiting(env, EVAL_SEEDS)
     return trained, rand

@@ -18,8 +18,8 @@ def cfg_with(**overrides):
 
 
 def make(cfg, program="agent"):
-    from dist_tlc.env import make_env
-    return make_env(cfg, program=program)
+    from dist_tlc.env import make_signal_env
+    return make_signal_env(cfg, program=program)
 
 
 def run_episode(env, actions, seed):

@@ -73,7 +73,7 @@ def test_an_evaluator_told_to_stop_abandons_its_evaluation_between_decisions(tmp
     """A distributed evaluator's should_stop is "the learner is gone". A network evaluation takes
     minutes, so it is read between decisions too: the evaluator stops inside an episode and sends
     no rows (the soak once had to SIGKILL an evaluator 30 s after its learner died)."""
-    from dist_tlc.env import make_env
+    from dist_tlc.env import make_signal_env
     from dist_tlc.evaluator import Evaluator
     from dist_tlc.policy import build_policy
     from dist_tlc.wiring import env_signals
@@ -84,7 +84,7 @@ def test_an_evaluator_told_to_stop_abandons_its_evaluation_between_decisions(tmp
     learner = make_learner(cfg, learner_side, RunDir(tmp_path / "r"), "run-x", echo=False)
     side = hub.actor_side(EVALUATOR_ID, channel="evaluator")
     learner.handle(_episode(1))  # an epoch ends: the request goes out
-    env = make_env(cfg)
+    env = make_signal_env(cfg)
     signals = env_signals(env)
     model = build_policy(cfg, signals.observation.shape, signals.n_actions, signals.n_agents)
     evaluator = Evaluator(cfg, model, env, side, "run-x")

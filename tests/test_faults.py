@@ -71,9 +71,9 @@ def test_a_simulation_error_ends_the_episode_not_the_actor(tmp_path, monkeypatch
     import libsumo
 
     from dist_tlc.config import load_config
-    from dist_tlc.env import make_env
+    from dist_tlc.env import make_signal_env
     cfg = load_config(SMOKE)
-    with make_env(cfg) as env:
+    with make_signal_env(cfg) as env:
         env.reset(seed=3)
         real_step = libsumo.simulationStep
         calls = {"n": 0}

@@ -59,11 +59,11 @@ def test_four_greens_with_protected_lefts_and_asymmetric_flows():
 
 @pytest.mark.sumo
 def test_episode_seeds_draw_different_arrivals_from_the_same_flows():
-    from dist_tlc.env import make_env
+    from dist_tlc.env import make_signal_env
 
     cfg = load_config(CONFIG, overrides={"scenario.episode_seconds": 200, "env.observation": "vector"})
     inserted = []
-    with make_env(cfg) as env:
+    with make_signal_env(cfg) as env:
         assert env.n_actions == 4
         for seed in (0, 0, 1):
             _, info = env.reset(seed=seed)
@@ -77,11 +77,11 @@ def test_episode_seeds_draw_different_arrivals_from_the_same_flows():
 @pytest.mark.sumo
 def test_camera_episode_on_the_four_phase_junction_shows_vehicles():
     from dist_tlc.camera import VEHICLE
-    from dist_tlc.env import make_env
+    from dist_tlc.env import make_signal_env
 
     cfg = load_config(CONFIG, overrides={"scenario.episode_seconds": 120})
     rng = np.random.default_rng(0)
-    with make_env(cfg) as env:
+    with make_signal_env(cfg) as env:
         obs, info = env.reset(seed=3)
         while "episode_metrics" not in info:
             obs, _, _, _, info = env.step(int(rng.integers(env.n_actions)))

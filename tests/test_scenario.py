@@ -158,7 +158,7 @@ def left_turn_junction(tmp: Path) -> Path:
 
 @pytest.mark.sumo
 def test_user_left_turn_junction_runs_through_make_env(tmp_path):
-    from dist_tlc.env import make_env
+    from dist_tlc.env import make_signal_env
     from dist_tlc.scenario import signal_layout
 
     sumocfg = left_turn_junction(tmp_path)
@@ -169,7 +169,7 @@ def test_user_left_turn_junction_runs_through_make_env(tmp_path):
     cfg_file.write_text('[scenario]\nkind = "files"\nsumocfg = "j.sumocfg"\nepisode_seconds = 150\n')
     cfg = load_config(cfg_file)
     rng = np.random.default_rng(0)
-    with make_env(cfg) as env:
+    with make_signal_env(cfg) as env:
         assert env.n_actions == len(greens) and env.greens == greens
         assert len(env.incoming) == 8
         # the learner builds its network from the XML alone: it must agree with libsumo
@@ -189,10 +189,10 @@ def test_user_left_turn_junction_runs_through_make_env(tmp_path):
 @pytest.mark.sumo
 def test_paper_signal_layout_from_xml_matches_libsumo():
     from dist_tlc.config import Config
-    from dist_tlc.env import make_env
+    from dist_tlc.env import make_signal_env
     from dist_tlc.policy import policy_spec
     from dist_tlc.scenario import signal_layout
     cfg = Config()
-    with make_env(cfg) as env:
+    with make_signal_env(cfg) as env:
         assert signal_layout(load_scenario(cfg.scenario)) == (env.greens, env.incoming)
         assert policy_spec(cfg) == (env.observation_space.shape, env.n_actions)

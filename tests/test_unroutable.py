@@ -147,13 +147,13 @@ def test_duarouter_agrees_on_random_trips(tmp_path):
 @pytest.mark.sumo
 def test_skip_unroutable_episode_runs_to_the_end(tmp_path):
     from dist_tlc.config import Config
-    from dist_tlc.env import make_env
+    from dist_tlc.env import make_signal_env
 
     net = two_part_network(tmp_path)
     rou = routes(tmp_path, ['<trip id="lost" depart="5" from="N2C" to="P2Q"/>'])
     cfg = Config(scenario=cfg_for(net, rou, skip_unroutable=True))
     cfg.env.observation = "vector"
-    with make_env(cfg) as env:
+    with make_signal_env(cfg) as env:
         obs, info = env.reset(seed=0)
         truncated = False
         while not truncated:

@@ -9,9 +9,9 @@ from typing import Any
 
 from .errors import SimulationError  # no libsumo
 
-__all__ = ["SignalEnv", "make_env", "NetworkEnv", "make_network_env", "SimulationError"]
-_LAZY = {"SignalEnv": "signal_env", "make_env": "signal_env", "NetworkEnv": "network_env",
-         "make_network_env": "network_env"}
+__all__ = ["SignalEnv", "make_signal_env", "make_env", "NetworkEnv", "make_network_env", "SimulationError"]
+_LAZY = {"SignalEnv": "signal_env", "make_signal_env": "signal_env", "make_env": "signal_env",  # make_env: the old name
+         "NetworkEnv": "network_env", "make_network_env": "network_env"}
 
 
 def __getattr__(name: str) -> Any:

@@ -20,13 +20,13 @@ JUNCTION_ID = "dist_tlc/Junction-v0"
 def _make(scenario: dict[str, Any], observation: str, reward: str, episode_seconds: int | None,
           render_mode: str | None, overrides: dict[str, Any] | None):
     from ..config import load_config
-    from .signal_env import make_env
+    from .signal_env import make_signal_env
     values = {f"scenario.{k}": v for k, v in scenario.items()}
     values.update({"env.observation": observation, "env.reward": reward})
     if episode_seconds is not None:
         values["scenario.episode_seconds"] = episode_seconds
     values.update(overrides or {})
-    return make_env(load_config(None, values), render_mode=render_mode)
+    return make_signal_env(load_config(None, values), render_mode=render_mode)
 
 
 def make_paper(observation: str = "camera", reward: str = "wait_added", episode_seconds: int | None = None,

@@ -22,12 +22,16 @@ from ..scenario import Scenario, load_scenario
 from .errors import SimulationError
 from .network_env import PROGRAMS, NetworkEnv
 
-__all__ = ["SignalEnv", "make_env", "SimulationError", "PROGRAMS"]
+__all__ = ["SignalEnv", "make_signal_env", "make_env", "SimulationError", "PROGRAMS"]
 
 
-def make_env(cfg: Config, program: str = "agent", workdir: Path | None = None,
-             render_mode: str | None = None) -> "SignalEnv":
+def make_signal_env(cfg: Config, program: str = "agent", workdir: Path | None = None,
+                    render_mode: str | None = None) -> "SignalEnv":
+    """The SignalEnv of the configured scenario (one controlled signal); make_network_env: every one."""
     return SignalEnv(load_scenario(cfg.scenario), cfg.env, program, workdir, render_mode=render_mode)
+
+
+make_env = make_signal_env  # the old name, kept for users' code
 
 
 SEED_RANGE = 1_000_000  # an unseeded first reset draws its scenario seed below this (the default train.eval_seed)

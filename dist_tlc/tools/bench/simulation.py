@@ -36,13 +36,13 @@ GRID_EPISODE = ["-m", f"{__package__}.grid_episode"]  # argv: config, observatio
 
 def run_signal_env(observation: str, seconds: int, seed: int) -> dict:
     """Reset + one episode of `seconds` simulated seconds with uniformly random actions."""
-    from ...env import make_env
+    from ...env import make_signal_env
 
     cfg = Config()
     cfg.scenario.episode_seconds = seconds
     cfg.env.observation = observation
     rng = np.random.default_rng(seed)
-    with make_env(cfg.validate()) as env:
+    with make_signal_env(cfg.validate()) as env:
         t0 = time.perf_counter()
         env.reset(seed=seed)
         n, done = 0, False

@@ -112,6 +112,7 @@ def a3c_actor_costs(args: argparse.Namespace) -> dict:
     import torch
     from ... import wiring
     from ...algos.a3c import A3CLearnerCore
+    from ...env import make_network_env
     from ...models import grads_to_arrays, load_arrays, state_to_arrays
     from ...policy import build_policy
     from ...transport import ActorEndpoint, LearnerEndpoint, Message, encode
@@ -123,7 +124,7 @@ def a3c_actor_costs(args: argparse.Namespace) -> dict:
     lep = LearnerEndpoint(run_id, "127.0.0.1", 0, 0)
     aep = ActorEndpoint(run_id, lep.data_address, lep.param_address)
     time.sleep(0.3)  # let SUB connect before the first publish (PUB drops messages to no one)
-    env = wiring.make_env(cfg)
+    env = make_network_env(cfg)
     actor = wiring.make_actor(cfg, 0, aep, run_id, env=env, n_actors=1)
     core = actor.core
     learner_core = A3CLearnerCore(cfg, build_policy(cfg, env.observation_space.shape, env.n_actions),
