@@ -37,7 +37,7 @@ from .evaluator import Evaluator
 from .events import EVALUATOR_ID, LEARNER_PROCESS, evaluator_id, evaluator_index, is_evaluator, process_name
 from .host import code_version, name_process
 from .learner import ForSupervisor, Learner, resolve_device
-from .algos.core import Signals
+from .algos.core import SignalSpecs
 from .policy import build_policy, network_spec
 from .rundir import RestoreError, RunDir, RunDirError
 from .transport import ActorEndpoint, ClientKeys, InProcHub, LearnerEndpoint, ParamForwarder, ServerKeys
@@ -45,9 +45,9 @@ from .transport.messages import (DEFAULT_LIMITS, ActorTransport, ArraySpec, Kind
                                  evaluator_channel, learner_limits, new_incarnation)
 
 # ----------------------------------------------------------------- builders
-def env_signals(env: Any) -> Signals:
+def env_specs(env: Any) -> SignalSpecs:
     net = getattr(env, "network", env)
-    return Signals(net.observations[0], net.action_mask)
+    return SignalSpecs(net.observations[0], net.action_mask)
 
 
 def make_actor(cfg: Config, actor_id: int, transport: ActorTransport, run_id: str | None, first_episode: int = 0,
@@ -58,10 +58,10 @@ def make_actor(cfg: Config, actor_id: int, transport: ActorTransport, run_id: st
         from .env import make_network_env  # libsumo is imported only by processes that simulate
         env = make_network_env(cfg)
     algo = get_algo(cfg.train.algo)
-    signals = env_signals(env)
-    model = build_policy(cfg, signals.observation.shape, signals.n_actions, signals.n_agents)
+    specs = env_specs(env)
+    model = build_policy(cfg, specs.observation.shape, specs.n_actions, specs.n_agents)
     seed = int(np.random.default_rng([cfg.train.seed, actor_id, 7]).integers(1 << 31))
-    core = algo.make_actor_core(cfg, model, signals, actor_id, n_actors or cfg.train.workers, seed)
+    core = algo.make_actor_core(cfg, model, specs, actor_id, n_actors or cfg.train.workers, seed)
     runner = EpisodeRunner(env, lambda k: train_seed(cfg.train.seed, actor_id, k, cfg.train.eval_seed), first_episode)
     return Actor(cfg, actor_id, core, runner, transport, run_id, algo.message_kind, incarnation=incarnation,
                  config_hash=cfg.fingerprint())
@@ -71,9 +71,9 @@ def make_learner(cfg: Config, transport: LearnerTransport, rundir: RunDir, run_i
                  resume: dict[str, Any] | None = None, echo: bool = True, evaluators: int | None = None) -> Learner:
     algo = get_algo(cfg.train.algo)
     observation, mask = network_spec(cfg)  # from the network file: the learner starts no simulation
-    signals = Signals(observation, mask)
-    model = build_policy(cfg, observation.shape, signals.n_actions, signals.n_agents)
-    core = algo.make_learner_core(cfg, model, signals, resolve_device(cfg.train.device))
+    specs = SignalSpecs(observation, mask)
+    model = build_policy(cfg, observation.shape, specs.n_actions, specs.n_agents)
+    core = algo.make_learner_core(cfg, model, specs, resolve_device(cfg.train.device))
     return Learner(cfg, algo, core, transport, rundir, run_id, resume=resume, echo=echo, evaluators=evaluators)
 
 
@@ -86,12 +86,12 @@ def message_limits(cfg: Config) -> dict[str, KindLimit]:
     if algo.message_arrays is None:
         return dict(DEFAULT_LIMITS)
     observation, mask = network_spec(cfg)
-    signals = Signals(observation, mask)
+    specs = SignalSpecs(observation, mask)
     with torch.random.fork_rng(devices=[]):  # (torch's meta device would do, but takes seconds to warm up)
-        model = build_policy(cfg, observation.shape, signals.n_actions, signals.n_agents)
-    arrays, array_bytes = algo.message_arrays(cfg, model, signals)
+        model = build_policy(cfg, observation.shape, specs.n_actions, specs.n_agents)
+    arrays, array_bytes = algo.message_arrays(cfg, model, specs)
     return learner_limits(algo.message_kind, {name: ArraySpec(*a) for name, a in arrays.items()}, array_bytes,
-                          signals.n_agents, cfg.train.eval_episodes)
+                          specs.n_agents, cfg.train.eval_episodes)
 
 
 @dataclass
@@ -217,8 +217,8 @@ def run_debug(cfg: Config, rundir: RunDir, resume: Resume | dict[str, Any] | Non
     actor = make_actor(cfg, 0, hub.actor_side(0), run_id, learner.actor_episodes.get(0, 0), n_actors=1)
     evaluator = None
     if cfg.train.eval_every_episodes:
-        signals = env_signals(actor.runner.env)
-        evaluator = Evaluator(cfg, build_policy(cfg, signals.observation.shape, signals.n_actions, signals.n_agents),
+        specs = env_specs(actor.runner.env)
+        evaluator = Evaluator(cfg, build_policy(cfg, specs.observation.shape, specs.n_actions, specs.n_agents),
                               actor.runner.env, hub.actor_side(EVALUATOR_ID, channel="evaluator"), run_id,
                               env_free=lambda: actor.runner.at_boundary,
                               last_epoch=learner.eval_epoch if resume is not None else -1)  # epoch 0: a warm start
@@ -339,8 +339,8 @@ def _evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id
     transport = ActorEndpoint(run_id, data_address, param_address, curve=curve, channel=evaluator_channel(index))
     from .env import make_network_env
     env = make_network_env(cfg)
-    signals = env_signals(env)
-    model = build_policy(cfg, signals.observation.shape, signals.n_actions, signals.n_agents)
+    specs = env_specs(env)
+    model = build_policy(cfg, specs.observation.shape, specs.n_actions, specs.n_agents)
     try:
         # no floor (last_epoch -1): the learner sends a restarted evaluator only what it assigns it,
         # which may be an epoch older than others already answered (a re-assigned request)

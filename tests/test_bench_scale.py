@@ -95,13 +95,13 @@ def test_knee_is_the_first_count_below_the_share():
 def test_canned_apex_cycle_repeats_with_valid_references():
     """Three repetitions of the canned episode into a fresh replay: every transition resolves."""
     from dist_tlc.algos.apex import replay_for
-    from dist_tlc.algos.core import Signals
+    from dist_tlc.algos.core import SignalSpecs
     from dist_tlc.policy import network_spec
 
     cfg = bench_scale.sweep_config("apex", "smoke", 0, "runs")
     canned, param_bytes = bench_scale.build_canned(cfg)
     assert canned.kind == "transitions" and canned.serial_span > 0 and param_bytes > 0
-    replay = replay_for(cfg, Signals(*network_spec(cfg)))
+    replay = replay_for(cfg, SignalSpecs(*network_spec(cfg)))
     added = 0
     for k in range(3 * len(canned.messages)):
         a = canned.arrays_for(k)

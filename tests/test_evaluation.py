@@ -76,7 +76,7 @@ def test_an_evaluator_told_to_stop_abandons_its_evaluation_between_decisions(tmp
     from dist_tlc.env import make_signal_env
     from dist_tlc.evaluator import Evaluator
     from dist_tlc.policy import build_policy
-    from dist_tlc.wiring import env_signals
+    from dist_tlc.wiring import env_specs
 
     cfg = load_config(SMOKE, {"train.eval_every_episodes": 1, "train.eval_episodes": 1})
     hub = InProcHub("run-x")
@@ -85,8 +85,8 @@ def test_an_evaluator_told_to_stop_abandons_its_evaluation_between_decisions(tmp
     side = hub.actor_side(EVALUATOR_ID, channel="evaluator")
     learner.handle(_episode(1))  # an epoch ends: the request goes out
     env = make_signal_env(cfg)
-    signals = env_signals(env)
-    model = build_policy(cfg, signals.observation.shape, signals.n_actions, signals.n_agents)
+    specs = env_specs(env)
+    model = build_policy(cfg, specs.observation.shape, specs.n_actions, specs.n_agents)
     evaluator = Evaluator(cfg, model, env, side, "run-x")
     calls, acts = [], []
     net = getattr(env, "network", env)  # what run_episodes steps

@@ -319,7 +319,7 @@ def test_every_transition_of_a_16_signal_actor_is_kept():
     import torch
 
     from dist_tlc.algos.apex import ApexLearnerCore
-    from dist_tlc.algos.core import Signals
+    from dist_tlc.algos.core import SignalSpecs
     from dist_tlc.config import load_config
     from dist_tlc.policy import build_policy, network_spec
     from dist_tlc.tools.bench.scale import build_canned
@@ -329,12 +329,12 @@ def test_every_transition_of_a_16_signal_actor_is_kept():
                                        "apex.capacity": 20000})
     canned, _ = build_canned(cfg, 0)
     observation, mask = network_spec(cfg)
-    signals = Signals(observation, mask)
-    core = ApexLearnerCore(cfg, build_policy(cfg, observation.shape, signals.n_actions, signals.n_agents), signals,
+    specs = SignalSpecs(observation, mask)
+    core = ApexLearnerCore(cfg, build_policy(cfg, observation.shape, specs.n_actions, specs.n_agents), specs,
                            torch.device("cpu"))
     sent = 0
     for arrays, meta in canned.messages:
         sent += len(arrays["actions"])
         assert core.on_message(Message("transitions", "r", 0, 0, arrays=arrays, meta=meta)) is None
-    assert signals.n_agents == 16 and sent == 16 * 80
+    assert specs.n_agents == 16 and sent == 16 * 80
     assert core.replay.skipped == 0 and core.inserted == sent

@@ -96,10 +96,10 @@ def test_replay_ratio_cap_limits_learner_updates_per_transition():
     from dist_tlc.transport import Message
     cfg = load_config(SMOKE, {**APEX, "env.observation": "vector", "apex.max_replay_ratio": 1.0,
                               "apex.min_replay": 10})
-    from dist_tlc.algos.core import Signals
+    from dist_tlc.algos.core import SignalSpecs
     observation = make_observation(cfg.env, 4, 2)  # 4 lanes + 2 phases: (6,)
-    signals = Signals(observation, np.ones((1, 2), bool))
-    core = ApexLearnerCore(cfg, build_policy(cfg, observation.shape, 2, 1), signals, torch.device("cpu"))
+    specs = SignalSpecs(observation, np.ones((1, 2), bool))
+    core = ApexLearnerCore(cfg, build_policy(cfg, observation.shape, 2, 1), specs, torch.device("cpu"))
     rng = np.random.default_rng(0)
     serials = np.arange(40, dtype=np.int64)
     refs = serials[:, None]

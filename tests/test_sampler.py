@@ -13,7 +13,7 @@ import pytest
 import torch
 
 from dist_tlc.algos.apex import ApexLearnerCore, ReplaySampler
-from dist_tlc.algos.core import Signals
+from dist_tlc.algos.core import SignalSpecs
 from dist_tlc.config import ConfigError, load_config, merge_for_resume
 from dist_tlc.observations import make_observation
 from dist_tlc.policy import build_policy
@@ -53,8 +53,8 @@ def make_core(prefetch: str = "false", seed: int = 0, device: str = "cpu", **ove
     torch.manual_seed(seed)
     cfg = load_config(SMOKE, {**APEX, "apex.prefetch": prefetch, "train.seed": seed, **overrides})
     observation = make_observation(cfg.env, 4, 2)  # 4 lanes + 2 phases: a (6,) vector, stack 1
-    signals = Signals(observation, np.ones((1, 2), bool))
-    return ApexLearnerCore(cfg, build_policy(cfg, observation.shape, 2, 1), signals, torch.device(device))
+    specs = SignalSpecs(observation, np.ones((1, 2), bool))
+    return ApexLearnerCore(cfg, build_policy(cfg, observation.shape, 2, 1), specs, torch.device(device))
 
 
 def bandit_message(n: int, seed: int, first_serial: int = 0, actor_id: int = 0) -> Message:
@@ -365,7 +365,7 @@ def test_pinned_batch_assembly_gives_the_inline_update(no_pinning):
         torch.manual_seed(0)
         cfg = load_config(SMOKE, {**APEX, **cam})
         observation = make_observation(cfg.env, 4, 2)
-        c = ApexLearnerCore(cfg, build_policy(cfg, observation.shape, 2, 1), Signals(observation, np.ones((1, 2), bool)),
+        c = ApexLearnerCore(cfg, build_policy(cfg, observation.shape, 2, 1), SignalSpecs(observation, np.ones((1, 2), bool)),
                             torch.device("cpu"))
         c.pinned = pinned
         rng = np.random.default_rng(0)

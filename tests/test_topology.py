@@ -5,18 +5,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from dist_tlc.env.topology import Signal, Topology, green_lanes, link_neighbours
+from dist_tlc.env.topology import Topology, TrafficLight, green_lanes, link_neighbours
 
 EDGE_LANES = {"wA": ["wA_0", "wA_1"], "sA": ["sA_0"], "AB": ["AB_0"], "An": ["An_0"], "nB": ["nB_0", "nB_1"],
               "Be": ["Be_0"]}
 
 
-def signals() -> list[Signal]:
+def signals() -> list[TrafficLight]:
     a_moves = [[("wA_0", "AB_0")], [("wA_1", "AB_0"), ("wA_1", "An_0")], [("sA_0", "AB_0")]]
     b_moves = [[("AB_0", "Be_0")], [("nB_0", "Be_0")]]
     out = []
     for tls, greens, moves in (("A", ["GGr", "rrG"], a_moves), ("B", ["Gr", "rG"], b_moves)):
-        s = Signal(tls, greens, [tls], (0.0, 0.0), [m[0][0] for m in moves], [m[0][1] for m in moves],
+        s = TrafficLight(tls, greens, [tls], (0.0, 0.0), [m[0][0] for m in moves], [m[0][1] for m in moves],
                    sorted({a for m in moves for a, _ in m}), sorted({b for m in moves for _, b in m}), phase=None)
         s.moves = moves
         out.append(s)

@@ -7,7 +7,7 @@ import torch
 
 from dist_tlc import warmstart as ws
 from dist_tlc.algos import get_algo
-from dist_tlc.algos.core import Signals
+from dist_tlc.algos.core import SignalSpecs
 from dist_tlc.config import load_config
 from dist_tlc.models import takes_agent
 from dist_tlc.policy import build_policy
@@ -39,7 +39,7 @@ def test_a_cloned_policy_picks_max_pressures_green_on_unseen_episodes(algo):
     torch.manual_seed(0)
     observation, mask = network_spec(cfg)
     model = build_policy(cfg, observation.shape, mask.shape[1], mask.shape[0])
-    core = get_algo(algo).make_learner_core(cfg, model, Signals(observation, mask), torch.device("cpu"))
+    core = get_algo(algo).make_learner_core(cfg, model, SignalSpecs(observation, mask), torch.device("cpu"))
     figures = ws.warm_start(cfg, core, algo, observation, mask, ws.record_in_this_process(cfg))
     assert figures["teacher"] == "max-pressure" and figures["episodes"] == 4
     unseen = [ws.record(cfg, "max-pressure", seed) for seed in (999001, 999002)]  # seeds it never saw
@@ -58,7 +58,7 @@ def test_keep_imitating_steps_every_k_updates_and_fades_out():
     """warm_start.keep_weight: one imitation step every keep_every updates of the core, weighted
     keep_weight x (1 - updates / keep_updates), none once the weight is 0; it lowers the imitation
     loss on demonstrations the network has not learned yet."""
-    from dist_tlc.algos.core import Signals as Sig
+    from dist_tlc.algos.core import SignalSpecs as Sig
     cfg = load_config(None, {"env.observation": "vector", "warm_start.teacher": "max-pressure",
                              "warm_start.keep_weight": 2.0, "warm_start.keep_every": 3,
                              "warm_start.keep_updates": 300, "warm_start.batch_size": 32, "warm_start.lr": 0.02})

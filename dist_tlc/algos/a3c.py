@@ -20,7 +20,7 @@ from torch import nn
 from torch.nn.utils import clip_grad_norm_ as clip_grad_norm
 
 from ..models import ActorCritic, _check_names_shapes, as_batch, assign_grads, grads_to_arrays
-from .core import LOGIT_MASK, Algo, ArrayLayout, EpisodeStepper, Signals, agent_rows, make_adam, masked, mean_stats
+from .core import LOGIT_MASK, Algo, ArrayLayout, EpisodeStepper, SignalSpecs, agent_rows, make_adam, masked, mean_stats
 
 if TYPE_CHECKING:
     from ..config import Config, ModelConfig
@@ -110,12 +110,12 @@ class A3CActorCore:
     samples. Each signal's returns bootstrap from its own V(s_T); actions a signal does not have
     are masked out of its policy."""
 
-    def __init__(self, cfg: "Config", model: nn.Module, signals: "Signals", seed: int):
+    def __init__(self, cfg: "Config", model: nn.Module, specs: "SignalSpecs", seed: int):
         self.cfg = cfg.a3c
         self.model = model
         self.gen = torch.Generator().manual_seed(seed)
-        self.n_agents = signals.n_agents
-        mask = torch.from_numpy(np.asarray(signals.action_mask, bool))
+        self.n_agents = specs.n_agents
+        mask = torch.from_numpy(np.asarray(specs.action_mask, bool))
         self.mask = None if bool(mask.all()) else mask  # one signal, or all with the same greens: nothing to mask
         self.agent = agent_rows(model, self.n_agents)
         self.last_rollout: dict[str, Any] | None = None  # kept for tests and debugging
@@ -253,7 +253,7 @@ def _network(torso: nn.Module, n_actions: int, model_cfg: "ModelConfig") -> nn.M
     return ActorCritic(torso, n_actions)
 
 
-def gradient_arrays(cfg: "Config", model: nn.Module, signals: Signals) -> tuple[dict[str, ArrayLayout], int]:
+def gradient_arrays(cfg: "Config", model: nn.Module, specs: SignalSpecs) -> tuple[dict[str, ArrayLayout], int]:
     """A gradient message: one float32 array per parameter, shaped like it (models.grads_to_arrays)."""
     params = dict(model.named_parameters())
     return ({name: ("float32", tuple(p.shape), True) for name, p in params.items()},
@@ -262,7 +262,7 @@ def gradient_arrays(cfg: "Config", model: nn.Module, signals: Signals) -> tuple[
 
 ALGO = Algo(
     name="a3c", message_kind="gradients", on_policy=True, network=_network,
-    make_actor_core=lambda cfg, model, signals, actor_id, n_actors, seed: A3CActorCore(cfg, model, signals, seed),
-    make_learner_core=lambda cfg, model, signals, device: A3CLearnerCore(cfg, model, device),
+    make_actor_core=lambda cfg, model, specs, actor_id, n_actors, seed: A3CActorCore(cfg, model, specs, seed),
+    make_learner_core=lambda cfg, model, specs, device: A3CLearnerCore(cfg, model, device),
     message_is_update=True, decisions_per_message=lambda cfg: cfg.a3c.rollout_steps, message_arrays=gradient_arrays,
 )

@@ -27,7 +27,7 @@ from ..models import QNetwork
 from ..observations import FrameStack
 from ..replay import PrioritizedReplay
 from .a3c import clip_grad_norm
-from .core import Algo, ArrayLayout, EpisodeStepper, Signals, agent_rows, make_adam, masked, mean_stats
+from .core import Algo, ArrayLayout, EpisodeStepper, SignalSpecs, agent_rows, make_adam, masked, mean_stats
 from .dqn import NStepAccumulator, apex_epsilons, dqn_loss, initial_priorities, td_targets
 
 if TYPE_CHECKING:
@@ -45,17 +45,17 @@ class ApexActorCore:
     decision), and sends each of its frames once (transitions reference frames by serial number;
     each signal's frames are their own stream in replay)."""
 
-    def __init__(self, cfg: "Config", model: nn.Module, signals: Signals, actor_id: int, n_actors: int,
+    def __init__(self, cfg: "Config", model: nn.Module, specs: SignalSpecs, actor_id: int, n_actors: int,
                  seed: int):
         a = cfg.apex
-        self.cfg, self.model, self.observation = a, model, signals.observation
-        self.n_agents = K = signals.n_agents
+        self.cfg, self.model, self.observation = a, model, specs.observation
+        self.n_agents = K = specs.n_agents
         ladder = apex_epsilons(n_actors * K, a.eps_base, a.eps_alpha)
         self.epsilons = [ladder[min(actor_id * K + k, n_actors * K - 1)] for k in range(K)]
         self.epsilon = self.epsilons[0]
         self.rng = np.random.default_rng(seed)
         self.stack = self.observation.stack
-        self.n_greens = np.asarray(signals.action_mask, bool).sum(axis=1)
+        self.n_greens = np.asarray(specs.action_mask, bool).sum(axis=1)
         self.agent = agent_rows(model, K)
         self.nstep = [NStepAccumulator(a.n_step, a.gamma) for _ in range(K)]
         # frame serials start at the wall clock in microseconds, so a restarted actor never reuses one
@@ -155,7 +155,7 @@ class ApexActorCore:
 REF_WINDOW_PER_SIGNAL = 256  # serials a frame stream's table resolves, per signal of the actor
 
 
-def replay_for(cfg: "Config", signals: Signals) -> PrioritizedReplay:
+def replay_for(cfg: "Config", specs: SignalSpecs) -> PrioritizedReplay:
     """The prioritized replay an observation's frames fit in (frames stored once, stacks rebuilt).
 
     An actor numbers the frames of all its K signals with one counter, so one signal's stream
@@ -163,15 +163,15 @@ def replay_for(cfg: "Config", signals: Signals) -> PrioritizedReplay:
     frames (with a fixed 256, a 16-signal grid's batch of 16 decisions overran it and 16-37% of
     the transitions were skipped as referencing forgotten frames). Tables cost 16 B per serial per
     stream: 1 MB per actor at K = 16, 4 KB x K^2 in general."""
-    a, o = cfg.apex, signals.observation
+    a, o = cfg.apex, specs.observation
     return PrioritizedReplay(a.capacity, o.frame_shape, o.dtype, stack=o.stack, alpha=a.priority_alpha,
                              beta=a.priority_beta, seed=cfg.train.seed,
-                             ref_window=REF_WINDOW_PER_SIGNAL * max(1, signals.n_agents))
+                             ref_window=REF_WINDOW_PER_SIGNAL * max(1, specs.n_agents))
 
 
-def replay_bytes(cfg: "Config", signals: Signals) -> int:
+def replay_bytes(cfg: "Config", specs: SignalSpecs) -> int:
     """Memory a full replay of apex.capacity transitions needs for this observation."""
-    o = signals.observation
+    o = specs.observation
     return PrioritizedReplay.estimate_bytes(cfg.apex.capacity, o.frame_shape, o.stack, o.dtype)
 
 
@@ -250,27 +250,27 @@ class ApexLearnerCore:
 
     metric_names = ("loss/td_loss", "loss/q_mean", "train/replay_size", "train/beta")
 
-    def __init__(self, cfg: "Config", model: nn.Module, signals: Signals, device: torch.device):
+    def __init__(self, cfg: "Config", model: nn.Module, specs: SignalSpecs, device: torch.device):
         from ..config import ConfigError
 
         a = cfg.apex
         self.cfg = a
         self.device = device
-        self.obs_shape = signals.observation.shape
+        self.obs_shape = specs.observation.shape
         self.model = model.to(device)
         self.target = copy.deepcopy(self.model)
         self.optimizer = make_adam(self.model.parameters(), a.lr)
-        mask = torch.from_numpy(np.asarray(signals.action_mask, bool)).to(device)
+        mask = torch.from_numpy(np.asarray(specs.action_mask, bool)).to(device)
         self.mask = None if bool(mask.all()) else mask  # (K, A): each signal's greens, for the next-state max
-        self.greens = np.asarray(signals.action_mask, bool)  # (K, A): which actions each signal may send
+        self.greens = np.asarray(specs.action_mask, bool)  # (K, A): which actions each signal may send
         self.takes_agent = agent_rows(self.model, 1) is not None
-        if signals.n_agents > MAX_SIGNALS:
-            raise ConfigError(f"the scenario controls {signals.n_agents} signals; at most {MAX_SIGNALS} per simulation")
-        need, avail = replay_bytes(cfg, signals), available_memory()
+        if specs.n_agents > MAX_SIGNALS:
+            raise ConfigError(f"the scenario controls {specs.n_agents} signals; at most {MAX_SIGNALS} per simulation")
+        need, avail = replay_bytes(cfg, specs), available_memory()
         if avail and need > 0.8 * avail:
             raise ConfigError(f"apex.capacity = {a.capacity} needs about {need / 2**30:.1f} GiB of replay memory, "
                               f"but only {avail / 2**30:.1f} GiB is available; lower apex.capacity")
-        self.replay = replay_for(cfg, signals)
+        self.replay = replay_for(cfg, specs)
         # a sampler thread draws the next batch while this one trains; "auto": only on CUDA, so the
         # CPU learner stays one thread (and bit-identical to the inline loop)
         self.prefetch = a.prefetch == "true" or (a.prefetch == "auto" and device.type == "cuda")
@@ -443,12 +443,12 @@ def _network(torso: nn.Module, n_actions: int, model_cfg: "ModelConfig") -> nn.M
     return QNetwork(torso, n_actions, dueling=model_cfg.dueling)
 
 
-def transition_arrays(cfg: "Config", model: nn.Module, signals: Signals) -> tuple[dict[str, ArrayLayout], int]:
+def transition_arrays(cfg: "Config", model: nn.Module, specs: SignalSpecs) -> tuple[dict[str, ArrayLayout], int]:
     """A transitions message: the batch layout `ApexActorCore._pack` sends (frame_agents and agents
     may be absent: one signal), and twice the bytes of its largest batch. Per signal a batch has a
     frame per decision, one more at an episode's reset and a whole stack re-sent on a rejoin; and a
     transition per decision, plus the n-step windows an episode end flushes."""
-    a, o, k = cfg.apex, signals.observation, signals.n_agents
+    a, o, k = cfg.apex, specs.observation, specs.n_agents
     frame = np.dtype(o.dtype)
     i64, s = ("int64", (None,), True), o.stack
     layout = {"frame_serials": i64, "frame_agents": ("int64", (None,), False),
@@ -466,9 +466,9 @@ def transition_arrays(cfg: "Config", model: nn.Module, signals: Signals) -> tupl
 
 ALGO = Algo(
     name="apex", message_kind="transitions", on_policy=False, network=_network,
-    make_actor_core=lambda cfg, model, signals, actor_id, n_actors, seed: ApexActorCore(
-        cfg, model, signals, actor_id, n_actors, seed),
-    make_learner_core=lambda cfg, model, signals, device: ApexLearnerCore(cfg, model, signals, device),
+    make_actor_core=lambda cfg, model, specs, actor_id, n_actors, seed: ApexActorCore(
+        cfg, model, specs, actor_id, n_actors, seed),
+    make_learner_core=lambda cfg, model, specs, device: ApexLearnerCore(cfg, model, specs, device),
     message_is_update=False, decisions_per_message=lambda cfg: cfg.apex.send_every, learner_memory_bytes=replay_bytes,
     message_arrays=transition_arrays,
 )

@@ -73,9 +73,10 @@ class LearnerCore(Protocol):
 
 
 @dataclass(frozen=True)
-class Signals:
-    """What an algorithm needs to know of the signals one simulation controls: the observation
-    each one gets (one shape for all) and which actions each may take (K x A, its own greens)."""
+class SignalSpecs:
+    """The specs of the signals one simulation controls, all an algorithm knows of them (the `specs`
+    its cores are made with): the observation each one gets (one shape for all) and which actions
+    each may take (K x A, its own greens)."""
 
     observation: "Observation"
     action_mask: np.ndarray
@@ -87,6 +88,9 @@ class Signals:
     @property
     def n_actions(self) -> int:
         return self.action_mask.shape[1]
+
+
+Signals = SignalSpecs  # the old name, kept for algorithms written against it
 
 
 ArrayLayout = tuple[str, tuple["int | None", ...], bool]  # (dtype name, shape with None for any length, required)
@@ -103,20 +107,20 @@ class Algo:
     # valid (Ape-X transitions are off-policy)
     on_policy: bool
     network: Callable[[nn.Module, int, "ModelConfig"], nn.Module]  # (torso, n_actions, model config) -> net
-    # (cfg, model, signals, actor_id, n_actors, seed) -> ActorCore
-    make_actor_core: Callable[["Config", nn.Module, Signals, int, int, int], ActorCore]
-    # (cfg, model, signals, device) -> LearnerCore
-    make_learner_core: Callable[["Config", nn.Module, Signals, torch.device], LearnerCore]
+    # (cfg, model, specs, actor_id, n_actors, seed) -> ActorCore
+    make_actor_core: Callable[["Config", nn.Module, SignalSpecs, int, int, int], ActorCore]
+    # (cfg, model, specs, device) -> LearnerCore
+    make_learner_core: Callable[["Config", nn.Module, SignalSpecs, torch.device], LearnerCore]
     # True: every applied actor message is exactly one parameter update, so sum(contributions) ==
     # updates is a check that no applied work was lost (the soak's); False: updates are learner steps
     message_is_update: bool
     decisions_per_message: Callable[["Config"], int]  # at most; what a killed actor loses
-    # memory the learner core allocates as it fills (a replay), beyond the network: (cfg, signals) -> bytes
-    learner_memory_bytes: Callable[["Config", Signals], int] = lambda cfg, signals: 0
+    # memory the learner core allocates as it fills (a replay), beyond the network: (cfg, specs) -> bytes
+    learner_memory_bytes: Callable[["Config", SignalSpecs], int] = lambda cfg, specs: 0
     # what one message of message_kind may carry (the learner's transport refuses anything else):
-    # (cfg, model, signals) -> ({array name: (dtype name, shape, required)}, bytes of all arrays at
+    # (cfg, model, specs) -> ({array name: (dtype name, shape, required)}, bytes of all arrays at
     # most); a None axis is any length. None: no layout known, only the transport's generic caps
-    message_arrays: Callable[["Config", nn.Module, Signals], tuple[dict[str, ArrayLayout], int]] | None = None
+    message_arrays: Callable[["Config", nn.Module, SignalSpecs], tuple[dict[str, ArrayLayout], int]] | None = None
 
 
 def make_adam(params, lr: float) -> torch.optim.Adam:

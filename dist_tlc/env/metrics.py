@@ -93,7 +93,8 @@ def read_end(sumo: Any, running: Sequence[dict]) -> EndReads:
 
 def episode_metrics(tally: EpisodeTally, end: EndReads, tls_ids: Sequence[str], n_greens: Sequence[int],
                     begin: float, seed: int) -> dict[str, Any]:
-    """Per-episode metrics, network-wide, plus one dict per signal (in `tls_ids` order)."""
+    """Per-episode metrics, network-wide, plus under "signals" the per-signal figures: one dict per
+    signal, in `tls_ids` order (the key every episode row keeps, in evaluate's JSON and the CSVs)."""
     stat = end.trip
     finished = int(stat["count"])
     n_running = len(end.running_waiting)
@@ -111,7 +112,7 @@ def episode_metrics(tally: EpisodeTally, end: EndReads, tls_ids: Sequence[str], 
     K = len(tls_ids)
     # per signal: halted seconds on its incoming lanes per vehicle a decision's read saw there
     served = np.bincount(np.array([k for k, _ in ep.seen], np.int64), minlength=K)
-    signals = [{"tls_id": tls, "mean_queue": float(ep.queue_sum[k] / seconds),
+    per_signal = [{"tls_id": tls, "mean_queue": float(ep.queue_sum[k] / seconds),
                 "delay_per_vehicle": float(ep.queue_sum[k] / served[k]) if served[k] else 0.0,
                 "vehicles": int(served[k]),
                 "mean_reward": float(ep.reward_sum[k] / decisions), "switches": int(ep.switches[k]),
@@ -129,4 +130,4 @@ def episode_metrics(tally: EpisodeTally, end: EndReads, tls_ids: Sequence[str], 
             "teleports": end.teleports, "teleports_blocked": end.blocked, "collisions": end.collisions,
             "switches": int(ep.switches.sum()),
             "forced_switches": int(ep.forced.sum()), "decisions": ep.decisions,
-            "seed": seed, "signals": signals}
+            "seed": seed, "signals": per_signal}

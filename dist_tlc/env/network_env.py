@@ -52,7 +52,7 @@ from .reads import count_vehicles, first_signal, progress
 from .rewards import agent_rewards, shape
 from .session import SUMO_ERRORS as _SUMO_ERRORS, TRACI_ERRORS as _TRACI_ERRORS, Session, sumo_args, use_traci
 from .spaces import Box, Discrete
-from .topology import Signal, Topology, green_lanes, link_neighbours
+from .topology import Topology, TrafficLight, green_lanes, link_neighbours
 
 # "agent": step(actions) picks the greens; "actuated": SUMO's actuated program over each signal's
 # greens (built by _actuated_file); "network": the programs in the network file, as they are. Under
@@ -174,7 +174,7 @@ class NetworkEnv:
         for lane in shapes:
             if not lane.startswith(":"):
                 self._edge_lanes.setdefault(self._sumo.lane.getEdgeID(lane), []).append(lane)
-        self.signals: list[Signal] = []
+        self.signals: list[TrafficLight] = []
         for tls in self.agents:
             logic = self._sumo.trafficlight.getAllProgramLogics(tls)[0]
             greens = green_phases([p.state for p in logic.phases])
@@ -186,7 +186,7 @@ class NetworkEnv:
             moves = [[(a, b) for a, b, *_ in ls if a and b] for ls in links]
             junctions = _controlled_junctions(self._sumo, tls, link_in)
             pos = np.array([self._sumo.junction.getPosition(j) for j in junctions], np.float64)
-            sig = Signal(tls, greens, junctions, tuple(pos.mean(axis=0)), link_in, link_out,
+            sig = TrafficLight(tls, greens, junctions, tuple(pos.mean(axis=0)), link_in, link_out,
                          sorted({a for m in moves for a, _ in m}), sorted({b for m in moves for _, b in m}),
                          PhaseMachine(greens, self.cfg.yellow_time, self.cfg.min_green, self.cfg.max_green,
                                       self.cfg.max_red, self.cfg.all_red, self.cfg.max_red_by, link_in))
@@ -233,7 +233,7 @@ class NetworkEnv:
         self.observation_space = self.observations[0].space()
         self.action_space = Discrete(self.n_actions)
 
-    def _camera(self, sig: Signal) -> Camera:
+    def _camera(self, sig: TrafficLight) -> Camera:
         """The signal's camera: lanes within its view, the junction polygons, a stop bar per link."""
         polys = [np.array(self._sumo.junction.getShape(j), np.float64).reshape(-1, 2) for j in sig.junctions]
         geometry = junction_geometry(sig.center, sig.incoming, sig.link_in, self._lane_shapes, self._lane_widths,
@@ -599,4 +599,4 @@ class NetworkEnv:
         return self.observations[0].n_lanes
 
 
-__all__ = ["NetworkEnv", "Signal", "make_network_env", "PROGRAMS", "SimulationError", "Box", "use_traci"]
+__all__ = ["NetworkEnv", "TrafficLight", "make_network_env", "PROGRAMS", "SimulationError", "Box", "use_traci"]

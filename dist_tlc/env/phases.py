@@ -1,4 +1,4 @@
-"""The signal's phase state machine: greens from the network's own program (scenario/signals.py),
+"""The signal's phase state machine: greens from the network's own program (scenario/programs.py),
 yellow on a switch, minimum green. Pure Python (no simulator), so its timing rules are
 unit-tested directly.
 """
@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import Sequence
 
-from ..scenario.signals import GREEN, STOP, green_phases, yellow_between
+from ..scenario.programs import GREEN, STOP, green_phases, yellow_between
 
 __all__ = ["GREEN", "STOP", "MAX_RED_BY", "green_phases", "yellow_between", "PhaseMachine", "actuated_program"]
 

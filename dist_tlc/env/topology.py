@@ -1,4 +1,4 @@
-"""What a network's controlled signals are, as the env reads it once: the `Signal`s (an agent each)
+"""What a network's controlled signals are, as the env reads it once: a `TrafficLight` each (an agent)
 and the tables over their lanes that make every per-agent sum one matrix product (`Topology`).
 
 Pure numpy over the signals' lanes and links: the env fills the signals from SUMO
@@ -17,8 +17,9 @@ if TYPE_CHECKING:  # the camera needs cv2, which nothing here uses
 
 
 @dataclass
-class Signal:
-    """One controlled traffic light (an agent): its program, lanes and camera. Static per network."""
+class TrafficLight:
+    """One controlled signal as the env holds it (an agent; SUMO's traffic light `tls_id`): its greens,
+    lanes, phase machine and camera. Built once per network (NetworkEnv._read_static)."""
 
     tls_id: str
     greens: list[str]
@@ -53,7 +54,7 @@ def green_lanes(greens: Sequence[str], incoming: Sequence[str],
                       for lane in incoming] for g in greens], bool).reshape(len(greens), -1)
 
 
-def link_neighbours(signals: Sequence[Signal]) -> None:
+def link_neighbours(signals: Sequence[TrafficLight]) -> None:
     """Agents are neighbours when an edge leaves one and enters the other (sets each `neighbours`)."""
     ins = [{edge_of(l) for l in s.incoming} for s in signals]
     outs = [{edge_of(l) for l in s.outgoing} for s in signals]
@@ -61,7 +62,7 @@ def link_neighbours(signals: Sequence[Signal]) -> None:
         s.neighbours = [j for j in range(len(signals)) if j != i and (outs[i] & ins[j] or outs[j] & ins[i])]
 
 
-def pressure_matrix(sig: Signal, index: dict[str, int]) -> np.ndarray:
+def pressure_matrix(sig: TrafficLight, index: dict[str, int]) -> np.ndarray:
     """(G x L) weights: a phase's pressure = weights @ vehicle counts, movement by movement.
 
     A movement is an (incoming lane, outgoing lane) pair; it is served by a phase when one of its
@@ -87,7 +88,7 @@ class Topology:
     number), edge_owner (an incoming road -> its signal), the pressure weights per agent, and the
     units read every second (`units`); the demand and the pressures of the greens from them."""
 
-    def __init__(self, signals: Sequence[Signal], edge_lanes: dict[str, list[str]]):
+    def __init__(self, signals: Sequence[TrafficLight], edge_lanes: dict[str, list[str]]):
         """edge_lanes: every normal edge of the network -> its lanes."""
         self.lanes = sorted({l for s in signals for l in (*s.incoming, *s.outgoing)})
         index = self.index = {l: i for i, l in enumerate(self.lanes)}

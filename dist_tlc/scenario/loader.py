@@ -20,7 +20,7 @@ from pathlib import Path
 
 from ..config import EnvConfig, ScenarioConfig
 from . import paper
-from .signals import green_phases
+from .programs import green_phases
 
 LOG = logging.getLogger("dist_tlc.scenario")
 

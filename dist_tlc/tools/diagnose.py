@@ -101,10 +101,10 @@ def one_episode(cfg: Any, controller_spec: str, seed: int, log_dir: Path) -> dic
         for m in _TELEPORT.finditer(path.read_text(errors="replace")):
             if m.group(2) in ("jam", "yield", "wrongLane"):
                 teleports[m.group(3)] += 1
-    signals = []
+    per_signal = []
     for k, s in enumerate(metrics["signals"]):
         shares = s["green_share"]
-        signals.append({"tls_id": s["tls_id"], "mean_queue": round(s["mean_queue"], 2),
+        per_signal.append({"tls_id": s["tls_id"], "mean_queue": round(s["mean_queue"], 2),
                         "mean_wait_of_queued_s": round(float(np.mean(watch.waiting[k])), 1),
                         "greens_unused": [g for g, x in enumerate(shares) if x < 0.02],
                         "green_share": [round(x, 2) for x in shares], "switches": s["switches"],
@@ -116,7 +116,7 @@ def one_episode(cfg: Any, controller_spec: str, seed: int, log_dir: Path) -> dic
     keep = ("mean_delay", "mean_waiting_time", "mean_queue", "vehicles_finished", "vehicles_pending",
             "pending_delay_s", "teleports_blocked", "collisions", "switches", "forced_switches")
     return {"controller": controller_spec, "seed": seed, **{k: metrics[k] for k in keep},
-            "signals": signals, "pending_by_entry": pending,
+            "signals": per_signal, "pending_by_entry": pending,
             "blocked_teleports_by_lane": dict(teleports.most_common())}
 
 

@@ -707,7 +707,8 @@ NET_METRICS = {"network delay (s)": "mean_delay", "mean waiting time (s)": "mean
                "throughput (vehicles/h)": "throughput_per_hour"}
 
 
-def _signals(row: dict) -> list[dict]:
+def _per_signal(row: dict) -> list[dict]:
+    """A row's per-signal figures (its "signals": a list, or the JSON text of one in a CSV)."""
     s = row.get("signals", [])
     if isinstance(s, str):
         try:
@@ -718,7 +719,7 @@ def _signals(row: dict) -> list[dict]:
 
 
 def is_network(run: Run) -> bool:
-    return any(len(_signals(r)) > 1 for r in run.rows)
+    return any(len(_per_signal(r)) > 1 for r in run.rows)
 
 
 def _rows_of_epochs(run: Run, epochs: Sequence[Epoch]) -> list[dict]:
@@ -774,10 +775,10 @@ def network_md(runs: list[Run], baselines: Baselines, specs: Sequence[str], k: i
     header = ["metric (mean ± std)", *(f"{n} (n = {len({r['epoch'] for r in rows}) if a else len(rows)} "
                                        f"{'epochs' if a else 'episodes'})" for n, rows, a in cols)]
     from ..episodes import format_signal_table
-    per_signal = format_signal_table({name: [{**r, "signals": _signals(r)} for r in rows] for name, rows, _ in cols})
+    per_signal = format_signal_table({name: [{**r, "signals": _per_signal(r)} for r in rows] for name, rows, _ in cols})
     text = ["## Network results", "",
             f"Every controlled signal of {_shown_path(nets[0].cfg.scenario.sumocfg or nets[0].cfg.scenario.net_file) or 'the network'} "
-            f"({len(_signals(nets[0].rows[0]))} signals). Agents: over their last {k} evaluated epochs (one value per "
+            f"({len(_per_signal(nets[0].rows[0]))} signals). Agents: over their last {k} evaluated epochs (one value per "
             "epoch, the mean over its evaluation episodes); baselines: over their episodes on the same seeds, by "
             "their own rules (no max_red / max_green). Network delay = time loss + depart delay per trip, "
             "counting trips still running and vehicles never inserted (docs/design.md).", "",
@@ -815,7 +816,7 @@ def network_md(runs: list[Run], baselines: Baselines, specs: Sequence[str], k: i
     for name, rows, _ in cols:
         per: dict[str, list[float]] = {}
         for r in rows:
-            for s in _signals(r):
+            for s in _per_signal(r):
                 per.setdefault(s["tls_id"], []).append(float(s["mean_queue"]))
         if per:
             panels[name] = {tls: sum(v) / len(v) for tls, v in per.items()}
@@ -840,13 +841,13 @@ def write_signals_csv(runs: list[Run], baselines: Baselines, specs: Sequence[str
     from .outputs import write_signal_csv
     cols: dict[str, list[dict]] = {}
     for run in runs:
-        cols[run.name] = [{**r, "signals": _signals(r)} for r in _rows_of_epochs(run, last_k(run, k))]
+        cols[run.name] = [{**r, "signals": _per_signal(r)} for r in _rows_of_epochs(run, last_k(run, k))]
         key = baseline_key(run.cfg, run.seeds)
         for spec in specs:
             rows = baselines.rows.get(key, {}).get(spec, [])
             name = spec if spec not in cols else f"{spec} ({run.name})"
             if rows and name not in cols:
-                cols[name] = [{**r, "signals": _signals(r)} for r in rows]
+                cols[name] = [{**r, "signals": _per_signal(r)} for r in rows]
     write_signal_csv(path, cols)
 
 

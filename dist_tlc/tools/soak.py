@@ -536,12 +536,12 @@ def _final_state(run_dir: Path) -> tuple[dict | None, int | None, str, int, int 
     module import."""
     from ..algos import get_algo
     from ..config import load_config
-    from ..algos.core import Signals
+    from ..algos.core import SignalSpecs
     from ..policy import network_spec
     from ..rundir import RunDir, load_checkpoint
     cfg = load_config(run_dir / "config.toml") if (run_dir / "config.toml").exists() else None
     algo = cfg.train.algo if cfg else "a3c"
-    allowance = get_algo(algo).learner_memory_bytes(cfg, Signals(*network_spec(cfg))) if cfg is not None else 0
+    allowance = get_algo(algo).learner_memory_bytes(cfg, SignalSpecs(*network_spec(cfg))) if cfg is not None else 0
     state = None
     for path in reversed(RunDir(run_dir, create=False).checkpoints()):  # not load_latest_checkpoint: it logs
         try:

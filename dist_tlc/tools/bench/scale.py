@@ -171,18 +171,18 @@ def build_canned(cfg: Any, seed: int = 0) -> tuple[Canned, int]:
     import torch
 
     from ...algos import get_algo
-    from ...algos.core import Signals
+    from ...algos.core import SignalSpecs
     from ...models import state_to_arrays
     from ...policy import build_policy, network_spec
 
     torch.manual_seed(seed)
     algo = get_algo(cfg.train.algo)
     observation, mask = network_spec(cfg)  # from the network file, as the learner does: no SUMO
-    signals = Signals(observation, mask)
-    model = build_policy(cfg, observation.shape, signals.n_actions, signals.n_agents)
-    core = algo.make_actor_core(cfg, model, signals, 0, 1, seed)
+    specs = SignalSpecs(observation, mask)
+    model = build_policy(cfg, observation.shape, specs.n_actions, specs.n_agents)
+    core = algo.make_actor_core(cfg, model, specs, 0, 1, seed)
     decisions = max(1, cfg.scenario.episode_seconds // cfg.env.delta_t)
-    runner = CannedEpisodes(observation, signals.n_agents, decisions, seed)
+    runner = CannedEpisodes(observation, specs.n_agents, decisions, seed)
     messages: list[tuple[dict[str, np.ndarray], dict[str, Any]]] = []
     first_serial = getattr(core, "next_serial", 0)
     while True:  # one message (A3C), or every batch of one episode (Ape-X: its serials then repeat shifted)
@@ -443,7 +443,7 @@ def bare_loop(cfg: Any, canned: Canned, seconds: float, run_id: str = "bare") ->
     import torch  # noqa: F401  (the twin core is torch)
 
     from ...algos import get_algo
-    from ...algos.core import Signals
+    from ...algos.core import SignalSpecs
     from ...learner import resolve_device
     from ...policy import build_policy, network_spec
 
@@ -452,9 +452,9 @@ def bare_loop(cfg: Any, canned: Canned, seconds: float, run_id: str = "bare") ->
         twin_cfg.apex.max_replay_ratio = 0  # the arithmetic, not the config's pacing
     algo = get_algo(twin_cfg.train.algo)
     observation, mask = network_spec(twin_cfg)
-    signals = Signals(observation, mask)
-    model = build_policy(twin_cfg, observation.shape, signals.n_actions, signals.n_agents)
-    core = algo.make_learner_core(twin_cfg, model, signals, resolve_device(twin_cfg.train.device))
+    specs = SignalSpecs(observation, mask)
+    model = build_policy(twin_cfg, observation.shape, specs.n_actions, specs.n_agents)
+    core = algo.make_learner_core(twin_cfg, model, specs, resolve_device(twin_cfg.train.device))
     if canned.kind == "transitions":
         _prefill(core, twin_cfg, canned, run_id)
 

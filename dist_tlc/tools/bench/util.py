@@ -243,7 +243,7 @@ def apex_prefetch_rates(cfg: Any, batch_sizes: list[int], seconds: float, rounds
     import torch
 
     from ...algos.apex import ApexLearnerCore
-    from ...algos.core import Signals
+    from ...algos.core import SignalSpecs
     from ...observations import make_observation
     from ...policy import build_policy
 
@@ -262,7 +262,7 @@ def apex_prefetch_rates(cfg: Any, batch_sizes: list[int], seconds: float, rounds
         cfg = copy.deepcopy(cfg)
         cfg.apex.batch_size, cfg.apex.max_replay_ratio, cfg.apex.min_replay = bs, 0.0, 1  # every call updates
         core = ApexLearnerCore(cfg, build_policy(cfg, observation.shape, 2, 1),
-                               Signals(observation, np.ones((1, 2), bool)), dev)
+                               SignalSpecs(observation, np.ones((1, 2), bool)), dev)
         actors = [SyntheticApexActor(i, (s, s), stack, a.send_every, cfg.scenario.episode_seconds // cfg.env.delta_t,
                                      seed=seed) for i in range(2)]
         fill_replay(core.replay, actors, a.capacity)
