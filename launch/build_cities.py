@@ -37,8 +37,14 @@ a3c_grid4x4.toml / apex_grid4x4.toml, read from those files, with the scenario s
   without the motorway itself (its ramps enter and leave at the fringe), roads only. The game's
   programs hold each green for 10000 s (the player switches); netconvert's static default programs
   replace them.
+- fokr_bs (HELD OUT, built after the settings were chosen): tools/game/fokr_bs_demo/fokr_bs.net.xml.gz,
+  the DLR research junction in Braunschweig (1 signal with pedestrian crossings), roads only, and
+  netconvert's static default program instead of the game's 1-s DLR plan. Its demand is the
+  vehicles measured there from 15:00 to 16:00 (tools/game/fokr_bs_demo/15_16_veh.trips.xml.gz, 2,325
+  trips): each origin-destination pair's count in each 12-minute interval becomes a Poisson flow at
+  that rate (all of them cars), so that every seed draws other arrivals at the measured rates.
 
-Demand, every city: one hour, 07:00-08:00 (the sumocfg's <time> window [25200, 28800)), Poisson
+Demand, every other city: one hour, 07:00-08:00 (the sumocfg's <time> window [25200, 28800)), Poisson
 flows `<flow period="exp(RATE)" from= to=>` between fringe edges, routed by SUMO at insertion:
 randomTrips.py (--seed 42, --fringe-factor max, edges weighted by lanes and speed squared, at
 least --min-distance.fringe apart) draws the origin-destination pairs; duarouter checks each, and an
@@ -69,11 +75,19 @@ import _path  # noqa: F401  (launch/_path.py: lets `python launch/...` run from 
 from build_networks import DEPART, PEAK_FACTORS, flow_rate
 
 from dist_tlc.scenario.netconvert import netconvert_binary, run_sumo, sumo_binary, sumo_tool
-from dist_tlc.scenario.signals import green_phases
+from dist_tlc.scenario.programs import green_phases
 
 ROOT = Path(__file__).resolve().parent.parent
 TRIPS_SEED = 42  # randomTrips.py --seed: the origin-destination pairs
-BEGIN, END = 25200, 28800  # 07:00-08:00
+# the hour a city covers is City.hour (window()); 07:00-08:00 unless it says otherwise
+INTERVAL_S = 720  # 12-minute intervals: PEAK_FACTORS' steps, and the measured demand's rates
+
+
+def window(city: "City") -> tuple[int, int]:
+    """[begin, end) s of the city's hour."""
+    return city.hour * 3600, (city.hour + 1) * 3600
+
+
 # an origin shorter than this (a stub in front of a stop line, fkk_in's 10 m gneE9) takes no new
 # vehicle while one waits on it at red: its flows pile up outside the network, whatever the control
 MIN_ORIGIN_M = 20.0
@@ -111,6 +125,8 @@ class City(NamedTuple):
     flows: int = 40  # origin-destination pairs randomTrips.py draws
     min_distance: float = 150.0  # m between a trip's origin and destination (fringe to fringe)
     held_out: bool = False  # not to be tuned on
+    hour: int = 7  # the hour of day the demand covers: [hour, hour + 1) h
+    measured: str = ""  # trips measured on the real junction (relative to SUMO_HOME): the demand's source
 
 
 CITIES: dict[str, City] = {
@@ -130,6 +146,12 @@ CITIES: dict[str, City] = {
                   boundary=(1450.0, 2120.0, 1950.0, 2800.0), roads_only=True, remove_types="highway.motorway",
                   rebuild_programs=True,
                   rate_per_hour=1000.0, flows=60, min_distance=150.0, held_out=True),
+    "fokr_bs": City("tools/game/fokr_bs_demo/fokr_bs.net.xml.gz",
+                    "fokr_bs (held out): Braunschweig, 1 signal",
+                    "the DLR research junction in Braunschweig (Hermann-Blenk-Strasse / Rebenring), with "
+                    "the vehicles measured there 15:00-16:00",
+                    roads_only=True, rebuild_programs=True, held_out=True, hour=15,
+                    measured="tools/game/fokr_bs_demo/15_16_veh.trips.xml.gz"),
 }
 SUITE = [n for n, c in CITIES.items() if not c.held_out]
 HELD_OUT = [n for n, c in CITIES.items() if c.held_out]
@@ -271,14 +293,17 @@ def _routable(net: Path, pairs: list[tuple[str, str]], tmp: Path) -> set[tuple[s
 
 
 def build_demand(name: str, city: City, out: Path) -> Path:
-    """out/<name>.rou.xml: Poisson flows between fringe edges over 07:00-08:00 (the module doc).
+    """out/<name>.rou.xml: Poisson flows between fringe edges over the city's hour (the module doc).
 
     randomTrips.py draws the pairs and writes the flows without validating them (its --validate
     fails on flows over several insertion-rate intervals when a pair is unroutable: SUMO 1.28's
     randomTrips.py matches the flow ids "f3#0" against the pair labels "f3", finds no valid pair and
     stops on "integer modulo by zero"). Here duarouter checks each pair; an unroutable one is
     dropped and each interval's rate is split evenly over the pairs left, so the total stays."""
+    if city.measured:
+        return measured_demand(name, city, out)
     rates = [city.rate_per_hour * f for f in PEAK_FACTORS]
+    begin, end = window(city)
     net = out / f"{name}.net.xml"
     with tempfile.TemporaryDirectory(prefix="build_cities_") as tmp:
         trips = Path(tmp) / "flows.xml"
@@ -286,7 +311,7 @@ def build_demand(name: str, city: City, out: Path) -> Path:
                   "--output-trip-file", str(trips), "--seed", str(TRIPS_SEED), "--fringe-factor", "max",
                   "--vclass", "passenger", "--lanes", "--speed-exponent", "2",
                   "--min-distance.fringe", f"{city.min_distance:g}", "--flows", str(city.flows), "--poisson",
-                  "--begin", str(BEGIN), "--end", str(END), "--insertion-rate", *[f"{r:g}" for r in rates],
+                  "--begin", str(begin), "--end", str(end), "--insertion-rate", *[f"{r:g}" for r in rates],
                   "--prefix", "f", "--no-validate"], cwd=Path(tmp))
         drawn = [dict(el.attrib) for el in ET.parse(trips).getroot().iter("flow")]
         pairs = sorted({(f["from"], f["to"]) for f in drawn})
@@ -306,7 +331,7 @@ def build_demand(name: str, city: City, out: Path) -> Path:
     dropped = len(pairs) - len(ok) - len(short)
     note = (f"{name}.rou.xml: built by launch/build_cities.py; {city.flows} origin-destination pairs drawn by "
             f"randomTrips.py (seed {TRIPS_SEED}, fringe to fringe; {len(pairs)} distinct, {dropped} unroutable "
-            f"and {len(short)} from an edge under {MIN_ORIGIN_M:g} m dropped), {' / '.join(f'{r:g}' for r in rates)} veh/h in 12-minute intervals from {BEGIN} s"
+            f"and {len(short)} from an edge under {MIN_ORIGIN_M:g} m dropped), {' / '.join(f'{r:g}' for r in rates)} veh/h in 12-minute intervals from {begin} s"
             ).replace("--", "-")  # not allowed in a comment
     lines = [f"<!-- {note} -->"]
     for f in flows:
@@ -320,15 +345,66 @@ def build_demand(name: str, city: City, out: Path) -> Path:
     return path
 
 
+def measured_demand(name: str, city: City, out: Path) -> Path:
+    """out/<name>.rou.xml from trips measured on the real junction: each origin-destination pair's
+    count in each 12-minute interval of the hour becomes a Poisson flow at that rate, so that every
+    seed draws other arrivals at the measured rates (the measured trips themselves would give every
+    seed the same arrivals). All vehicles are cars (the measured trucks, buses, vans and motorbikes
+    are counted as cars); a pair that does not route on the network built is dropped, loudly."""
+    src = sumo_home() / city.measured
+    if not src.is_file():
+        raise RuntimeError(f"{name}: {src} is not in this eclipse-sumo package")
+    with (gzip.open(src, "rb") if src.suffix == ".gz" else open(src, "rb")) as f:
+        trips = [t.attrib for t in ET.parse(f).getroot().iter("trip")]
+    begin, end = window(city)
+    counts: dict[tuple[str, str, int], int] = {}
+    for t in trips:
+        k = int((float(t["depart"]) - begin) // INTERVAL_S)
+        if 0 <= k < (end - begin) // INTERVAL_S:
+            key = (t["from"], t["to"], k)
+            counts[key] = counts.get(key, 0) + 1
+    if not counts:
+        raise RuntimeError(f"{name}: none of the {len(trips)} trips in {src.name} departs in [{begin}, {end}) s")
+    net = out / f"{name}.net.xml"
+    pairs = sorted({(a, b) for a, b, _ in counts})
+    with tempfile.TemporaryDirectory(prefix="build_cities_") as tmp:
+        ok = _routable(net, pairs, Path(tmp))
+    lost = sorted(p for p in pairs if p not in ok)
+    kept = sum(n for (a, b, _), n in counts.items() if (a, b) in ok)
+    if lost:
+        print(f"{name}: {len(lost)} of {len(pairs)} measured origin-destination pairs do not route on the "
+              f"network built ({sum(counts[k] for k in counts if k[:2] in set(lost))} trips dropped): {lost}",
+              file=sys.stderr)
+    if not kept:
+        raise RuntimeError(f"{name}: none of the measured origin-destination pairs routes on {net.name}")
+    note = (f"{name}.rou.xml: built by launch/build_cities.py from $SUMO_HOME/{city.measured}: "
+            f"{kept} of {len(trips)} measured trips in [{begin}, {end}) s, as Poisson flows per origin-destination "
+            f"pair and {INTERVAL_S // 60}-minute interval at the measured counts; {len(lost)} unroutable pairs dropped"
+            ).replace("--", "-")
+    lines = [f"<!-- {note} -->"]
+    for (a, b, k), n in sorted(counts.items(), key=lambda kv: (kv[0][2], kv[0][0], kv[0][1])):
+        if (a, b) not in ok:
+            continue
+        attrs = {"id": f"m{k}_{pairs.index((a, b))}", "begin": str(begin + k * INTERVAL_S),
+                 "end": str(begin + (k + 1) * INTERVAL_S), "period": f"exp({n / INTERVAL_S:.6g})",
+                 "from": a, "to": b}
+        attrs.update(DEPART)
+        lines.append("<flow " + " ".join(f'{key}="{v}"' for key, v in attrs.items()) + "/>")
+    path = out / f"{name}.rou.xml"
+    path.write_text("<routes>\n  " + "\n  ".join(lines) + "\n</routes>\n")
+    return path
+
+
 def write_sumocfg(name: str, city: City, out: Path, version: str) -> Path:
     held = " HELD OUT: not to be tuned on." if city.held_out else ""
+    begin, end = window(city)
     path = out / f"{name}.sumocfg"
     path.write_text(
         f"<!-- {name}: built by launch/build_cities.py with SUMO {version} (eclipse-sumo) from "
         f"$SUMO_HOME/{city.source}; docs/networks.md, \"Real cities\".{held} -->\n"
         f'<configuration>\n  <input>\n    <net-file value="{name}.net.xml"/>\n'
         f'    <route-files value="{name}.rou.xml"/>\n  </input>\n'
-        f'  <time>\n    <begin value="{BEGIN}"/>\n    <end value="{END}"/>\n  </time>\n</configuration>\n')
+        f'  <time>\n    <begin value="{begin}"/>\n    <end value="{end}"/>\n  </time>\n</configuration>\n')
     return path
 
 
@@ -382,11 +458,16 @@ def write_configs(name: str, out_root: Path, configs: Path) -> list[Path]:
     city = CITIES[name]
     signals, vehicles = _summary(name, out_root)
     rates = " -> ".join(f"{city.rate_per_hour * f:g}" for f in PEAK_FACTORS[:3])
+    begin, end = window(city)
+    demand = (f"# --set scenario.end=...), {vehicles} as Poisson flows per origin-destination pair at the\n"
+              f"# counts measured there (every {INTERVAL_S // 60} minutes), from $SUMO_HOME/{city.measured}.\n"
+              if city.measured else
+              f"# --set scenario.end=...), {vehicles} as Poisson flows between fringe edges,\n"
+              f"# {rates} veh/h and back in 12-minute steps.\n")
     about = (f"# {name}, a real city (launch/build_cities.py; docs/networks.md, \"Real cities\"):\n"
              f"# {city.place}, from $SUMO_HOME/{city.source};\n# {signals}, every signal an agent.\n"
-             "# One hour, 07:00-08:00: the sumocfg's <time> window [25200, 28800) (shorten an episode with\n"
-             f"# --set scenario.end=...), {vehicles} as Poisson flows between fringe edges,\n"
-             f"# {rates} veh/h and back in 12-minute steps.\n")
+             f"# One hour, {city.hour:02d}:00-{city.hour + 1:02d}:00: the sumocfg's <time> window [{begin}, {end}) "
+             "(shorten an episode with\n" + demand)
     if city.held_out:
         about += ("# HELD OUT: evaluate on it, never tune on it (settings, demand and seeds are chosen on the\n"
                   f"# suite: {', '.join(SUITE)}).\n")

@@ -18,9 +18,11 @@ pytestmark = pytest.mark.sumo
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = ROOT / "configs"
-CITIES = ["fkk_in", "drt_district", "bs3d", "a10kw"]
-HELD_OUT = {"a10kw"}
-SIGNALS = {"fkk_in": 2, "drt_district": 9, "bs3d": 1, "a10kw": 2}
+CITIES = ["fkk_in", "drt_district", "bs3d", "a10kw", "fokr_bs"]
+HELD_OUT = {"a10kw", "fokr_bs"}
+SIGNALS = {"fkk_in": 2, "drt_district": 9, "bs3d": 1, "a10kw": 2, "fokr_bs": 1}
+BEGIN = {"fokr_bs": 54000}  # 15:00, the hour its vehicles were measured; the others 07:00
+MEASURED = {"fokr_bs"}  # demand from measured trips, not randomTrips' peak profile
 
 
 def test_a_link_index_without_a_lane_gets_no_stop_bar():
@@ -53,8 +55,9 @@ def test_every_city_config_starts_and_steps_one_decision(config: str) -> None:
     from dist_tlc.env import make_network_env
 
     name = next(c for c in CITIES if c in config)
-    # the window is the sumocfg's 07:00-08:00; one decision needs only delta_t of it
-    cfg = load_config(CONFIGS / f"{config}.toml", overrides={"scenario.end": 25200 + 2 * 5})
+    # the window is the sumocfg's hour; one decision needs only delta_t of it
+    begin = BEGIN.get(name, 25200)
+    cfg = load_config(CONFIGS / f"{config}.toml", overrides={"scenario.end": begin + 2 * 5})
     assert cfg.scenario.tls_ids == "all" and cfg.scenario.sumocfg.endswith(f"nets/{name}/{name}.sumocfg")
     # the agents' configs carry the real-city settings (launch/build_cities.py, CITY_ENV)
     assert cfg.env.observation == ("vector" if "baselines" in config else "traffic")
@@ -63,7 +66,7 @@ def test_every_city_config_starts_and_steps_one_decision(config: str) -> None:
         assert cfg.warm_start.teacher == "best" and cfg.warm_start.keep_weight > 0
     with make_network_env(cfg) as env:
         assert env.n_agents == SIGNALS[name]
-        assert env.begin == 25200
+        assert env.begin == begin
         obs, info = env.reset(seed=1000000)
         assert np.isfinite(obs).all()
         actions = np.argmax(info["action_mask"], axis=1)  # each signal's first green
@@ -76,7 +79,8 @@ def test_each_city_is_one_hour_of_routable_flows_and_one_program_a_signal(name: 
     folder = CONFIGS / "nets" / name
     assert sorted(p.name for p in folder.iterdir()) == sorted(f"{name}.{ext}" for ext in ("net.xml", "rou.xml", "sumocfg"))
     scenario = load_scenario(load_config(CONFIGS / f"{name}_baselines.toml").scenario)  # refuses unroutable trips
-    assert (scenario.begin, scenario.end) == (25200, 28800) and len(scenario.tls_ids) == SIGNALS[name]
+    begin = BEGIN.get(name, 25200)
+    assert (scenario.begin, scenario.end) == (begin, begin + 3600) and len(scenario.tls_ids) == SIGNALS[name]
     programs: dict[str, int] = {}
     for t in ET.parse(folder / f"{name}.net.xml").getroot().iter("tlLogic"):
         programs[t.get("id")] = programs.get(t.get("id"), 0) + 1
@@ -84,19 +88,22 @@ def test_each_city_is_one_hour_of_routable_flows_and_one_program_a_signal(name: 
     flows = list(ET.parse(folder / f"{name}.rou.xml").getroot().iter("flow"))
     assert flows and all(re.fullmatch(r"exp\([0-9.e-]+\)", f.get("period")) for f in flows), "Poisson: new arrivals per seed"
     begins = sorted({float(f.get("begin")) for f in flows})
-    assert begins == [25200 + 720 * i for i in range(5)], "5 intervals of 12 minutes from 07:00"
+    assert begins == [begin + 720 * i for i in range(5)], "5 intervals of 12 minutes from the hour's start"
     per_interval = [sum(float(f.get("period")[4:-1]) for f in flows if float(f.get("begin")) == b) for b in begins]
-    assert np.allclose(np.array(per_interval) / per_interval[0], [1, 1.5, 2, 1.5, 1], rtol=1e-4), "the peak profile"
+    if name in MEASURED:  # the counts measured in each interval, not a profile
+        assert 0.5 < sum(per_interval) * 720 / 2325 <= 1.0, "the measured hour's vehicles, nearly all routable"
+    else:
+        assert np.allclose(np.array(per_interval) / per_interval[0], [1, 1.5, 2, 1.5, 1], rtol=1e-4), "the peak profile"
     cfg_text = (folder / f"{name}.sumocfg").read_text()
     assert re.search(r"with SUMO \d+\.\d+", cfg_text), "the sumocfg says which SUMO built it"
     marked = [p.name for p in CONFIGS.glob(f"*{name}*.toml") if "HELD OUT" in p.read_text()]
     assert len(marked) == (3 if name in HELD_OUT else 0), marked
 
 
-def test_the_build_is_deterministic_and_matches_the_committed_files(tmp_path: Path, build_script) -> None:
-    """The smallest city built twice gives the same bytes; with the SUMO version the committed files
+@pytest.mark.parametrize("name", ["a10kw", "fokr_bs"])  # the smallest of each kind of demand
+def test_the_build_is_deterministic_and_matches_the_committed_files(tmp_path: Path, build_script, name: str) -> None:
+    """A small city built twice gives the same bytes; with the SUMO version the committed files
     were built with, the same bytes as those."""
-    name = "a10kw"
     first, second = tmp_path / "a", tmp_path / "b"
     build_script.build(name, first)
     build_script.build(name, second)
