@@ -138,9 +138,13 @@ class A3CConfig:
     value_coef: float = doc("weight of the value loss", 0.5)
     max_grad_norm: float = doc("gradients are clipped to this global L2 norm by the actor", 40.0)
     max_staleness: int = doc("gradients computed with parameters more than this many versions old are dropped", 8)
+    accumulate: int = doc("at most this many gradients that arrive together are applied as one Adam step on "
+                          "their mean (1: each on its own, the paper's A3C); many actors then make fewer, "
+                          "larger updates and their gradients stay within max_staleness", 1)
 
     def validate(self) -> None:
         _positive("a3c.rollout_steps", self.rollout_steps)
+        _range("a3c.accumulate", self.accumulate, 1, 4096)
         _range("a3c.gamma", self.gamma, 0.0, 1.0)
         _positive("a3c.lr", self.lr)
         _range("a3c.entropy_coef", self.entropy_coef, 0.0, 10.0)

@@ -1,5 +1,6 @@
 import math
 
+import numpy as np
 import pytest
 import torch
 
@@ -67,3 +68,89 @@ def test_value_gradient_sign_and_no_policy_leak():
 def test_a3c_loss_rejects_column_values():
     with pytest.raises(ValueError, match="values"):
         a3c_loss(torch.zeros(3, 2), torch.zeros(3, 1), torch.zeros(3, dtype=torch.long), torch.zeros(3))
+
+
+# ------------------------------------------------------------------ a3c.accumulate: gradients that arrive together
+def _learner(accumulate: int, max_staleness: int = 8):
+    import torch
+    from torch import nn
+
+    from dist_tlc.algos.a3c import A3CLearnerCore
+    from dist_tlc.config import load_config
+    torch.manual_seed(0)
+    cfg = load_config(None, {"a3c.accumulate": accumulate, "a3c.max_staleness": max_staleness, "a3c.lr": 1e-2})
+    return A3CLearnerCore(cfg, nn.Linear(3, 2), torch.device("cpu"))
+
+
+def _gradient(version: int, seed: int, shape_of_bias=(2,)):
+    from dist_tlc.transport.messages import Message
+    rng = np.random.default_rng(seed)
+    arrays = {"weight": rng.normal(size=(2, 3)).astype(np.float32), "bias": rng.normal(size=shape_of_bias).astype(np.float32)}
+    return Message("gradients", "run", 0, version, {"policy_loss": 1.0}, arrays)
+
+
+def _params(core):
+    return {k: v.detach().clone() for k, v in core.model.named_parameters()}
+
+
+def test_accumulated_gradients_are_one_adam_step_on_their_mean():
+    import torch
+    batched, single = _learner(accumulate=4), _learner(accumulate=1)
+    grads = [_gradient(0, s) for s in range(3)]
+    for g in grads:
+        assert batched.on_message(g) is None
+    assert batched.updates == 0, "held until the loop's update()"
+    assert batched.update() is True and batched.updates == 1
+    assert batched.update() is False, "nothing left to apply"
+    mean = {k: np.mean([g.arrays[k] for g in grads], axis=0) for k in grads[0].arrays}
+    from dist_tlc.transport.messages import Message
+    assert single.on_message(Message("gradients", "run", 0, 0, {}, mean)) is None
+    for k, v in _params(batched).items():
+        assert torch.allclose(v, _params(single)[k], atol=1e-6), k
+    assert batched.metrics()["train/gradients_per_update"] == 3.0
+
+
+def test_the_nth_gradient_of_a_batch_applies_it_at_once_and_one_alone_is_the_plain_update():
+    import torch
+    batched, single = _learner(accumulate=2), _learner(accumulate=1)
+    g0, g1 = _gradient(0, 0), _gradient(0, 1)
+    batched.on_message(g0)
+    batched.on_message(g1)
+    assert batched.updates == 1 and batched.update() is False
+    # one gradient per pass: the same bits as applying it on its own
+    batched2 = _learner(accumulate=8)
+    batched2.on_message(g0)
+    batched2.update()
+    single.on_message(g0)
+    for k, v in _params(batched2).items():
+        assert torch.equal(v, _params(single)[k]), k
+
+
+def test_accumulation_keeps_many_simultaneous_gradients_within_max_staleness():
+    """Twelve gradients computed on version 0, handled in one pass: one at a time, each step makes
+    the next older and those past max_staleness 2 are dropped; batched, the version does not move
+    within the pass and all of them count."""
+    plain, batched = _learner(accumulate=1, max_staleness=2), _learner(accumulate=16, max_staleness=2)
+    plain_drops = [plain.on_message(_gradient(0, s)) for s in range(12)]
+    batched_drops = [batched.on_message(_gradient(0, s)) for s in range(12)]
+    batched.update()
+    assert plain_drops.count("stale") == 9 and plain.updates == 3
+    assert batched_drops == [None] * 12 and batched.updates == 1
+
+
+def test_a_mis_shaped_gradient_is_dropped_and_leaves_the_batch_as_it_was():
+    import torch
+    batched, clean = _learner(accumulate=4), _learner(accumulate=4)
+    assert batched.on_message(_gradient(0, 0)) is None
+    assert batched.on_message(_gradient(0, 1, shape_of_bias=(3,))) == "shape"
+    batched.update()
+    clean.on_message(_gradient(0, 0))
+    clean.update()
+    for k, v in _params(batched).items():
+        assert torch.equal(v, _params(clean)[k]), k
+
+
+def test_accumulate_is_checked():
+    from dist_tlc.config import ConfigError, load_config
+    with pytest.raises(ConfigError, match="a3c.accumulate"):
+        load_config(None, {"a3c.accumulate": 0})

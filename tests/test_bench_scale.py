@@ -120,6 +120,16 @@ def test_a_bad_config_is_one_error_line():
     assert proc.stderr.startswith("error: config file not found: no_such_config") and "Traceback" not in proc.stderr
 
 
+def test_set_reaches_the_sweeps_config_and_a_bad_one_is_one_error_line():
+    from dist_tlc.tools.bench.scale import sweep_config
+    cfg = sweep_config("a3c", None, 0, "runs", {"a3c.accumulate": 16})
+    assert cfg.a3c.accumulate == 16 and cfg.train.algo == "a3c"
+    proc = subprocess.run([sys.executable, str(ROOT / "launch" / "bench.py"), "scale", "--algo", "a3c",
+                           "--set", "a3c.accumulate=0", "--actors", "1", "--seconds", "1"],
+                          capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert proc.returncode == 2 and "a3c.accumulate" in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+
+
 def _efficiency(algo: str, r: dict) -> float:
     """The efficiency column recomputed from a row's own measured rates."""
     if algo == "a3c":

@@ -4,7 +4,8 @@
 - `A3CActorCore`: rolls out up to M decisions with the current policy, computes the
   actor-critic gradient locally and sends it (message kind "gradients").
 - `A3CLearnerCore`: applies each gradient with Adam as it arrives, dropping those more than
-  `a3c.max_staleness` versions old.
+  `a3c.max_staleness` versions old; with `a3c.accumulate = N > 1`, the gradients that arrive
+  within one pass of the learner's loop (at most N) are applied as one step on their mean.
 Gradient clipping: torch.nn.utils.clip_grad_norm_ (re-exported here as `clip_grad_norm`).
 """
 from __future__ import annotations
@@ -184,10 +185,22 @@ def assign_grads_pinned(model: nn.Module, arrays: dict[str, np.ndarray]) -> None
 
 
 class A3CLearnerCore:
-    """Applies each actor gradient with Adam as it arrives (bounded staleness)."""
+    """Applies each actor gradient with Adam as it arrives (bounded staleness).
+
+    With `a3c.accumulate = N > 1` a gradient that passes the checks is added to a running sum
+    instead, and `update()` (once per pass of the learner's loop, after the messages that were
+    waiting) applies their mean as one Adam step, as does the N-th gradient of a batch at once.
+    So with many actors the parameter version advances once per batch rather than once per
+    gradient, and a gradient's staleness (versions since the parameters it was computed with)
+    stays near the number of passes an actor's rollout takes instead of growing with the actor
+    count. The mean, not the sum: Adam's step size does not depend on the gradient's scale, and
+    the mean of B gradients is a lower-variance estimate of the same expected gradient, so the
+    learning rate stays as configured. With one actor, or gradients that arrive one per pass,
+    every batch holds one gradient and the update is the same as with N = 1.
+    """
 
     metric_names = ("loss/policy_loss", "loss/value_loss", "loss/entropy", "loss/grad_norm",
-                    "train/staleness_mean", "train/staleness_max")
+                    "train/staleness_mean", "train/staleness_max", "train/gradients_per_update")
 
     def __init__(self, cfg: "Config", model: nn.Module, device: torch.device):
         self.cfg = cfg.a3c
@@ -197,6 +210,10 @@ class A3CLearnerCore:
         self.updates = 0
         self.staleness: deque[int] = deque(maxlen=200)
         self.stats: dict[str, deque[float]] = {}
+        self._sum: dict[str, np.ndarray] | None = None  # a3c.accumulate > 1: the batch's gradient sum
+        self._in_sum = 0
+        self.batch_sizes: deque[int] = deque(maxlen=200)
+        self._shapes = {k: tuple(p.shape) for k, p in self.model.named_parameters()}
 
     def on_message(self, msg: "Message") -> str | None:
         """Apply one gradient; returns a drop reason, or None when applied. An actor clips its
@@ -209,29 +226,68 @@ class A3CLearnerCore:
             norm = math.sqrt(sum(float(np.dot(g.reshape(-1), g.reshape(-1))) for g in msg.arrays.values()))
         if not norm <= self.cfg.max_grad_norm * 1.01:  # 1%: float32 rounding of two norms, far from an attack
             return "grad_norm"
-        try:
-            if self.device.type == "cuda":
-                assign_grads_pinned(self.model, msg.arrays)
+        if self.cfg.accumulate > 1:
+            try:
+                _check_names_shapes("gradients", self._shapes, msg.arrays)
+            except ValueError:
+                return "shape"
+            if self._sum is None:
+                self._sum = {k: np.array(v, dtype=np.float32) for k, v in msg.arrays.items()}
             else:
-                assign_grads(self.model, {k: v for k, v in msg.arrays.items()})
+                for k, v in msg.arrays.items():
+                    self._sum[k] += v
+            self._in_sum += 1
+            self._took(staleness, msg)
+            if self._in_sum >= self.cfg.accumulate:
+                self._apply_sum()
+            return None
+        try:
+            self._step(msg.arrays)
         except ValueError:
             return "shape"
+        self._took(staleness, msg)
+        return None
+
+    def _step(self, arrays: dict[str, np.ndarray]) -> None:
+        if self.device.type == "cuda":
+            assign_grads_pinned(self.model, arrays)
+        else:
+            assign_grads(self.model, dict(arrays))
         self.optimizer.step()
         self.updates += 1
+
+    def _took(self, staleness: int, msg: "Message") -> None:
         self.staleness.append(staleness)
         for k in ("policy_loss", "value_loss", "entropy", "grad_norm"):
             if k in msg.meta:
                 self.stats.setdefault(k, deque(maxlen=100)).append(float(msg.meta[k]))
-        return None
+
+    def _apply_sum(self) -> None:
+        """One Adam step on the mean of the batch's gradients."""
+        assert self._sum is not None and self._in_sum > 0
+        n, total = self._in_sum, self._sum
+        self._sum, self._in_sum = None, 0
+        if n > 1:
+            for v in total.values():
+                v /= np.float32(n)
+        self._step(total)
+        self.batch_sizes.append(n)
 
     def update(self) -> bool:
-        return False  # A3C updates as gradients arrive
+        """With a3c.accumulate > 1: apply what arrived since the last update (True if a step was
+        taken). Otherwise A3C updates as gradients arrive and this does nothing."""
+        if self._in_sum:
+            self._apply_sum()
+            return True
+        return False
 
     def metrics(self) -> dict[str, float]:
         out = mean_stats(self.stats)
         if self.staleness:
             out["train/staleness_mean"] = float(np.mean(self.staleness))
             out["train/staleness_max"] = float(np.max(self.staleness))
+        if self.batch_sizes:
+            out["train/gradients_per_update"] = float(np.mean(self.batch_sizes))
         return out
 
     def state_dict(self) -> dict[str, Any]:

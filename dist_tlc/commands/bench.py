@@ -173,6 +173,8 @@ def main(argv: list[str] | None = None) -> int:
                        help="seconds of the bare loop (the learner core's arithmetic without transport) before "
                             "each actor count, for the bare/s and efficiency columns (default 2; 0: none)")
     scale.add_argument("--seed", type=int, default=0, help="train.seed, and the canned messages' seed")
+    scale.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                       help="override a config value of the sweeps, repeatable (e.g. a3c.accumulate=16)")
     scale.add_argument("--json", type=Path, help="also write every figure to this file")
     scale.add_argument("--plot", type=Path, help="messages/s and updates/s against actor count (needs matplotlib)")
     pre = sub.add_parser("prefetch", help="Ape-X learner updates/s, minibatch drawn inline vs by the sampler thread")

@@ -469,6 +469,7 @@ def bare_loop(cfg: Any, canned: Canned, seconds: float, run_id: str = "bare") ->
             why = core.on_message(Message(canned.kind, run_id, 0, core.updates, meta, arrays))
             if why is not None:
                 raise RuntimeError(f"the bare loop's learner core dropped the canned {canned.kind} message: {why}")
+            core.update()  # with a3c.accumulate, the step on a batch of this one gradient
     for _ in range(2):
         once()
     calls = 0
@@ -697,17 +698,19 @@ def _text(x: float | None, spec: str) -> str:
     return "-" if x is None else format(x, spec)
 
 
-def sweep_config(algo: str, config: str | None, seed: int, runs_dir: str) -> Any:
-    """The config of one algorithm's sweep: --config (default its tuned config) with train.algo set,
-    no evaluation (no episodes arrive), no TensorBoard sink and no budget (the sweep stops it)."""
+def sweep_config(algo: str, config: str | None, seed: int, runs_dir: str,
+                 overrides: dict[str, Any] | None = None) -> Any:
+    """The config of one algorithm's sweep: --config (default its tuned config) with --set's
+    `overrides` and train.algo set, no evaluation (no episodes arrive), no TensorBoard sink and no
+    budget (the sweep stops it)."""
     return bench_config(config or DEFAULT_CONFIG[algo], seed, {
-        "train.algo": algo, "train.tensorboard": "false", "train.max_minutes": 0, "train.max_steps": 0,
+        **(overrides or {}), "train.algo": algo, "train.tensorboard": "false", "train.max_minutes": 0, "train.max_steps": 0,
         "train.runs_dir": runs_dir})
 
 
 def run_scale(algos: list[str], config: str | None, actors: list[int], rate: float | None, seconds: float,
               warmup: float, processes: int, seed: int = 0, echo: bool = True, forwarder: bool = False,
-              bare_seconds: float = 0.0) -> dict[str, Any]:
+              bare_seconds: float = 0.0, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
     """Every algorithm of `algos`, every count of `actors`, one after the other; a table row per
     count as it is measured (with `bare_seconds`, the bare loop just before each count's actors
     start; with `forwarder`, a ParamForwarder per actor process). Returns {algo: {config, rate,
@@ -727,7 +730,7 @@ def run_scale(algos: list[str], config: str | None, actors: list[int], rate: flo
     out: dict[str, Any] = {}
     with tempfile.TemporaryDirectory(prefix="dist_tlc_bench_scale_") as tmp:
         for algo in algos:
-            cfg = sweep_config(algo, config, seed, tmp)
+            cfg = sweep_config(algo, config, seed, tmp, overrides)
             canned, param_bytes = build_canned(cfg, seed)
             r = rate if rate is not None else default_rate(cfg)
             res: dict[str, Any] = {
@@ -735,7 +738,7 @@ def run_scale(algos: list[str], config: str | None, actors: list[int], rate: flo
                 "message_kind": canned.kind, "message_bytes": canned.message_bytes,
                 "messages_per_cycle": len(canned.messages), "param_bytes": param_bytes,
                 "publish_every": cfg.train.publish_every, "decisions_per_episode": canned.decisions_per_episode,
-                "forwarder": forwarder, "bare_seconds": bare_seconds,
+                "forwarder": forwarder, "bare_seconds": bare_seconds, "overrides": dict(overrides or {}),
                 "bare_measured": "per actor count, just before its actors start, on a twin core" if bare_seconds > 0
                                  else "not measured",
                 "rows": []}
@@ -870,10 +873,12 @@ def _plot_broadcast(ax: Any, res: dict[str, Any], rows: list[dict[str, Any]], x:
 def cmd_scale(args: argparse.Namespace) -> int:
     """`dist-tlc bench scale`: the sweep of every --algo, its table, --json and --plot."""
     from ...config import ConfigError
+    from ...config import parse_overrides
     algos = ["a3c", "apex"] if args.algo == "both" else [args.algo]
-    try:  # a bad --config is one error line before anything starts, not a traceback after the first sweep
+    try:  # a bad --config or --set is one error line before anything starts, not a traceback after the first sweep
+        overrides = parse_overrides(args.set)
         for algo in algos:
-            sweep_config(algo, args.config, args.seed, "runs")
+            sweep_config(algo, args.config, args.seed, "runs", overrides)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -887,7 +892,8 @@ def cmd_scale(args: argparse.Namespace) -> int:
                                "efficiency_formula": "a3c: applied/s / min(offered/s, bare/s); apex: updates/s / "
                                                      "bare/s (bare: the learner core's arithmetic alone, no transport)"}
     results["algos"] = run_scale(algos, args.config, args.actors, args.rate, args.seconds, args.warmup,
-                                 args.processes, args.seed, forwarder=args.forwarder, bare_seconds=args.bare_seconds)
+                                 args.processes, args.seed, forwarder=args.forwarder, bare_seconds=args.bare_seconds,
+                                 overrides=overrides)
     results["load_average_end"] = load_average()
     write_json(args, results)
     if args.plot:
