@@ -14,6 +14,7 @@ from dist_tlc.wiring import run_debug
 pytestmark = pytest.mark.sumo
 
 
+@pytest.mark.slow
 def test_best_pt_holds_the_evaluated_parameters_that_scored_best(tmp_path):
     cfg = load_config("smoke", {"train.algo": "a3c", "train.runs_dir": str(tmp_path), "train.eval_every_episodes": 1,
                                 "train.eval_episodes": 1, "train.max_steps": 320, "train.log_every_seconds": 60.0,
@@ -38,6 +39,7 @@ def test_best_pt_holds_the_evaluated_parameters_that_scored_best(tmp_path):
     assert all(p.name.startswith("ckpt_") for p in rundir.checkpoints())
 
 
+@pytest.mark.slow
 def test_a_checkpoint_evaluates_on_its_own_config_and_keeps_its_safety_limits(tmp_path):
     import subprocess
     import sys

@@ -39,7 +39,9 @@ def test_the_tests_the_sumo_rl_table_names_exist():
             assert re.search(rf"^def {name}\(", path.read_text(), flags=re.M), f"tests/{file} has no {name}"
 
 
-@pytest.mark.parametrize("index", range(len(BLOCKS)))
+# a block that starts worker processes (SubprocVecEnv) and trains takes over 10 s: slow
+@pytest.mark.parametrize("index", [pytest.param(i, marks=pytest.mark.slow) if "SubprocVecEnv" in block else i
+                                   for i, block in enumerate(BLOCKS)])
 def test_example_runs(index, tmp_path):
     for name, block in MODULES.items():  # a script's folder is on its sys.path: its plug-ins import
         (tmp_path / name).write_text(block)

@@ -59,6 +59,7 @@ def cli(*args: str) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.slow
 @pytest.mark.sumo
 def test_cli_runs_fixed_time_on_smoke_and_writes_json_rows(tmp_path):
     out = tmp_path / "rows.json"
@@ -76,6 +77,7 @@ def test_cli_runs_fixed_time_on_smoke_and_writes_json_rows(tmp_path):
     assert "| mean_waiting_time" in proc.stdout and "fixed-time (n=2)" in proc.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.sumo
 def test_cli_compares_controllers_in_one_table(tmp_path):
     proc = cli("--config", "configs/smoke.toml", "--controller", "max-pressure,random", "--controller", "actuated",
@@ -87,6 +89,7 @@ def test_cli_compares_controllers_in_one_table(tmp_path):
     assert [c.strip() for c in decisions.split("|")[2:5]] == ["20.00 ± 0.00"] * 3
 
 
+@pytest.mark.slow
 @pytest.mark.sumo
 def test_cli_sumo_log_keeps_the_warnings_that_say_why_vehicles_teleported(tmp_path):
     """Holding one green of the heavy-left junction with a 30 s teleport time: the log of each seed
@@ -104,6 +107,7 @@ def test_cli_sumo_log_keeps_the_warnings_that_say_why_vehicles_teleported(tmp_pa
         assert r["teleports_blocked"] > 0 and len(teleported) == r["teleports"], (r["teleports"], text[-2000:])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args, message", [
     (("--config", "no/such.toml", "--controller", "fixed-time"), "config file not found"),
     (("--controller", "fixed-time", "--set", "env.delta_t=2"), "env.yellow_time"),

@@ -38,6 +38,7 @@ def run(*args: str, timeout: float = 180) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, *args], capture_output=True, text=True, timeout=timeout, cwd=ROOT)
 
 
+@pytest.mark.slow
 def test_sumo_refusing_the_files_is_one_line_in_evaluate_and_debug(tmp_path):
     cfg = bad_scenario(tmp_path)
     for args in (["launch/evaluate.py", "--config", str(cfg), "--controller", "max-pressure", "--episodes", "1"],
@@ -50,6 +51,7 @@ def test_sumo_refusing_the_files_is_one_line_in_evaluate_and_debug(tmp_path):
         assert last.startswith("error: SUMO could not load") and "j.rou.xml" in last and "'nosuch'" in last, last
 
 
+@pytest.mark.slow
 def test_a_distributed_run_whose_actors_cannot_start_fails_with_their_error(tmp_path):
     cfg = bad_scenario(tmp_path)
     t0 = time.monotonic()
@@ -68,6 +70,7 @@ def test_a_distributed_run_whose_actors_cannot_start_fails_with_their_error(tmp_
     assert read_events(tmp_path / "run", ["done"])[0]["steps"] == 0
 
 
+@pytest.mark.slow
 def test_no_decision_within_the_startup_timeout_fails_the_run(tmp_path):
     proc = run("launch/train.py", "--config", "configs/smoke.toml", "--workers", "1", "--max-minutes", "2",
                "--set", "transport.startup_timeout_seconds=1.0", "--run-dir", str(tmp_path / "run"))

@@ -90,6 +90,7 @@ def test_camera_episode_on_the_four_phase_junction_shows_vehicles():
     assert (obs[-1] == VEHICLE).sum() > 0, "vehicles queue on the approaches after two minutes"
 
 
+@pytest.mark.slow
 @pytest.mark.sumo
 def test_launcher_trains_and_evaluates_on_the_four_phase_files(tmp_path):
     """The multiprocess launcher on a user's files: actors and evaluator load the network from the

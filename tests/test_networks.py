@@ -59,6 +59,7 @@ def _flows(path: Path) -> list[dict]:
     return [dict(f.attrib) for f in ET.parse(path).getroot().iter("flow")]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(SIGNALS))
 def test_shipped_files_are_what_the_build_script_writes(fresh: Path, name: str) -> None:
     shipped, built = NETS / name, fresh / name

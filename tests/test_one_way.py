@@ -11,6 +11,8 @@ import sys
 import tomllib
 from pathlib import Path
 
+import pytest
+
 from dist_tlc.commands.cli import SUBCOMMANDS
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -63,6 +65,7 @@ def test_report_without_matplotlib_is_one_line_before_any_work(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_evaluate_map_without_matplotlib_is_one_line_before_any_work(tmp_path):
     proc = without_matplotlib(tmp_path, "evaluate", "--config", "grid2x2_baselines", "--controller", "actuated",
                               "--episodes", "1", "--map", str(tmp_path / "m.png"), "--json", str(tmp_path / "r.json"))

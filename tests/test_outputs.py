@@ -48,6 +48,7 @@ def grid_outputs(tmp_path_factory):
     return out, with_files
 
 
+@pytest.mark.slow
 @pytest.mark.sumo
 def test_tripinfo_is_one_complete_file_per_episode_with_every_vehicle(grid_outputs):
     out, _ = grid_outputs
@@ -66,6 +67,7 @@ def test_tripinfo_is_one_complete_file_per_episode_with_every_vehicle(grid_outpu
             row["mean_trip_duration"], rel=1e-3)
 
 
+@pytest.mark.slow
 @pytest.mark.sumo
 def test_a_tripinfo_device_does_not_change_the_episodes(grid_outputs):
     out, _ = grid_outputs
@@ -75,6 +77,7 @@ def test_a_tripinfo_device_does_not_change_the_episodes(grid_outputs):
     assert with_files == plain
 
 
+@pytest.mark.slow
 @pytest.mark.sumo
 def test_the_decisions_csv_is_every_decision_of_every_signal_as_the_env_reported_it(grid_outputs):
     out, _ = grid_outputs
@@ -108,6 +111,7 @@ def test_the_decisions_csv_is_every_decision_of_every_signal_as_the_env_reported
     assert switched == sum(r["switches"] for r in rows if r["controller"] == "max-pressure")
 
 
+@pytest.mark.slow
 @pytest.mark.sumo
 def test_the_signal_csv_is_the_mean_over_episodes_with_its_level_of_service(grid_outputs):
     out, proc = grid_outputs
@@ -211,6 +215,7 @@ def test_sumo_args_reach_sumo(tmp_path):
 
 
 # ------------------------------------------------------------------------------ the report
+@pytest.mark.slow
 def test_the_report_writes_signals_csv_and_a_per_signal_table_with_los(tmp_path):
     """A hand-made network run (2 epochs x 2 episodes) and given actuated rows: signals.csv holds the
     mean over the last epochs' episodes per signal, and network.md its table, delay and LOS included."""

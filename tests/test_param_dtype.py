@@ -61,6 +61,7 @@ def test_float16_falls_back_to_float32_for_an_array_out_of_its_range(tmp_path):
     assert sum(a.dtype == np.float16 for a in msg.arrays.values()) == len(msg.arrays) - 1
 
 
+@pytest.mark.slow
 def test_a_float16_debug_run_trains_and_checkpoints_float32(tmp_path):
     cfg = load_config(SMOKE, {"transport.param_dtype": "float16", "train.max_steps": 400,
                               "train.eval_every_episodes": 0})

@@ -13,6 +13,7 @@ from dist_tlc.wiring import run_debug
 pytestmark = pytest.mark.sumo
 
 
+@pytest.mark.slow
 def test_progress_shows_budget_and_best_and_throttles_evaluation_lines(tmp_path, capsys):
     cfg = load_config("smoke", {"train.algo": "a3c", "train.runs_dir": str(tmp_path), "train.eval_every_episodes": 1,
                                 "train.eval_episodes": 1, "train.max_steps": 240, "train.log_every_seconds": 60.0,

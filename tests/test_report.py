@@ -110,6 +110,7 @@ def read_table1(out: Path) -> dict[str, dict]:
         return {r["method"]: r for r in csv.DictReader(f)}
 
 
+@pytest.mark.slow
 def test_table1_is_mean_and_std_over_the_last_k_epochs_with_the_papers_reductions(runs, tmp_path):
     camera, snn, given = runs
     out = tmp_path / "out"
@@ -138,6 +139,7 @@ def test_table1_is_mean_and_std_over_the_last_k_epochs_with_the_papers_reduction
     assert "mean waiting time per vehicle" in md and "A3C camera (n = 3)" in md and "fixed-time (n = 2)" in md
 
 
+@pytest.mark.slow
 def test_last_k_larger_than_the_run_uses_every_epoch(runs, tmp_path):
     camera, _, given = runs
     make_report([camera], tmp_path / "out", last_k=10, baseline_json=given, evaluate_fn=no_sumo)
@@ -145,6 +147,7 @@ def test_last_k_larger_than_the_run_uses_every_epoch(runs, tmp_path):
     assert cam["n"] == "5" and float(cam["delay_mean"]) == pytest.approx((90 + 25 + 45 + 10 + 5) / 5)
 
 
+@pytest.mark.slow
 def test_until_minutes_compares_runs_at_one_wall_clock_budget(runs, tmp_path):
     camera, snn, given = runs
     out = tmp_path / "out"
@@ -161,6 +164,7 @@ def test_until_minutes_compares_runs_at_one_wall_clock_budget(runs, tmp_path):
         make_report([camera], out, baseline_json=given, evaluate_fn=no_sumo, until_minutes=0)
 
 
+@pytest.mark.slow
 def test_gridlock_signs_in_runs_and_baselines_are_named(runs, tmp_path):
     camera, _, _ = runs
     text = (camera / "eval.csv").read_text().splitlines()
@@ -181,6 +185,7 @@ def test_gridlock_signs_in_runs_and_baselines_are_named(runs, tmp_path):
     assert "baseline fixed-time: gridlock" not in learning
 
 
+@pytest.mark.slow
 def test_learning_md_gives_time_and_steps_to_first_beat_each_baseline(runs, tmp_path):
     camera, snn, given = runs
     out = tmp_path / "out"
@@ -219,6 +224,7 @@ def test_epoch_times_fall_back_to_events_then_metrics(runs, tmp_path):
     assert times == {1: 30.0, 2: 60.0, 3: 60.0} and "metrics.csv" in source, "epoch 2 is first seen done at 60 s"
 
 
+@pytest.mark.slow
 def test_baselines_are_cached_by_config_and_seeds(runs, tmp_path):
     camera, snn, _ = runs
     calls = []
@@ -260,6 +266,7 @@ def png_size(path: Path) -> tuple[int, int]:
     return struct.unpack(">II", data[16:24])
 
 
+@pytest.mark.slow
 def test_cli_writes_tables_plots_and_report(runs, tmp_path):
     camera, snn, given = runs
     out = tmp_path / "report"
@@ -346,6 +353,7 @@ def network_run(path: Path, seeds: list[int], epochs: tuple[int, int, int] = (1,
     return path
 
 
+@pytest.mark.slow
 def test_a_network_run_gets_network_table1_tail_curves_and_map(tmp_path):
     seeds = [2000, 2001]
     run = network_run(tmp_path / "grid", seeds)
@@ -378,6 +386,7 @@ def report_against_actuated(runs, seeds, tmp_path):
     make_report(runs, tmp_path / "out", last_k=2, baselines=["actuated"], baseline_json=given, evaluate_fn=no_sumo)
 
 
+@pytest.mark.slow
 def test_the_tail_of_two_runs_compares_every_episode_of_each(tmp_path):
     """Two runs whose last epochs have different numbers (one skipped some): each run's episodes
     are all compared with the reference on their seeds, not only those of epochs the first run has."""
@@ -400,6 +409,7 @@ def test_baselines_run_by_their_own_rules_not_the_agents_safety_limits():
     assert (b.env.max_red, b.env.max_green, b.env.observation) == (0, 0, "vector")
 
 
+@pytest.mark.slow
 def test_two_runs_of_one_algorithm_and_observation_stay_apart(tmp_path):
     """Two Ape-X camera runs (a rerun): each keeps its own column, tail row and epochs, named by its
     directory, and by the folder above it where the directories share a name."""
@@ -447,6 +457,7 @@ def assert_legend_beside_the_data(fig, ax) -> None:
     assert box.x1 <= fig.bbox.x1 + 1 and box.y0 >= fig.bbox.y0 - 1, f"{ax.get_title()}: the legend is cut off"
 
 
+@pytest.mark.slow
 def test_report_figures_name_units_and_keep_their_legend_off_the_data(runs, tmp_path, figures):
     camera, snn, given = runs
     make_report([camera, snn], tmp_path / "out", last_k=3, baseline_json=given, evaluate_fn=no_sumo)
@@ -473,6 +484,7 @@ def test_report_figures_name_units_and_keep_their_legend_off_the_data(runs, tmp_
     assert figures["delay.png"].axes[0].get_ylabel() == "mean waiting time per vehicle (s, log scale)"
 
 
+@pytest.mark.slow
 def test_network_report_figures_name_units_and_the_map_says_what_it_shows(tmp_path, figures):
     seeds = [2000, 2001]
     run = network_run(tmp_path / "grid", seeds)

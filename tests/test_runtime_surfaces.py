@@ -31,6 +31,7 @@ def test_snn_on_vector_observations_trains_in_debug_mode(tmp_path, algo):
     assert first.shape == (64, 4 + 2)  # SNN: 4 incoming lanes + one-hot of 2 phases -> 64 hidden
 
 
+@pytest.mark.slow
 @pytest.mark.sumo
 def test_evaluate_takes_a_checkpoint_controller(tmp_path):
     cfg = load_config(SMOKE, {"train.algo": "a3c", "a3c.rollout_steps": 8, "train.max_steps": 16,

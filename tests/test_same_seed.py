@@ -67,6 +67,7 @@ def _sumo_child(env):
     return proc
 
 
+@pytest.mark.slow
 def test_isolated_engine_runs_each_episode_in_a_fresh_sumo_without_address_randomisation(tmp_path):
     """env.engine = "isolated": SUMO's own address-dependent decisions (docs/reliability.md) cannot
     move an episode, because each one runs in a new SUMO process whose address layout is fixed."""

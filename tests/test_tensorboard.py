@@ -30,6 +30,7 @@ def test_rows_become_tagged_scalars_against_decisions():
     assert scalars("eval", {"controller": "x", "mean_delay": "3"})[0] is None  # no x: nothing to plot
 
 
+@pytest.mark.slow
 @pytest.mark.sumo
 def test_a_debug_run_writes_live_scalars_equal_to_its_csv_and_export_refuses_to_double_them(tmp_path):
     from dist_tlc.wiring import run_debug

@@ -84,6 +84,7 @@ def test_debug_first_update_matches_hand_computed_loss(tmp_path):
         assert torch.allclose(want, got, atol=1e-7), name
 
 
+@pytest.mark.slow
 def test_debug_mode_is_deterministic(tmp_path):
     cfg = smoke_cfg(tmp_path, **{"train.max_steps": 48})
     a = run_debug(cfg, RunDir(tmp_path / "a"), echo=False)
@@ -138,6 +139,7 @@ def test_resume_continues_the_step_counter(tmp_path):
     assert c["steps"] - steps1 < 160
 
 
+@pytest.mark.slow
 def test_resume_applies_workers_and_budgets_and_refuses_a_new_seed(tmp_path):
     from dist_tlc.config import load_config as load
     run = tmp_path / "r"
@@ -157,6 +159,7 @@ def test_resume_applies_workers_and_budgets_and_refuses_a_new_seed(tmp_path):
     assert resumed.train.seed == 0 and load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]["steps"] >= 32
 
 
+@pytest.mark.slow
 def test_resume_without_checkpoint_is_a_clear_error(tmp_path):
     (tmp_path / "empty").mkdir()
     proc = _train("--resume", str(tmp_path / "empty"))
@@ -164,6 +167,7 @@ def test_resume_without_checkpoint_is_a_clear_error(tmp_path):
     assert "error:" in proc.stderr and "Traceback" not in proc.stderr
 
 
+@pytest.mark.slow
 def test_a3c_learns_one_axis_demand_better_than_random(tmp_path):
     from learning import train_and_compare
     trained, rand = train_and_compare(tmp_path, "a3c", 600)

@@ -20,6 +20,7 @@ APEX = {"train.algo": "apex", "apex.min_replay": 40, "apex.capacity": 2000, "ape
         "train.log_every_seconds": 600.0}
 
 
+@pytest.mark.slow
 def test_apex_debug_is_deterministic_and_updates(tmp_path):
     cfg = load_config(SMOKE, {**APEX, "train.max_steps": 120, "train.runs_dir": str(tmp_path)})
     a = run_debug(cfg, RunDir(tmp_path / "a"), echo=False)
@@ -48,6 +49,7 @@ def test_apex_two_worker_run_fills_replay_from_both_actors(tmp_path):
     assert "target" in state and "optimizer" in state
 
 
+@pytest.mark.slow
 def test_apex_learns_one_axis_demand_better_than_random(tmp_path):
     from learning import train_and_compare
     trained, rand = train_and_compare(tmp_path, "apex", 600)

@@ -67,6 +67,7 @@ def test_every_signal_learns_one_axis_demand_better_than_random(tmp_path, algo):
     assert len(shares) == 8
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["a3c", "apex"])
 def test_a_shared_policy_never_picks_a_signals_missing_green_and_debug_runs_repeat(tmp_path, algo, monkeypatch):
     from dist_tlc.env import network_env

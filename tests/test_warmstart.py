@@ -30,19 +30,39 @@ def test_stacks_are_rebuilt_as_the_env_stacks_them():
     assert obs[2].reshape(-1).tolist() == [2, 4, 6] and agents.tolist() == [1, 1, 0]
 
 
+@pytest.fixture(scope="module")
+def recorded_episodes() -> dict:
+    """(teacher, seed) -> Episode, shared by the module's tests: recording reads the env, the
+    scenario and the teacher, never train.algo, so a3c and apex learn from the same episodes."""
+    return {}
+
+
+def _record_once(cfg, cache: dict):
+    """ws.record_in_this_process(cfg), each (teacher, seed) recorded once in the module."""
+    def run(jobs):
+        missing = [job for job in jobs if job not in cache]
+        cache.update(zip(missing, ws.record_in_this_process(cfg)(missing)))
+        return [cache[job] for job in jobs]
+    return run
+
+
 @pytest.mark.sumo
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["a3c", "apex"])
-def test_a_cloned_policy_picks_max_pressures_green_on_unseen_episodes(algo):
+def test_a_cloned_policy_picks_max_pressures_green_on_unseen_episodes(algo, recorded_episodes):
     cfg = load_config("configs/grid2x2_baselines.toml", {
         "env.observation": "traffic", "train.algo": algo, "warm_start.teacher": "max-pressure",
-        "warm_start.updates": 3000, "warm_start.episodes": 4, "warm_start.holdout": 0.0})
+        "warm_start.updates": 2000, "warm_start.lr": 1e-3, "warm_start.episodes": 4, "warm_start.holdout": 0.0})
+    # 2000 updates at lr 1e-3 (was 3000 at the default 5e-4): a third less training; agreement
+    # on the unseen seeds was a3c 0.977 -> 0.990, apex 0.985 -> 0.973, both still clear of 0.95
     torch.manual_seed(0)
     observation, mask = network_spec(cfg)
     model = build_policy(cfg, observation.shape, mask.shape[1], mask.shape[0])
     core = get_algo(algo).make_learner_core(cfg, model, SignalSpecs(observation, mask), torch.device("cpu"))
-    figures = ws.warm_start(cfg, core, algo, observation, mask, ws.record_in_this_process(cfg))
+    record = _record_once(cfg, recorded_episodes)
+    figures = ws.warm_start(cfg, core, algo, observation, mask, record)
     assert figures["teacher"] == "max-pressure" and figures["episodes"] == 4
-    unseen = [ws.record(cfg, "max-pressure", seed) for seed in (999001, 999002)]  # seeds it never saw
+    unseen = record([("max-pressure", seed) for seed in (999001, 999002)])  # seeds it never saw
     demos = ws.Demonstrations(unseen, observation.stack, observation.stacked, 0.9, 0.0)
     agree = ws.agreement(core.model, demos, demos.train, torch.from_numpy(mask), takes_agent(core.model))
     # keeping the current green would agree on every decision the teacher held: the clone must do far better
@@ -86,6 +106,7 @@ def test_keep_imitating_steps_every_k_updates_and_fades_out():
     assert keep.steps == 50 and keep.weight() == 0.0
 
 
+@pytest.mark.slow
 @pytest.mark.sumo
 def test_a_debug_run_evaluates_the_warm_started_policy_as_epoch_0(tmp_path):
     import json

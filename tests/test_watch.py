@@ -42,6 +42,7 @@ def run_episode(backend: str) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 def test_the_traci_backend_runs_the_same_episode_as_libsumo():
     fast, socket, second = run_episode("libsumo"), run_episode("traci"), run_episode("second")
     assert fast["vehicles_finished"] > 0
@@ -49,6 +50,7 @@ def test_the_traci_backend_runs_the_same_episode_as_libsumo():
     assert second == fast, "a second env of the process (TraCI beside an open libsumo env) runs the same episode"
 
 
+@pytest.mark.slow
 def test_gui_without_a_display_is_one_clear_error():
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     proc = subprocess.run([sys.executable, "-m", "dist_tlc", "evaluate", "--config", "smoke", "--controller", "actuated",
@@ -89,6 +91,7 @@ def record(tmp_path: Path, name: str, seconds: int = 100) -> tuple[subprocess.Co
     return proc, out
 
 
+@pytest.mark.slow
 def test_video_has_one_frame_per_decision_with_every_signal_in_a_format_browsers_play(tmp_path):
     proc, out = record(tmp_path, "grid.mp4")
     frames, fourcc = decode(out)
@@ -114,6 +117,7 @@ def test_video_has_one_frame_per_decision_with_every_signal_in_a_format_browsers
     assert "h264_v4l2m2m" not in proc.stderr and "Could not open codec" not in proc.stderr
 
 
+@pytest.mark.slow
 def test_webm_is_vp9_and_gif_an_animated_gif_with_every_frame(tmp_path):
     proc, webm = record(tmp_path, "grid.webm", seconds=50)
     frames, fourcc = decode(webm)
@@ -148,6 +152,7 @@ def test_without_an_encoder_the_video_falls_back_to_an_animated_gif(tmp_path, mo
     assert len(frames) == 5
 
 
+@pytest.mark.slow
 def test_video_refuses_an_unknown_container(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "dist_tlc", "evaluate", "--config", "smoke", "--controller",
                            "actuated", "--episodes", "1", "--video", str(tmp_path / "x.mov")], cwd=ROOT,
