@@ -87,7 +87,10 @@ def test_two_actor_groups_on_two_hosts_each_one_stream(tmp_path):
               "--set", 'train.tensorboard="false"']
     train = [sys.executable, str(ROOT / "launch" / "train.py")]
     run = tmp_path / "learner"
-    learner = subprocess.Popen([*train, *common, *ports, "--workers", "1", "--max-steps", "4000",
+    # 2400 decisions (was 4000): the learner's own actor starts last (it is spawned once the learner
+    # is up), and its share is what a short budget could starve: it applied 68 updates in a
+    # 4000-step run, 13 in a 2000-step one and 2 in a 1200-step one
+    learner = subprocess.Popen([*train, *common, *ports, "--workers", "1", "--max-steps", "2400",
                                 "--run-dir", str(run)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True)
     groups = [subprocess.Popen([*train, *common, *ports, "--workers", "2", "--connect", f"tcp://127.0.0.1:{data_port}",
