@@ -148,7 +148,7 @@ CITIES: dict[str, City] = {
                   rate_per_hour=1000.0, flows=60, min_distance=150.0, held_out=True),
     "fokr_bs": City("tools/game/fokr_bs_demo/fokr_bs.net.xml.gz",
                     "fokr_bs (held out): Braunschweig, 1 signal",
-                    "the DLR research junction in Braunschweig (Hermann-Blenk-Strasse / Rebenring), with "
+                    "the DLR research junction in Braunschweig, with "
                     "the vehicles measured there 15:00-16:00",
                     roads_only=True, rebuild_programs=True, held_out=True, hour=15,
                     measured="tools/game/fokr_bs_demo/15_16_veh.trips.xml.gz"),
