@@ -1,4 +1,5 @@
-"""Evaluation rows, summaries and the table (no SUMO), and launch/evaluate.py end to end."""
+"""The evaluate command: the rows, summaries and table it prints (dist_tlc/episodes.py, no SUMO),
+and `dist-tlc evaluate` (launch/evaluate.py) end to end."""
 from __future__ import annotations
 
 import json
@@ -57,6 +58,18 @@ def test_format_table_shows_the_mean_share_of_each_green():
 def cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, str(ROOT / "launch" / "evaluate.py"), *args], cwd=ROOT,
                           capture_output=True, text=True, timeout=120)
+
+
+def test_a_table_never_shows_an_episode_cut_short_by_an_error():
+    ok = {"controller": "mp", "seed": 1, "mean_waiting_time": 12.0, "decisions": 200, "sim_error": ""}
+    cut = {"controller": "mp", "seed": 2, "mean_waiting_time": 0.0, "decisions": 1,
+           "sim_error": "Vehicle 't1' has no valid route."}
+    table = format_table({"mp": [ok, cut]})
+    assert "mp (n=1, 1 cut short)" in table
+    assert "12.00 ± 0.00" in table and "6.00" not in table  # the mean is over the complete episode only
+    assert "seed 2, cut short by a SUMO error after 1 decisions: Vehicle 't1' has no valid route." in table
+    only_cut = format_table({"mp": [cut]})
+    assert "0.00 ± 0.00" not in only_cut and "(n=0, 1 cut short)" in only_cut
 
 
 @pytest.mark.slow

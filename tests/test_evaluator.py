@@ -1,5 +1,6 @@
-"""Evaluation requests: the learner sends the evaluator one parameter snapshot per epoch on its
-own channel, repeats it until answered, and actors never receive it."""
+"""The evaluator process (dist_tlc/evaluator.py) and the learner's requests to it: the learner sends
+the evaluator one parameter snapshot per epoch on its own channel, repeats it until answered, and
+actors never receive it. A pool of evaluators is in test_evaluator_pool.py."""
 from __future__ import annotations
 
 import time

@@ -1,6 +1,8 @@
-"""Evaluation that keeps up: a pool of evaluators (train.evaluators), each epoch handed to one free
-evaluator on its own channel, and evaluation every k epochs (train.eval_every_epochs), with eval.csv
-and events.jsonl saying which epochs were skipped and which were never requested."""
+"""Evaluation that keeps up, end to end (the learner, dist_tlc/eval_schedule.py and the evaluator
+processes; the schedule alone is in test_eval_schedule.py): a pool of evaluators
+(train.evaluators), each epoch handed to one free evaluator on its own channel, and evaluation
+every k epochs (train.eval_every_epochs), with eval.csv and events.jsonl saying which epochs were
+skipped and which were never requested."""
 from __future__ import annotations
 
 import json
