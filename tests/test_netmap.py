@@ -58,7 +58,6 @@ def _rgb(img: np.ndarray, pixel: tuple[float, float]) -> np.ndarray:
     return img[round(row), round(col), :3]
 
 
-@pytest.mark.slow
 def test_map_colours_markers_on_one_shared_scale(grid_net: Path, tmp_path: Path) -> None:
     import matplotlib
     import matplotlib.image as mpimg

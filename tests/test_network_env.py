@@ -137,7 +137,6 @@ def test_all_red_clears_the_junction_between_yellow_and_green_for_the_agent_and_
                 assert f'duration="2" state="{"r" * len(s.greens[0])}"' in xml, s.tls_id
 
 
-@pytest.mark.slow
 def test_max_red_serves_a_waiting_green_and_max_green_ends_a_long_one(tmp_path, monkeypatch):
     from dist_tlc.env import make_network_env
     cfg = mixed_grid(tmp_path, 0.3, **{"env.max_red": "20", "env.max_green": "15", "env.min_green": "5"})
@@ -468,7 +467,6 @@ def lane_waits(monkeypatch, overrides: dict, policy, seconds: int = 600, seed: i
         return worst, m["forced_switches"], protected
 
 
-@pytest.mark.slow
 def test_max_red_by_lane_serves_a_lane_that_cannot_move_within_the_bound(monkeypatch):
     held = lambda t: 0  # noqa: E731  (an untrained policy's failure: one green for the whole episode)
     delta_t, yellow, all_red, min_green, max_red = 5, 3, 2, 5, 30

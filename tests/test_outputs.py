@@ -215,7 +215,6 @@ def test_sumo_args_reach_sumo(tmp_path):
 
 
 # ------------------------------------------------------------------------------ the report
-@pytest.mark.slow
 def test_the_report_writes_signals_csv_and_a_per_signal_table_with_los(tmp_path):
     """A hand-made network run (2 epochs x 2 episodes) and given actuated rows: signals.csv holds the
     mean over the last epochs' episodes per signal, and network.md its table, delay and LOS included."""

@@ -110,7 +110,6 @@ def read_table1(out: Path) -> dict[str, dict]:
         return {r["method"]: r for r in csv.DictReader(f)}
 
 
-@pytest.mark.slow
 def test_table1_is_mean_and_std_over_the_last_k_epochs_with_the_papers_reductions(runs, tmp_path):
     camera, snn, given = runs
     out = tmp_path / "out"
@@ -139,7 +138,6 @@ def test_table1_is_mean_and_std_over_the_last_k_epochs_with_the_papers_reduction
     assert "mean waiting time per vehicle" in md and "A3C camera (n = 3)" in md and "fixed-time (n = 2)" in md
 
 
-@pytest.mark.slow
 def test_last_k_larger_than_the_run_uses_every_epoch(runs, tmp_path):
     camera, _, given = runs
     make_report([camera], tmp_path / "out", last_k=10, baseline_json=given, evaluate_fn=no_sumo)
@@ -147,7 +145,6 @@ def test_last_k_larger_than_the_run_uses_every_epoch(runs, tmp_path):
     assert cam["n"] == "5" and float(cam["delay_mean"]) == pytest.approx((90 + 25 + 45 + 10 + 5) / 5)
 
 
-@pytest.mark.slow
 def test_until_minutes_compares_runs_at_one_wall_clock_budget(runs, tmp_path):
     camera, snn, given = runs
     out = tmp_path / "out"
@@ -164,7 +161,6 @@ def test_until_minutes_compares_runs_at_one_wall_clock_budget(runs, tmp_path):
         make_report([camera], out, baseline_json=given, evaluate_fn=no_sumo, until_minutes=0)
 
 
-@pytest.mark.slow
 def test_gridlock_signs_in_runs_and_baselines_are_named(runs, tmp_path):
     camera, _, _ = runs
     text = (camera / "eval.csv").read_text().splitlines()
@@ -185,7 +181,6 @@ def test_gridlock_signs_in_runs_and_baselines_are_named(runs, tmp_path):
     assert "baseline fixed-time: gridlock" not in learning
 
 
-@pytest.mark.slow
 def test_learning_md_gives_time_and_steps_to_first_beat_each_baseline(runs, tmp_path):
     camera, snn, given = runs
     out = tmp_path / "out"
@@ -353,7 +348,6 @@ def network_run(path: Path, seeds: list[int], epochs: tuple[int, int, int] = (1,
     return path
 
 
-@pytest.mark.slow
 def test_a_network_run_gets_network_table1_tail_curves_and_map(tmp_path):
     seeds = [2000, 2001]
     run = network_run(tmp_path / "grid", seeds)
@@ -386,7 +380,6 @@ def report_against_actuated(runs, seeds, tmp_path):
     make_report(runs, tmp_path / "out", last_k=2, baselines=["actuated"], baseline_json=given, evaluate_fn=no_sumo)
 
 
-@pytest.mark.slow
 def test_the_tail_of_two_runs_compares_every_episode_of_each(tmp_path):
     """Two runs whose last epochs have different numbers (one skipped some): each run's episodes
     are all compared with the reference on their seeds, not only those of epochs the first run has."""
@@ -409,7 +402,6 @@ def test_baselines_run_by_their_own_rules_not_the_agents_safety_limits():
     assert (b.env.max_red, b.env.max_green, b.env.observation) == (0, 0, "vector")
 
 
-@pytest.mark.slow
 def test_two_runs_of_one_algorithm_and_observation_stay_apart(tmp_path):
     """Two Ape-X camera runs (a rerun): each keeps its own column, tail row and epochs, named by its
     directory, and by the folder above it where the directories share a name."""

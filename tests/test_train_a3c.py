@@ -84,7 +84,6 @@ def test_debug_first_update_matches_hand_computed_loss(tmp_path):
         assert torch.allclose(want, got, atol=1e-7), name
 
 
-@pytest.mark.slow
 def test_debug_mode_is_deterministic(tmp_path):
     cfg = smoke_cfg(tmp_path, **{"train.max_steps": 48})
     a = run_debug(cfg, RunDir(tmp_path / "a"), echo=False)

@@ -180,7 +180,6 @@ def test_a_baseline_runs_without_the_agents_limits_in_evaluate_and_in_the_report
     assert guarded["forced_switches"] > 0 and guarded["mean_waiting_time"] != ours["mean_waiting_time"]
 
 
-@pytest.mark.slow
 @pytest.mark.sumo
 def test_evaluate_says_the_baseline_rule_once(tmp_path, capsys):
     from dist_tlc.commands import evaluate as cmd
@@ -246,7 +245,6 @@ def test_map_without_matplotlib_fails_before_evaluating(tmp_path, capsys, monkey
     assert not (tmp_path / "rows.json").exists()
 
 
-@pytest.mark.slow
 @pytest.mark.sumo
 def test_evaluate_map_says_what_it_shows_and_in_which_unit(tmp_path, capsys, monkeypatch):
     """The map of `evaluate --map` names its episodes, seeds and config, and its colour bar its unit."""
@@ -272,7 +270,6 @@ def test_evaluate_map_says_what_it_shows_and_in_which_unit(tmp_path, capsys, mon
         assert box.x0 >= 0 and box.y0 >= 0 and box.x1 <= fig.bbox.x1 and box.y1 <= fig.bbox.y1, text.get_text()
 
 
-@pytest.mark.slow
 @pytest.mark.sumo
 def test_a_map_that_fails_after_the_episodes_keeps_the_json_rows(tmp_path, capsys):
     from dist_tlc.commands import evaluate as cmd
