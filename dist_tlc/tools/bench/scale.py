@@ -872,8 +872,7 @@ def _plot_broadcast(ax: Any, res: dict[str, Any], rows: list[dict[str, Any]], x:
 
 def cmd_scale(args: argparse.Namespace) -> int:
     """`dist-tlc bench scale`: the sweep of every --algo, its table, --json and --plot."""
-    from ...config import ConfigError
-    from ...config import parse_overrides
+    from ...config import ConfigError, parse_overrides
     algos = ["a3c", "apex"] if args.algo == "both" else [args.algo]
     try:  # a bad --config or --set is one error line before anything starts, not a traceback after the first sweep
         overrides = parse_overrides(args.set)
