@@ -1,5 +1,5 @@
-"""Tools around the training system, not part of it: the report (Table 1, learning speed, figures), the
-network map, evaluate's CSVs and videos, the soak, the benchmarks (bench/), diagnose, same_seed and
+"""Tools around the training system, not part of it: the report (Table 1, learning speed, figures),
+evaluate (its run, the network map, its CSVs and videos), the soak, the benchmarks (bench/), diagnose, same_seed and
 the TensorBoard export.
 
 The layout's rule (docs/design.md, "Layout"; tests/test_layout.py checks the third part):
