@@ -44,59 +44,13 @@ simulation.py, a3c, apex and prefetch in trainer.py, scale in scale.py).
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 from pathlib import Path
 
 from dist_tlc.config import shipped_configs_dir
+from dist_tlc.tools.bench import non_negative_float, parts_of, positive_float, positive_int, positive_int_list, run
 
 CONFIGS = shipped_configs_dir()
-# subcommand -> its module under dist_tlc/tools/bench/, which runs it as cmd_<subcommand>(args)
-RUNS = {"env": "simulation", "grid": "simulation", "a3c": "trainer", "apex": "trainer", "prefetch": "trainer",
-        "scale": "scale"}
-
-
-def positive_int_list(text: str) -> list[int]:
-    try:
-        values = [int(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated integers such as 1,2,4, got {text!r}") from None
-    if not values or min(values) < 1:
-        raise argparse.ArgumentTypeError(f"expected comma-separated integers >= 1, got {text!r}")
-    return values
-
-
-def positive_float(text: str) -> float:
-    x = float(text)
-    if not x > 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text}")
-    return x
-
-
-def non_negative_float(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
-    if not x >= 0 or x == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text}")
-    return x
-
-
-def parts_of(*known: str):
-    def parse(text: str) -> set[str]:
-        parts = {x.strip() for x in text.split(",") if x.strip()}
-        if not parts or parts - set(known):
-            raise argparse.ArgumentTypeError(f"expected a comma-separated subset of {', '.join(known)}, got {text!r}")
-        return parts
-    return parse
-
-
-def positive_int(text: str) -> int:
-    n = int(text)
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text}")
-    return n
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -189,8 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     pre.add_argument("--device", choices=("cpu", "cuda"), default="cpu", help="where the learner runs (default cpu)")
     pre.add_argument("--json", type=Path, help="also write the figures to this file")
     args = ap.parse_args(argv)
-    module = importlib.import_module(f"dist_tlc.tools.bench.{RUNS[args.command]}")
-    return getattr(module, f"cmd_{args.command}")(args)
+    return run(args)
 
 
 if __name__ == "__main__":
