@@ -414,7 +414,7 @@ def test_the_pending_penalty_sees_vehicles_that_cannot_enter(tmp_path):
             for _ in range(19):
                 _, r, *_ = env.step(np.array([1, 0, 0, 0]))  # the west approach of J00 never gets its green
                 out.append(r)
-                pending.append(env._pending_per_agent())
+                pending.append(env._measure.pending_per_agent(env._sumo))
             rewards[w] = np.array(out)
     p = np.array(pending)
     assert p[-1, 0] > 1 and (p[:, 1:] == 0).all(), "the vehicles wait to enter at J00's west road"
@@ -454,7 +454,8 @@ def lane_waits(monkeypatch, overrides: dict, policy, seconds: int = 600, seed: i
                 left = bool(ids[lane] - on_edge[edge_of[lane]])
                 if by_lane:  # what the rule reads from the env's one vehicle read is what the lanes say
                     at = env._in_idx[0][i]
-                    assert env._lane_moved[at] == left and (env._halting_at_decision[at] > 0) == halting, (t, lane)
+                    m = env._measure
+                    assert m.lane_moved[at] == left and (m.halting_at_decision[at] > 0) == halting, (t, lane)
                     moved_seen += left
                 served = any(st[j] == best[lane] for st in states for j, l in enumerate(s.link_in) if l == lane)
                 run[lane] = run[lane] + cfg.env.delta_t if halted[lane] and halting and not left and not served else 0
