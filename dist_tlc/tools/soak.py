@@ -4,6 +4,7 @@ and the learner itself SIGKILLed at set times and resumed from its last checkpoi
     raw = Soak(cmd, run_dir, out, schedule, seed=0).run()   # sample, kill, wait for train
     summary = analyze(raw, run_dir)                         # restarts, updates, memory, throughput
     write_outputs(raw, summary, out)                        # soak.json, soak.md, soak.png
+    rc = run(args, plan(args), report_dir)                  # dist-tlc soak: all of it, from its options
 
 What is measured, and why:
 - Restarts. The learner's supervisor (dist_tlc/wiring.py) restarts a dead actor under the same
@@ -43,6 +44,7 @@ name machine-wide: another run with the same process names may be on the machine
 """
 from __future__ import annotations
 
+import json
 import math
 import os
 import random
@@ -56,11 +58,12 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 from ..atomic import write_json
+from ..config import load_config, parse_overrides
 from ..events import ACTOR_PROCESS_PREFIX as ACTOR_PREFIX
 from ..events import EVALUATOR_PROCESS_PREFIX  # every evaluator: dtlc-evaluator, dtlc-eval-1, ...
 from ..events import LEARNER_PROCESS as LEARNER_NAME
 from ..events import read_events
-from ..host import proc_status_bytes, read_csv
+from ..host import PACKAGE_ROOT, proc_status_bytes, read_csv
 
 ROLES = ("learner", "actors", "evaluator", "starting", "other")
 MIB = 2**20
@@ -1033,3 +1036,115 @@ def write_outputs(raw: dict[str, Any], summary: dict[str, Any], out: Path) -> li
     except ImportError:
         print("matplotlib is missing: no soak.png (pip install -e '.[plot]')", file=sys.stderr)
     return files
+
+
+# ----------------------------------------------------------------- the command (dist-tlc soak)
+# the training run is this package's own `train` command in a fresh interpreter: it works from an
+# installed wheel and from a checkout alike (the package's folder goes on the child's PYTHONPATH)
+TRAIN = [sys.executable, "-m", "dist_tlc", "train"]
+
+
+def train_env() -> dict[str, str]:
+    """The environment of the training run: this one, with the folder this dist_tlc was imported from
+    first on PYTHONPATH, so the child runs the same code from any working directory."""
+    root = str(PACKAGE_ROOT)
+    path = os.environ.get("PYTHONPATH", "")
+    return {**os.environ, "PYTHONPATH": root + (os.pathsep + path if path else "")}
+
+
+@dataclass
+class SoakPlan:
+    """What `plan` made of dist-tlc soak's options: the run's config and --set overrides, the first
+    gap between kills, the duration (s) and the actor and learner kill times (s)."""
+    cfg: Any
+    overrides: dict[str, Any]
+    lo: float
+    duration: float
+    schedule: list[float]
+    learner_schedule: list[float]
+
+
+def plan(args) -> SoakPlan:
+    """dist-tlc soak's options checked (SoakError, ConfigError or ValueError saying which) and its
+    defaults filled in on `args`; the kill schedules drawn."""
+    args.warmup = 120.0 if args.warmup is None else args.warmup
+    args.window = 60.0 if args.window is None else args.window
+    args.mem_tolerance_mib = 64.0 if args.mem_tolerance_mib is None else args.mem_tolerance_mib
+    lo, hi = parse_range(args.kill_every)
+    if args.config is None:
+        raise SoakError("--config is required (e.g. a3c_tuned)")
+    if args.minutes <= 0 or args.workers < 1 or args.sample_every <= 0:
+        raise SoakError("--minutes and --sample-every must be > 0 and --workers >= 1")
+    if args.out.exists() and any(args.out.iterdir()):
+        raise SoakError(f"--out {args.out} exists and is not empty; a soak needs a fresh run directory")
+    overrides = parse_overrides(args.set)  # as the run will parse them
+    cfg = load_config(args.config, {**overrides, "train.workers": args.workers,
+                                    "train.max_minutes": args.minutes})
+    duration = 60.0 * args.minutes
+    schedule = kill_schedule(lo, hi, duration, args.quiet_tail, args.seed)
+    learner_schedule = parse_minutes(args.kill_learner_at, duration - args.quiet_tail)
+    if not schedule:
+        raise SoakError(f"no kill fits: first gap >= {lo:g} s but killing stops at "
+                        f"{duration - args.quiet_tail:g} s; raise --minutes or lower --quiet-tail")
+    return SoakPlan(cfg, overrides, lo, duration, schedule, learner_schedule)
+
+
+def run(args, p: SoakPlan, report_dir: Path) -> int:
+    """The soak `args` (dist-tlc soak's options) and `p` describe: the training run started, sampled,
+    its processes killed on the schedule, and the report; the exit code (0, 1, or 130 interrupted)."""
+    sets = list(args.set)
+    needed = restarts_needed(p.lo, p.duration, args.quiet_tail, p.cfg.transport.restart_window_seconds)
+    if "transport.max_restarts" not in p.overrides and p.cfg.transport.max_restarts < needed:
+        sets.append(f"transport.max_restarts={needed}")  # a soak tests restarts, not the give-up bound
+    cmd = [*TRAIN, "--config", str(args.config), "--workers", str(args.workers),
+           "--max-minutes", f"{args.minutes:g}", "--run-dir", str(args.out)]
+    # the same budget and settings: --max-minutes counts the run's time across resumes
+    resume_cmd = [*TRAIN, "--resume", str(args.out), "--workers", str(args.workers),
+                  "--max-minutes", f"{args.minutes:g}"]
+    for s in sets:
+        cmd += ["--set", s]
+        resume_cmd += ["--set", s]
+    settings = {"kill_every": args.kill_every, "minutes": args.minutes, "workers": args.workers,
+                "quiet_tail_s": args.quiet_tail, "sample_s": args.sample_every, "warmup_s": args.warmup,
+                "window_s": args.window, "mem_tolerance_mib": args.mem_tolerance_mib,
+                "kill_evaluator": args.kill_evaluator, "sets": sets, "kill_learner_at_s": p.learner_schedule,
+                "max_restarts": p.cfg.transport.max_restarts if "transport.max_restarts" in p.overrides
+                else max(needed, p.cfg.transport.max_restarts)}
+    if p.learner_schedule:
+        print(f"soak: the learner is SIGKILLed at {', '.join(f'{t:.0f}' for t in p.learner_schedule)} s and resumed")
+    print(f"soak: {len(p.schedule)} kills at {', '.join(f'{t:.0f}' for t in p.schedule)} s; "
+          f"transport.max_restarts = {settings['max_restarts']}")
+    print("run:", " ".join(cmd), flush=True)
+    soak = Soak(cmd, args.out, report_dir, p.schedule, args.seed, p.duration, args.quiet_tail,
+                kill_evaluator=args.kill_evaluator, sample_s=args.sample_every, grace_s=args.grace,
+                settings=settings, echo=lambda line: print(line, flush=True),
+                learner_schedule=p.learner_schedule, resume_cmd=resume_cmd, env=train_env())
+    raw = soak.run()
+    return report(raw, args.out, report_dir, args.window)
+
+
+def report(raw: dict, run_dir: Path, report_dir: Path, window: float) -> int:
+    summary = analyze(raw, run_dir, window_s=window)
+    files = write_outputs(raw, summary, report_dir)
+    print(f"wrote {', '.join(files)} to {report_dir}")
+    print((report_dir / "soak.md").read_text())
+    if raw["interrupted"]:
+        return 130
+    return 1 if summary["failures"] else 0
+
+
+def reanalyze(run_dir: Path, report_dir: Path, warmup: float | None, tolerance_mib: float | None,
+              window: float | None) -> int:
+    path = report_dir / "soak.json"
+    if not path.is_file():
+        raise SoakError(f"{path} not found: --reanalyze needs a soak's soak.json")
+    raw = json.loads(path.read_text())["raw"]
+    if raw.get("exit_code") is None:
+        raise SoakError(f"{path} is from a soak that did not finish (no exit code)")
+    st = raw["settings"]
+    if warmup is not None:
+        st["warmup_s"] = warmup
+    if tolerance_mib is not None:
+        st["mem_tolerance_mib"] = tolerance_mib
+    return report(raw, run_dir, report_dir, st["window_s"] if window is None else window)
+
