@@ -63,10 +63,15 @@ def readme_section(title: str) -> str:
 
 
 @pytest.mark.slow
-def test_readmes_your_own_network_runs_its_four_commands(tmp_path):
+def test_readmes_your_own_network_runs_its_four_commands(tmp_path, monkeypatch, capsys):
     """The section's config, with the files it names copied from the shipped 2x2 grid (net and route
     file, as sumo-rl's networks come), and its commands as written; only the budgets are cut: 120 s
-    episodes, 1 episode per evaluation, 15 s of training."""
+    episodes, 1 episode per evaluation, 15 s of training. The training is `python -m dist_tlc` in its
+    own process; the evaluations are the same entry point (`dist-tlc` is commands.cli:main) called in
+    this one, the first while the training runs (it does not read the run), to save three
+    interpreters' start and the training's wall time."""
+    from dist_tlc.commands import cli
+    import torch
     section = readme_section("Your own network")
     (config,) = re.findall(r"```toml\n(.*?)```", section, flags=re.S)
     (commands,) = re.findall(r"```bash\n(.*?)```", section, flags=re.S)
@@ -77,12 +82,33 @@ def test_readmes_your_own_network_runs_its_four_commands(tmp_path):
     (tmp_path / "my.toml").write_text(config.replace("episode_seconds = 1800", "episode_seconds = 120"))
     lines = [line for line in commands.strip().splitlines() if line.strip()]
     assert len(lines) == 4 and all(line.startswith("dist-tlc ") for line in lines)
-    for line in lines:
-        line = re.sub(r"--episodes \d+", "--episodes 1", line.replace("--max-minutes 30", "--max-minutes 0.25"))
-        args = shlex.split(line)[1:]
-        proc = subprocess.run([sys.executable, "-m", "dist_tlc", *args], cwd=tmp_path, capture_output=True,
-                              text=True, timeout=300)
-        assert proc.returncode == 0, f"{line}\n{proc.stderr[-3000:]}"
+    cut = [re.sub(r"--episodes \d+", "--episodes 1", line.replace("--max-minutes 30", "--max-minutes 0.25"))
+           for line in lines]
+    runs = [shlex.split(line)[1:] for line in cut]
+    assert [args[0] for args in runs] == ["evaluate", "train", "evaluate", "evaluate"]
+    assert "runs/mine" in runs[1] and not any("runs/mine" in a for a in runs[0])  # the first does not read the run
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "argv", ["dist-tlc"])  # cli.main names argparse's prog there
+    threads = torch.get_num_threads()  # evaluating a checkpoint sets one torch thread: this process's, given back
+
+    def in_process(line: str, args: list[str]) -> None:
+        rc = cli.main(args)
+        assert rc == 0, f"{line}\n{capsys.readouterr().err[-3000:]}"
+
+    with open(tmp_path / "train.err", "w") as err:  # a file, not a pipe nobody reads while the first one runs
+        train = subprocess.Popen([sys.executable, "-m", "dist_tlc", *runs[1]], cwd=tmp_path, stdout=subprocess.DEVNULL,
+                                 stderr=err)
+    try:
+        in_process(cut[0], runs[0])
+        assert train.wait(timeout=300) == 0, f"{cut[1]}\n{(tmp_path / 'train.err').read_text()[-3000:]}"
+    finally:
+        if train.poll() is None:
+            train.kill()
+    try:
+        for line, args in zip(cut[2:], runs[2:]):
+            in_process(line, args)
+    finally:
+        torch.set_num_threads(threads)
     assert list((tmp_path / "runs" / "mine" / "checkpoints").glob("*.pt"))
     with open(tmp_path / "mine.csv") as f:
         table = list(csv.DictReader(f))
