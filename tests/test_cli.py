@@ -36,12 +36,17 @@ def test_an_unknown_subcommand_is_an_error_listing_the_real_ones(capsys):
 
 
 @pytest.mark.parametrize("name", [n for n in cli.SUBCOMMANDS if n != "configs"])
-def test_every_subcommand_has_help_under_its_dist_tlc_name_with_an_example(name):
-    proc = run_module(name, "--help")
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.startswith(f"usage: dist-tlc {name}")
-    examples = [line for line in proc.stdout.splitlines() if line.strip().startswith(f"dist-tlc {name} ")]
-    assert examples, f"dist-tlc {name} --help shows no example:\n{proc.stdout}"
+def test_every_subcommand_has_help_under_its_dist_tlc_name_with_an_example(name, capsys, monkeypatch):
+    # in this process (`python -m dist_tlc` is the test above): cli.main as the entry point calls it,
+    # without an interpreter's start and torch's import per subcommand
+    monkeypatch.setattr(sys, "argv", ["dist-tlc"])  # cli.main names argparse's prog there
+    with pytest.raises(SystemExit) as end:
+        cli.main([name, "--help"])
+    out = capsys.readouterr()
+    assert end.value.code == 0, out.err
+    assert out.out.startswith(f"usage: dist-tlc {name}")
+    examples = [line for line in out.out.splitlines() if line.strip().startswith(f"dist-tlc {name} ")]
+    assert examples, f"dist-tlc {name} --help shows no example:\n{out.out}"
 
 
 def test_shipped_configs_load_by_name_and_the_listing_names_them(capsys):
