@@ -2,8 +2,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -33,7 +31,10 @@ def test_snn_on_vector_observations_trains_in_debug_mode(tmp_path, algo):
 
 @pytest.mark.slow
 @pytest.mark.sumo
-def test_evaluate_takes_a_checkpoint_controller(tmp_path):
+def test_evaluate_takes_a_checkpoint_controller(tmp_path, capsys):
+    import torch
+
+    from dist_tlc.commands.evaluate import main as evaluate
     cfg = load_config(SMOKE, {"train.algo": "a3c", "a3c.rollout_steps": 8, "train.max_steps": 16,
                               "train.runs_dir": str(tmp_path), **QUIET})
     run = tmp_path / "run"
@@ -41,12 +42,16 @@ def test_evaluate_takes_a_checkpoint_controller(tmp_path):
     rd.write_config(cfg)
     run_debug(cfg, rd, echo=False)
     out = tmp_path / "rows.json"
-    # the evaluation config observes with vectors; the checkpoint brings its camera settings
-    proc = subprocess.run([sys.executable, str(ROOT / "launch" / "evaluate.py"), "--config", str(SMOKE),
-                           "--set", 'env.observation="vector"', "--controller", f"checkpoint:{run}",
-                           "--controller", "fixed-time", "--episodes", "1", "--json", str(out)],
-                          capture_output=True, text=True, timeout=120, cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    # the evaluation config observes with vectors; the checkpoint brings its camera settings. The
+    # command in this process (launch/evaluate.py is its wrapper, tests/test_one_way.py): a checkpoint
+    # sets one torch thread, given back after
+    threads = torch.get_num_threads()
+    try:
+        rc = evaluate(["--config", str(SMOKE), "--set", 'env.observation="vector"', "--controller", f"checkpoint:{run}",
+                       "--controller", "fixed-time", "--episodes", "1", "--json", str(out)])
+    finally:
+        torch.set_num_threads(threads)
+    assert rc == 0, capsys.readouterr().err[-2000:]
     rows = json.loads(out.read_text())
     names = {r["controller"] for r in rows}
     assert "fixed-time" in names and any(n.startswith("a3c-camera@") for n in names)
