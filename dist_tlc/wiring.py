@@ -482,7 +482,21 @@ class Supervisor:
         elif all(map(is_evaluator, self.procs)) and not self.learner.decided():
             self.failure = "every actor is down and none made a decision; the run cannot make progress"
 
+    def heard_from(self, actor_id: int) -> bool:
+        """Has the learner heard from the process running `actor_id` now (its incarnation) since it started?"""
+        since = self.started_at[actor_id]
+        return self.learner.last_heard(actor_id, since=since) > since
+
     def stop(self, grace_s: float = 10.0) -> None:
+        """After the learner's final checkpoint and stop broadcast: every process ends. One the learner
+        never heard from since its start is still starting (importing torch, loading its simulation):
+        it holds no work, and one that subscribes after the broadcast never sees it and would sit out
+        the whole grace waiting for parameters (a 3 s training took 19 s); it is terminated at once.
+        The others get `grace_s` to see the broadcast and exit on their own (closing their
+        simulation), then are terminated."""
+        for actor_id, proc in self.procs.items():
+            if proc.is_alive() and not self.heard_from(actor_id):
+                proc.terminate()
         deadline = time.monotonic() + grace_s
         for proc in self.procs.values():
             proc.join(max(0.0, deadline - time.monotonic()))

@@ -123,3 +123,38 @@ def test_no_decision_within_the_startup_timeout_is_a_failure(tmp_path):
     sup.failure, sup._last_check = None, 0.0
     sup.check()
     assert sup.failure is None
+
+
+class StoppingProc(FakeProc):
+    """A live process that records, in `log`, each terminate and join; `exits_on_join`: it has seen
+    the stop broadcast and exits within the grace."""
+
+    def __init__(self, name: str, log: list[tuple[str, str]], exits_on_join: bool):
+        super().__init__(alive=True)
+        self.name, self.log, self.exits_on_join, self.terminated = name, log, exits_on_join, False
+
+    def terminate(self) -> None:
+        self.log.append(("terminate", self.name))
+        self.alive, self.terminated = False, True
+
+    def join(self, timeout: float | None = None) -> None:
+        self.log.append(("join", self.name))
+        if self.exits_on_join:
+            self.alive = False
+
+
+def test_stop_terminates_a_process_never_heard_from_at_once_and_gives_the_others_their_grace(tmp_path):
+    learner = FakeLearner()
+    sup, _, _ = _supervisor(tmp_path, learner)
+    now = time.monotonic()
+    log: list[tuple[str, str]] = []
+    working = StoppingProc("working", log, exits_on_join=True)  # heard: it sees the broadcast and exits
+    hung = StoppingProc("hung", log, exits_on_join=False)  # heard, but still there after the grace
+    starting = StoppingProc("starting", log, exits_on_join=False)  # started, never heard (still importing)
+    sup.procs = {0: working, 1: hung, 2: starting}
+    sup.started_at = {0: now - 5.0, 1: now - 5.0, 2: now - 1.0}
+    learner.heard = {0: now - 0.5, 1: now - 0.5, 2: now - 3.0}  # 2's last word came from its predecessor
+    sup.stop(grace_s=10.0)
+    assert log[0] == ("terminate", "starting")  # before waiting on anyone
+    assert not working.terminated and hung.terminated and starting.terminated
+    assert log.index(("join", "hung")) < log.index(("terminate", "hung"))  # the grace first
