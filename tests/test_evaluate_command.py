@@ -55,8 +55,8 @@ def test_format_table_shows_the_mean_share_of_each_green():
     assert metric_names(a) == ["x"], "a list is not a metric"
 
 
-def cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(ROOT / "launch" / "evaluate.py"), *args], cwd=ROOT,
+def cli(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(ROOT / "launch" / "evaluate.py"), *args], cwd=cwd,
                           capture_output=True, text=True, timeout=120)
 
 
@@ -106,14 +106,18 @@ def test_cli_compares_controllers_in_one_table(tmp_path):
 @pytest.mark.sumo
 def test_cli_sumo_log_keeps_the_warnings_that_say_why_vehicles_teleported(tmp_path):
     """Holding one green of the heavy-left junction with a 30 s teleport time: the log of each seed
-    names the teleported vehicles and their reason; the rows count them as blocked."""
-    out, logs = tmp_path / "rows.json", tmp_path / "logs"
-    proc = cli("--config", "configs/four_phase_heavy_left_baselines.toml", "--controller", "fixed-time:100000",
+    names the teleported vehicles and their reason; the rows count them as blocked. The folders are
+    given relative to the working directory, as a user types them: the isolated engine's SUMO runs
+    elsewhere, so they must reach it resolved (they once did not, and SUMO refused to start)."""
+    out, logs, trips = tmp_path / "rows.json", tmp_path / "logs", tmp_path / "trips"
+    proc = cli("--config", str(ROOT / "configs/four_phase_heavy_left_baselines.toml"), "--controller", "fixed-time:100000",
                "--episodes", "2", "--seed", "5", "--set", "scenario.episode_seconds=300",
-               "--set", "env.time_to_teleport=30", "--sumo-log", str(logs), "--json", str(out))
+               "--set", "env.time_to_teleport=30", "--sumo-log", "logs", "--tripinfo", "trips", "--json", "rows.json",
+               cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     rows = json.loads(out.read_text())
     assert sorted(p.name for p in (logs / "fixed-time_100000").iterdir()) == ["network.log", "seed5.log", "seed6.log"]
+    assert sorted(p.name for p in (trips / "fixed-time_100000").iterdir()) == ["seed5.xml", "seed6.xml"]
     for r in rows:
         text = (logs / "fixed-time_100000" / f"seed{r['seed']}.log").read_text()
         teleported = [line for line in text.splitlines() if line.startswith("Warning: Teleporting vehicle")]

@@ -85,13 +85,14 @@ class NetworkEnv:
         self.workdir = Path(workdir or tempfile.mkdtemp(prefix="dist_tlc_env_"))
         self.workdir.mkdir(parents=True, exist_ok=True)
         # where SUMO's messages of each episode go, warnings included (seed<N>.log: why a vehicle
-        # teleported, emergency braking); None: warnings off, the log in the workdir
-        self.sumo_log_dir = None if sumo_log_dir is None else Path(sumo_log_dir)
+        # teleported, emergency braking); None: warnings off, the log in the workdir. Resolved: an
+        # isolated engine's SUMO runs in another working directory
+        self.sumo_log_dir = None if sumo_log_dir is None else Path(sumo_log_dir).resolve()
         if self.sumo_log_dir is not None:
             self.sumo_log_dir.mkdir(parents=True, exist_ok=True)
         # SUMO's tripinfo of each episode (seed<N>.xml, vehicles still running at the end included);
         # None: none written (a tripinfo device costs about a quarter of a step)
-        self.tripinfo_dir = None if tripinfo_dir is None else Path(tripinfo_dir)
+        self.tripinfo_dir = None if tripinfo_dir is None else Path(tripinfo_dir).resolve()
         if self.tripinfo_dir is not None:
             self.tripinfo_dir.mkdir(parents=True, exist_ok=True)
         self._next_seed = 0
