@@ -4,7 +4,7 @@ that each can be checked on made-up reads. NetworkEnv subscribes and calls SUMO;
 
 Halting here is *halting at the decision* (a vehicle slower than HALTING_SPEED in this read). The
 other measure, *halting each second*, is SUMO's own count from the per-second edge and lane
-subscriptions (network_env.py, _read_lanes); the two are kept apart (issue 26).
+subscriptions (measurements.py, Measurements.read_lanes); the two are kept apart (issue 26).
 """
 from __future__ import annotations
 
