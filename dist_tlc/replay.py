@@ -67,11 +67,42 @@ class SumTree:
             raise ValueError(f"indices must be in [0, {self.capacity}), got range [{idx.min()}, {idx.max()}]")
         if not np.all(np.isfinite(pri)) or pri.min() < 0:
             raise ValueError("priorities must be finite and >= 0")
+        tree = self._tree
         node = idx + self._size
-        self._tree[node] = pri
+        tree[node] = pri
+        # Every ancestor, level by level, recomputed from its two children. A parent shared by
+        # several leaves appears several times and gets the same sum each time, so no np.unique.
+        left = np.empty_like(node)
         for _ in range(self._depth):
-            node = np.unique(node >> 1)
-            self._tree[node] = self._tree[2 * node] + self._tree[2 * node + 1]
+            np.right_shift(node, 1, out=node)
+            np.left_shift(node, 1, out=left)
+            tree[node] = tree[left] + tree[left + 1]
+
+    def update_range(self, start: int, priorities: np.ndarray) -> None:
+        """`update` of the leaves start, start + 1, ... (mod capacity): what a FIFO ring writes.
+        The same tree as `update` of those indices, level by level over slices (no index arrays)."""
+        pri = np.asarray(priorities, dtype=np.float64).ravel()
+        n = pri.size
+        if n == 0:
+            return
+        if n > self.capacity:
+            raise ValueError(f"{n} priorities for a tree of capacity {self.capacity}")
+        if not np.all(np.isfinite(pri)) or pri.min() < 0:
+            raise ValueError("priorities must be finite and >= 0")
+        start = int(start) % self.capacity
+        first = min(n, self.capacity - start)  # the run up to the end of the leaves, then the wrapped rest
+        self._update_run(start, pri[:first])
+        if first < n:
+            self._update_run(0, pri[first:])
+
+    def _update_run(self, start: int, pri: np.ndarray) -> None:
+        tree = self._tree
+        lo = start + self._size
+        hi = lo + pri.size  # nodes [lo, hi) of the current level changed
+        tree[lo:hi] = pri
+        for _ in range(self._depth):
+            lo, hi = lo >> 1, ((hi - 1) >> 1) + 1
+            np.add(tree[2 * lo : 2 * hi : 2], tree[2 * lo + 1 : 2 * hi + 1 : 2], out=tree[lo:hi])
 
     def find_prefix(self, values: np.ndarray) -> np.ndarray:
         """For each v in [0, total), the leaf i with cumsum[i-1] <= v < cumsum[i] (vectorized)."""
@@ -178,6 +209,12 @@ class PrioritizedReplay:
         """Number of sampleable (valid) transitions."""
         return self._n_valid
 
+    @property
+    def frames_added(self) -> int:
+        """Frames ever added (the next frame's global index); the ring has been written through once
+        this reaches frame_capacity."""
+        return self._frame_count
+
     def bytes_per_transition(self) -> float:
         """Actually allocated bytes (frames, transition ring, sum tree, actor tables) / capacity."""
         arrays = (self._frames, self._refs, self._min_g, self._tid, self._actions, self._returns,
@@ -272,8 +309,8 @@ class PrioritizedReplay:
             table[2] = -1
         if f:
             g = self._frame_count + np.arange(f, dtype=np.int64)
-            keep = slice(max(0, f - self.frame_capacity), f)  # earlier ones would self-overwrite
-            self._frames[g[keep] % self.frame_capacity] = frames[keep]
+            first = max(0, f - self.frame_capacity)  # earlier ones would self-overwrite
+            self._write_frames((self._frame_count + first) % self.frame_capacity, frames[first:])
             self._frame_count += f
             slot = serials % self.ref_window
             table[0][slot], table[1][slot] = serials, g
@@ -312,10 +349,17 @@ class PrioritizedReplay:
         self._agents[pos] = cols["agents"][sel]
         self._valid[pos] = True
         self._n_valid += k
-        self._tree.update(pos, self._priority(cols["priorities"][sel]))
+        self._tree.update_range(self._trans_count, self._priority(cols["priorities"][sel]))  # the leaves at pos
         self._trans_count += k
         self._min_live_g = min(self._min_live_g, int(self._min_g[pos].min()))
         return k
+
+    def _write_frames(self, start: int, frames: np.ndarray) -> None:
+        """Frames into the ring from slot `start` on, wrapping at its end (two slice copies at most)."""
+        first = min(len(frames), self.frame_capacity - start)
+        self._frames[start : start + first] = frames[:first]
+        if first < len(frames):
+            self._frames[: len(frames) - first] = frames[first:]
 
     def _priority(self, td: np.ndarray) -> np.ndarray:
         return (np.abs(td) + self.eps) ** self.alpha

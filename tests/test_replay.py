@@ -36,6 +36,61 @@ def test_sumtree_sampling_proportions():
     assert chi2 < 20.5  # chi-square 4 dof, p = 0.0004
 
 
+def per_item_update(tree: np.ndarray, size: int, indices, priorities) -> None:
+    """The reference: one leaf at a time, walking up to the root."""
+    for i, p in zip(indices, priorities):
+        node = int(i) + size
+        tree[node] = p
+        while node > 1:
+            node //= 2
+            tree[node] = tree[2 * node] + tree[2 * node + 1]
+
+
+@pytest.mark.parametrize("capacity", [1, 5, 64, 1000, 4099])
+def test_sumtree_vectorised_updates_equal_the_per_item_one(capacity):
+    """update (index arrays, repeats allowed) and update_range (a run that may wrap) give the tree,
+    every node bit for bit, that updating leaf by leaf does, on random priorities."""
+    rng = np.random.default_rng(capacity)
+    tree = SumTree(capacity)
+    ref = np.zeros_like(tree._tree)
+    for _ in range(60):
+        n = int(rng.integers(1, 2 * capacity + 2))
+        pri = rng.random(n) * 10.0 ** rng.integers(-6, 6)
+        pri[rng.random(n) < 0.1] = 0.0
+        if rng.random() < 0.5:
+            idx = rng.integers(0, capacity, n)  # random leaves, some repeated: the last value wins
+            keep = np.unique(idx[::-1], return_index=True)[1]  # the reference sees each leaf's last value once
+            per_item_update(ref, tree._size, idx[::-1][keep], pri[::-1][keep])
+            tree.update(idx, pri)
+        else:
+            n = min(n, capacity)
+            start = int(rng.integers(0, 3 * capacity))
+            per_item_update(ref, tree._size, (start + np.arange(n)) % capacity, pri[:n])
+            tree.update_range(start, pri[:n])
+        assert np.array_equal(tree._tree, ref)
+    with pytest.raises(ValueError, match="capacity"):
+        tree.update_range(0, np.ones(capacity + 1))
+    with pytest.raises(ValueError, match="priorities"):
+        tree.update_range(0, np.array([np.nan]))
+
+
+def test_frame_ring_writes_wrap_like_index_writes():
+    """add() writes a batch's frames as at most two slices of the ring; every frame still in the
+    ring is the one with that global index, across many wraps and a batch longer than the ring."""
+    rng = np.random.default_rng(3)
+    rb = PrioritizedReplay(10, (2,), np.float32, stack=1, frames_per_transition=1.3, ref_window=64)  # 13 frames
+    serial, written = 0, []
+    for f in [1, 3, 5, 13, 2, 7, 20, 4, 13, 1, 6, 9]:
+        frames = rng.random((f, 2), dtype=np.float32)
+        refs = serial + np.arange(f - 1, dtype=np.int64)[:, None]
+        rb.add(0, serial + np.arange(f), frames, refs, refs + 1, np.zeros(f - 1, np.int64), np.zeros(f - 1),
+               np.ones(f - 1), np.zeros(f - 1, bool), np.ones(f - 1))
+        written += list(frames)
+        serial += f
+        for g in range(max(0, rb.frames_added - rb.frame_capacity), rb.frames_added):
+            assert np.array_equal(rb._frames[g % rb.frame_capacity], written[g])
+
+
 # ------------------------------------------------------------------ fake actors
 
 def make_actor_batches(actor_id, rng, episode_lengths, batch_frames, frame_fn, n=3, first_serial=0):

@@ -420,6 +420,27 @@ def test_bench_prefetch_on_cuda_without_a_gpu_is_one_error(capsys):
     assert "torch sees no CUDA device" in capsys.readouterr().err
 
 
+def test_one_signal_batch_goes_to_replay_whole_as_its_masked_copy_did():
+    """A batch of one signal reaches replay.add unmasked (no copy of its frames); the replay ends up
+    exactly as with the masked arrays add() used to get, and frame_agents of another length than
+    the frames is still refused as "shape"."""
+    from dist_tlc.algos.apex import MAX_SIGNALS
+    msg = bandit_message(50, 1, actor_id=3)
+    msg.arrays["frame_agents"] = np.zeros(51, np.int64)
+    msg.arrays["agents"] = np.zeros(50, np.int64)
+    fast, masked = make_core(), make_core()
+    assert fast.on_message(msg) is None
+    a, f, t = msg.arrays, np.ones(51, bool), np.ones(50, bool)
+    masked.replay.add(3 * MAX_SIGNALS, a["frame_serials"][f], a["frames"][f], a["obs_refs"][t], a["next_obs_refs"][t],
+                      a["actions"][t], a["returns"][t], a["discounts"][t], a["dones"][t], a["priorities"][t],
+                      agents=a["agents"][t])
+    x, y = fast.replay.state_dict(), masked.replay.state_dict()
+    assert x.keys() == y.keys() and all(np.array_equal(x[k], y[k]) for k in x)
+    bad = bandit_message(5, 2, first_serial=100)
+    bad.arrays["frame_agents"] = np.zeros(5, np.int64)  # 6 frames
+    assert fast.on_message(bad) == "shape"
+
+
 # ------------------------------------------------------------------ on a real GPU (skipped here)
 # These run only where torch sees CUDA (launch/gpu_check.sh on a lent device machine): the same
 # updates on cuda (pinned batches, non-blocking copies, prefetch on by "auto") as on the CPU.

@@ -294,8 +294,14 @@ class ApexLearnerCore:
             agents = a.get("agents", np.zeros(len(a["actions"]), np.int64))
             if self._out_of_range(a, frame_agents, agents):
                 return "out_of_range"
-            for k in np.unique(np.concatenate([frame_agents, agents])).tolist():
-                f, t = frame_agents == k, agents == k
+            signals = np.unique(np.concatenate([frame_agents, agents])).tolist()
+            for k in signals:
+                if len(signals) == 1:  # one signal's batch: every array whole, no masked copies (the frames: 0.5 MB)
+                    if len(frame_agents) != len(a["frame_serials"]):
+                        raise IndexError("frame_agents and frame_serials differ in length")  # as a mask would
+                    f = t = slice(None)
+                else:
+                    f, t = frame_agents == k, agents == k
                 self.inserted += self.replay.add(msg.actor_id * MAX_SIGNALS + k, a["frame_serials"][f], a["frames"][f],
                                                  a["obs_refs"][t], a["next_obs_refs"][t], a["actions"][t],
                                                  a["returns"][t], a["discounts"][t], a["dones"][t],

@@ -118,6 +118,9 @@ def encode(msg: Message) -> list[bytes | memoryview]:
     return [head, *buffers]
 
 
+_WIRE_DTYPES = {name: _wire_dtype(np.dtype(name)) for name in DTYPES}  # what decode reads each dtype name as
+
+
 def _view(frame: Any) -> memoryview:
     """Flat byte view of bytes / memoryview / zmq.Frame (duck-typed so this module needs no zmq)."""
     buf = getattr(frame, "buffer", frame)  # zmq.Frame exposes its memory as .buffer
@@ -378,7 +381,7 @@ def _parse_spec(spec: Any) -> tuple[str, np.dtype, tuple[int, ...], int]:
     if (not isinstance(shape, list) or len(shape) > MAX_NDIM
             or not all(_is_int(d) and d >= 0 for d in shape)):
         raise MessageError("shape", f"array {name!r} has shape {shape!r}; want a list of ints >= 0")
-    dtype = _wire_dtype(np.dtype(dtype_name))
+    dtype = _WIRE_DTYPES[dtype_name]
     nbytes = math.prod(shape) * dtype.itemsize  # Python ints: no overflow on absurd shapes
     if nbytes > MAX_ARRAY_BYTES:
         raise MessageError("size", f"array {name!r} declares {nbytes} bytes > {MAX_ARRAY_BYTES}")
@@ -396,7 +399,7 @@ def _check_layout(kind: str, layout: Mapping[str, ArraySpec], parsed: list[tuple
         want = layout[name]
         if 0 in shape:  # empty: holds nothing, whatever its declared dtype and trailing axes
             continue
-        if dtype.name != want.dtype:
+        if dtype != _WIRE_DTYPES.get(want.dtype):  # not dtype.name: numpy builds that string in Python
             raise MessageError("dtype", f"{kind} array {name!r} is {dtype.name}, not {want.dtype}")
         if len(shape) != len(want.shape) or any(w is not None and w != d for d, w in zip(shape, want.shape)):
             raise MessageError("shape", f"{kind} array {name!r} has shape {list(shape)}, not {list(want.shape)}")

@@ -425,15 +425,19 @@ def _fit_sndhwm(n: int, message_bytes: float, param_bytes: int, avail: int, forw
     return 0, worst(1)
 
 
-def _prefill(core: Any, cfg: Any, canned: Canned, run_id: str) -> None:
-    """Fill an Ape-X core's replay to min_replay through its own ingest, so updates start at once."""
+def _prefill(core: Any, cfg: Any, canned: Canned, run_id: str, full: bool = False) -> None:
+    """Fill an Ape-X core's replay to min_replay through its own ingest, so updates start at once.
+    `full`: until every slot of its frame ring has been written once (the transition ring is then
+    full too), as in a run past its first minutes: no add() touches fresh memory any more."""
+    replay = core.replay
     k = 0
-    while len(core.replay) < cfg.apex.min_replay:
+    while len(replay) < cfg.apex.min_replay or (full and replay.frames_added < replay.frame_capacity):
         core.on_message(Message("transitions", run_id, PREFILL_ACTOR, 0, {}, canned.arrays_for(k)))
         k += 1
 
 
-def bare_loop(cfg: Any, canned: Canned, seconds: float, run_id: str = "bare") -> dict[str, Any]:
+def bare_loop(cfg: Any, canned: Canned, seconds: float, run_id: str = "bare",
+              full_replay: bool = False) -> dict[str, Any]:
     """The learner's arithmetic without transport, for `seconds` (after 2 untimed calls that make
     Adam's state and warm the allocator): A3C the canned gradient through a twin core's
     `on_message` (always at staleness 0, so always applied), Ape-X `update()` on a twin core whose
@@ -456,7 +460,7 @@ def bare_loop(cfg: Any, canned: Canned, seconds: float, run_id: str = "bare") ->
     model = build_policy(twin_cfg, observation.shape, specs.n_actions, specs.n_agents)
     core = algo.make_learner_core(twin_cfg, model, specs, resolve_device(twin_cfg.train.device))
     if canned.kind == "transitions":
-        _prefill(core, twin_cfg, canned, run_id)
+        _prefill(core, twin_cfg, canned, run_id, full_replay)
 
         def once() -> None:
             if not core.update():
@@ -494,7 +498,7 @@ def efficiency(kind: str, row: dict[str, Any]) -> float | None:
 
 def measure(cfg: Any, canned: Canned, param_bytes: int, n: int, rate: float, seconds: float, warmup: float,
             processes: int, seed: int, workdir: Path, forwarder: bool = False,
-            bare_seconds: float = 0.0) -> dict[str, Any]:
+            bare_seconds: float = 0.0, full_replay: bool = False) -> dict[str, Any]:
     """One actor count: a fresh real learner, `n` synthetic actors in min(n, processes) processes
     (with `forwarder`, each process one host behind its own ParamForwarder), `seconds` of
     measurement after every actor has been heard and `warmup` has passed. With `bare_seconds`
@@ -519,8 +523,8 @@ def measure(cfg: Any, canned: Canned, param_bytes: int, n: int, rate: float, sec
     try:
         learner = wiring.make_learner(cfg, endpoint, rd, run_id, echo=False)
         if canned.kind == "transitions":  # updates start at min_replay: fill it first, through the core's own ingest
-            _prefill(learner.core, cfg, canned, run_id)
-        bare = bare_loop(cfg, canned, bare_seconds, run_id) if bare_seconds > 0 else {}
+            _prefill(learner.core, cfg, canned, run_id, full_replay)
+        bare = bare_loop(cfg, canned, bare_seconds, run_id, full_replay) if bare_seconds > 0 else {}
         probe = Probe(learner, endpoint, canned.kind)
         spec = {"run_id": run_id, "data_address": endpoint.data_address, "param_address": endpoint.param_address,
                 "rate": rate, "sndhwm": depth, "seed": seed, "parent_pid": os.getpid(), "forwarder": forwarder}
@@ -710,11 +714,14 @@ def sweep_config(algo: str, config: str | None, seed: int, runs_dir: str,
 
 def run_scale(algos: list[str], config: str | None, actors: list[int], rate: float | None, seconds: float,
               warmup: float, processes: int, seed: int = 0, echo: bool = True, forwarder: bool = False,
-              bare_seconds: float = 0.0, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+              bare_seconds: float = 0.0, overrides: dict[str, Any] | None = None,
+              full_replay: bool = False) -> dict[str, Any]:
     """Every algorithm of `algos`, every count of `actors`, one after the other; a table row per
     count as it is measured (with `bare_seconds`, the bare loop just before each count's actors
-    start; with `forwarder`, a ParamForwarder per actor process). Returns {algo: {config, rate,
-    ..., rows, knee}}."""
+    start; with `forwarder`, a ParamForwarder per actor process; with `full_replay`, the Ape-X
+    replays, the learner's and the bare twin's, filled to capacity first: the steady state of a
+    long run, where ingest no longer touches fresh pages of the frame ring). Returns {algo:
+    {config, rate, ..., rows, knee}}."""
     if processes < 1:
         raise ValueError(f"processes must be >= 1, got {processes}")
     if bare_seconds < 0:
@@ -739,6 +746,7 @@ def run_scale(algos: list[str], config: str | None, actors: list[int], rate: flo
                 "messages_per_cycle": len(canned.messages), "param_bytes": param_bytes,
                 "publish_every": cfg.train.publish_every, "decisions_per_episode": canned.decisions_per_episode,
                 "forwarder": forwarder, "bare_seconds": bare_seconds, "overrides": dict(overrides or {}),
+                "full_replay": full_replay,
                 "bare_measured": "per actor count, just before its actors start, on a twin core" if bare_seconds > 0
                                  else "not measured",
                 "rows": []}
@@ -754,11 +762,12 @@ def run_scale(algos: list[str], config: str | None, actors: list[int], rate: flo
                 bare_what = (f"bare loop {bare_seconds:g} s per count; eff = "
                              + ("applied/s / min(offered/s, bare/s)" if canned.kind == "gradients" else
                                 "updates/s / bare/s") if bare_seconds > 0 else "no bare loop")
-                print(f"  {hosts}; {bare_what}", flush=True)
+                full = "; replays filled to capacity first (full_replay)" if full_replay and canned.kind == "transitions" else ""
+                print(f"  {hosts}; {bare_what}{full}", flush=True)
                 print("  " + HEADER, flush=True)
             for n in actors:
                 row = measure(cfg, canned, param_bytes, n, r, seconds, warmup, processes, seed, Path(tmp),
-                              forwarder, bare_seconds)
+                              forwarder, bare_seconds, full_replay)
                 gc.collect()  # the last learner (a reference cycle through Probe's wrappers) and its replay
                 res["rows"].append(row)
                 if echo:
@@ -884,6 +893,7 @@ def cmd_scale(args: argparse.Namespace) -> int:
     results: dict[str, Any] = {"command": " ".join(sys.argv), "machine": machine(), "actors": args.actors,
                                "seconds": args.seconds, "warmup_s": args.warmup, "processes": args.processes,
                                "forwarder": args.forwarder, "bare_seconds": args.bare_seconds,
+                               "full_replay": getattr(args, "full_replay", False),
                                "broadcast_bytes_formula": "param_message_bytes (encoded frames of one broadcast) x "
                                                           "broadcasts/s on the actors channel x subscribers (the "
                                                           "learner PUB's peers: the actors, or with --forwarder the "
@@ -892,7 +902,7 @@ def cmd_scale(args: argparse.Namespace) -> int:
                                                      "bare/s (bare: the learner core's arithmetic alone, no transport)"}
     results["algos"] = run_scale(algos, args.config, args.actors, args.rate, args.seconds, args.warmup,
                                  args.processes, args.seed, forwarder=args.forwarder, bare_seconds=args.bare_seconds,
-                                 overrides=overrides)
+                                 overrides=overrides, full_replay=getattr(args, "full_replay", False))
     results["load_average_end"] = load_average()
     write_json(args, results)
     if args.plot:
