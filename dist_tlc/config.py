@@ -86,6 +86,11 @@ class EnvConfig:
     max_green: int = doc("a green with waiting vehicles at another green is ended after this many seconds (0: no limit)", 0)
     all_red: int = doc("seconds of red on every link after each yellow, before the next green (clearance: vehicles "
                        "still inside the junction leave it); SUMO's actuated baseline gets the same (0: none)", 0)
+    clearance_hold: int = doc("at most this many more seconds of red on every link after a change's yellow and all_red, "
+                              "held a second at a time while a vehicle stands still inside the junction (on its "
+                              "internal lanes: a left-turner waiting for a gap): clearance where it is needed, none "
+                              "where the junction is empty. The agent and max-pressure get it; SUMO's actuated "
+                              "program is fixed and does not (0: none)", 0)
     max_red: int = doc("a green with a halting vehicle on its lanes is shown at the latest this many seconds after it was last shown, overriding the action (0: no limit)", 0)
     max_red_by: str = doc("what max_red protects: 'phase' (a green with a halting vehicle on its lanes, not shown for max_red s, is switched to) or 'lane' (an incoming lane with a halting vehicle, from which no vehicle has crossed the stop line for max_red s and which was not shown its best green then, gets the green serving it best: a 'G' before a 'g'; a lane moving under a permissive green does not count); bounds in PhaseMachine", "phase")
     neighbour_reward_weight: float = doc("each signal's reward adds this weight x the sum of its neighbours' rewards (signals one edge away)", 0.0)
@@ -111,6 +116,7 @@ class EnvConfig:
         from .env.phases import MAX_RED_BY
         _choice("env.max_red_by", self.max_red_by, MAX_RED_BY)
         _range("env.all_red", self.all_red, 0, 60)
+        _range("env.clearance_hold", self.clearance_hold, 0, 60)
         if self.max_green and self.max_green < self.min_green:
             raise ConfigError(f"env.max_green ({self.max_green}) must be 0 or at least env.min_green ({self.min_green})")
         _range("env.neighbour_reward_weight", self.neighbour_reward_weight, 0.0, 10.0)

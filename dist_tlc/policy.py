@@ -79,7 +79,7 @@ def build_policy(cfg: Config, obs_shape: tuple[int, ...] | None = None, n_action
 OBS_FIELDS = ("observation", "frame_size", "frame_stack", "fov_m")  # how the policy sees
 TIMING_FIELDS = ("delta_t", "yellow_time", "min_green")  # what its actions mean
 # the guard it was trained under travels with it: a checkpoint is a controller, safety limits included
-SAFETY_FIELDS = ("max_green", "max_red", "max_red_by", "all_red")
+SAFETY_FIELDS = ("max_green", "max_red", "max_red_by", "all_red", "clearance_hold")
 
 
 class GreedyPolicy:

@@ -512,3 +512,27 @@ def test_building_the_info_writes_none_of_the_envs_state(tmp_path):
         for key in ("demand", "queue", "green", "action_pressures"):
             assert np.array_equal(again[key], info[key]), key
         assert np.array_equal(env._demand(), info["demand"]), "the demand the next request reads is the info's"
+
+
+@pytest.mark.sumo
+def test_clearance_hold_holds_red_only_while_a_vehicle_stands_inside_the_junction():
+    """bs3d at 1.4x its demand, switching every decision: with env.clearance_hold the changes that
+    end with a vehicle halted on the junction's internal lanes show red longer (and only those);
+    without it nothing is held."""
+    from dist_tlc.env import make_network_env
+    root = Path(__file__).resolve().parents[1]
+    over = {"scenario.end": 25200 + 1200, "scenario.sumo_args": ["--scale", "1.4"], "env.observation": "vector"}
+    runs = {}
+    for hold in (0, 6):
+        cfg = load_config(root / "configs" / "bs3d_baselines.toml", {**over, "env.clearance_hold": hold})
+        with make_network_env(cfg) as env:
+            env.reset(seed=7)
+            sig = env.signals[0]
+            assert all(lane.startswith(":") for lane in sig.inside) and (len(sig.inside) > 0) == (hold > 0)
+            done, k = False, 0
+            while not done:
+                _, _, term, trunc, info = env.step([k % 2])
+                done, k = bool(np.all(term) or np.all(trunc)), k + 1
+            runs[hold] = (sig.phase.held_total, info["episode_metrics"]["mean_delay"])
+            assert sig.phase.held_total <= hold * sig.phase.switches
+    assert runs[0][0] == 0 and runs[6][0] > 0, runs

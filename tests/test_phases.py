@@ -100,6 +100,48 @@ def test_all_red_follows_the_yellow_and_holds_back_requests():
     assert pm.request(1) is True and seconds(pm, 2) == ["r" * 12, EW]
 
 
+def held_seconds(pm: PhaseMachine, n: int, occupied) -> list[str]:
+    """The state shown in each of the next n seconds, the junction occupied after second i when
+    occupied(i) (what SignalControl reads after each simulated second)."""
+    out = []
+    for i in range(n):
+        out.append(pm.state())
+        pm.advance(1)
+        if pm.change_ending:
+            pm.hold(occupied(i))
+    return out
+
+
+def test_clearance_hold_shows_red_while_the_junction_is_occupied_at_most_hold_red_seconds():
+    R = "r" * 12
+    # occupied throughout: the change's 3 s of yellow and 1 s of all-red, then 4 s held, then the green
+    pm = PhaseMachine([NS, EW], yellow_time=3, min_green=5, all_red=1, hold_red=4)
+    pm.advance(5)
+    assert pm.request(1) is True
+    assert held_seconds(pm, 10, lambda i: True) == ["yyyrrryyyrrr"] * 3 + [R] * 5 + [EW] * 2
+    assert pm.held == 4 and pm.held_total == 4 and pm.green_elapsed == 2
+    # requests wait for the held red like for the yellow: min_green counts from the green
+    assert pm.request(0) is False
+    # empty after the first held second: one held second, and the green a second sooner
+    pm.advance(3)
+    assert pm.request(0) is True
+    assert held_seconds(pm, 6, lambda i: i < 4) == ["rrryyyrrryyy"] * 3 + [R] * 2 + [NS]
+    assert pm.held == 1 and pm.held_total == 5
+    # never occupied, or no hold_red: the same seconds as without the rule
+    for kw, occ in (({"hold_red": 4}, False), ({}, True)):
+        pm = PhaseMachine([NS, EW], yellow_time=3, min_green=5, all_red=1, **kw)
+        pm.advance(5)
+        pm.request(1)
+        assert held_seconds(pm, 6, lambda i: occ) == ["yyyrrryyyrrr"] * 3 + [R] + [EW] * 2 and pm.held_total == 0
+    # a held second is red even with no all_red, and the next change's yellow is yellow again
+    pm = PhaseMachine([NS, EW], yellow_time=2, min_green=1, hold_red=1)
+    pm.advance(1)
+    pm.request(1)
+    assert held_seconds(pm, 4, lambda i: True) == ["yyyrrryyyrrr"] * 2 + [R, EW]
+    pm.request(0)
+    assert held_seconds(pm, 2, lambda i: False) == ["rrryyyrrryyy"] * 2
+
+
 # max_red by lane: a through lane 'a', a left lane 'b' (permissive in T, protected in L), a crossing lane 'c'
 LINKS = ["a", "b", "c"]
 T, L, C, LC = "Ggr", "rGr", "rrG", "rGG"

@@ -109,11 +109,15 @@ class SignalControl:
                     sumo.trafficlight.setRedYellowGreenState(s.tls_id, state)
                     self.shown[k] = state
 
-    def advance(self) -> None:
-        """After a simulated second: the phase machines one second on."""
+    def advance(self, sumo: Any) -> None:
+        """After a simulated second: the phase machines one second on; with env.clearance_hold, a
+        change that has just ended holds red one more second while a vehicle stands inside its
+        junction (read only then)."""
         if self.agent:
             for s in self.signals:
                 s.phase.advance(1)
+                if s.phase.change_ending:
+                    s.phase.hold(any(sumo.lane.getLastStepHaltingNumber(lane) for lane in s.inside))
 
     def read_shown(self, sumo: Any) -> None:
         """Under SUMO's own programs, read once per decision which state each signal shows."""

@@ -266,7 +266,7 @@ class NetworkEnv:
                     self._measure.subscribe_vehicles(self._sumo, final=self._sumo.simulation.getTime() + 1 >= self.end)
                 self._control.show(self._sumo)
                 self._sumo.simulationStep()
-                self._control.advance()
+                self._control.advance(self._sumo)
                 self._measure.read_lanes(self._sumo, second)
                 seconds += 1
             self._measure.read_vehicles(self._sumo, self._tally.seen)

@@ -52,10 +52,25 @@ def read_signals(sumo: Any, tls_ids: Sequence[str], cfg: EnvConfig,
         sig = TrafficLight(tls, greens, junctions, tuple(pos.mean(axis=0)), link_in, link_out,
                            sorted({a for m in moves for a, _ in m}), sorted({b for m in moves for _, b in m}),
                            PhaseMachine(greens, cfg.yellow_time, cfg.min_green, cfg.max_green,
-                                        cfg.max_red, cfg.all_red, cfg.max_red_by, link_in))
+                                        cfg.max_red, cfg.all_red, cfg.max_red_by, link_in, cfg.clearance_hold))
         sig.moves = moves
+        sig.inside = inside_lanes(sumo, links) if cfg.clearance_hold else []
         sig.green_in = green_lanes(greens, sig.incoming, moves)
         if camera is not None:
             sig.camera = camera(sig)
         signals.append(sig)
     return signals
+
+
+def inside_lanes(sumo: Any, links: Sequence[Sequence[tuple[str, str, str]]]) -> list[str]:
+    """The internal lanes of a signal's links (each link's via lane and the internal lanes after it,
+    where a turning vehicle waits inside the junction): what env.clearance_hold watches."""
+    todo = [via for ls in links for *_, via in ls if via]
+    seen: set[str] = set()
+    while todo:
+        lane = todo.pop()
+        if lane in seen:
+            continue
+        seen.add(lane)
+        todo += [nxt for nxt, *_ in sumo.lane.getLinks(lane) if nxt.startswith(":")]
+    return sorted(seen)

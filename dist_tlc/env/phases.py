@@ -20,7 +20,11 @@ class PhaseMachine:
     current green and the current green has lasted `min_green` seconds, the machine shows the
     yellow for `yellow_time` seconds, then red on every link for `all_red` seconds (clearance: what
     is still inside the junction leaves it), then the new green; otherwise the request keeps the
-    current green. `advance(seconds)` moves the clock.
+    current green. `advance(seconds)` moves the clock. With `hold_red` > 0 the red after the
+    change may last longer: `hold(occupied)`, called after each second, shows red on every link one
+    more second when the change has just ended and `occupied` (a vehicle stands inside the
+    junction), at most `hold_red` seconds per change (clearance where it is needed, none where the
+    junction is empty).
 
     Safety limits (0: off), applied when `request` is given the greens' demand (a halting vehicle
     on one of a green's lanes) and the current green may end. Below, a service = delta_t x
@@ -50,8 +54,10 @@ class PhaseMachine:
     """
 
     def __init__(self, greens: list[str], yellow_time: int, min_green: int, max_green: int = 0, max_red: int = 0,
-                 all_red: int = 0, max_red_by: str = "phase", link_lanes: Sequence[str] | None = None):
+                 all_red: int = 0, max_red_by: str = "phase", link_lanes: Sequence[str] | None = None,
+                 hold_red: int = 0):
         self.greens = greens
+        self.hold_red = hold_red  # at most this many more seconds of red per change while occupied
         self.yellow_time = yellow_time
         self.all_red = all_red  # seconds of red on every link after a yellow (clearance), part of the change
         self.min_green = min_green
@@ -86,6 +92,9 @@ class PhaseMachine:
         self.yellow_left = 0
         self._yellow_state = ""
         self.switches = 0
+        self.held = 0  # seconds of red held (hold_red) in the current change
+        self.held_total = 0  # and over the episode
+        self._holding = False
         self.unserved = [0] * len(self.greens)  # per green: seconds since it was last shown
         self.lane_starving = [0] * len(self.lanes)  # by lane: seconds waiting without moving or its best green
         self.forced = False
@@ -123,6 +132,7 @@ class PhaseMachine:
         self._yellow_state = yellow_between(self.greens[self.green], self.greens[action])
         self.green = action
         self.yellow_left = self.yellow_time + self.all_red
+        self.held = 0
         self.green_elapsed = 0
         self.switches += 1
         return self.yellow_left > 0
@@ -154,9 +164,30 @@ class PhaseMachine:
         """The link state string to show during the coming second."""
         if not self.in_yellow:
             return self.greens[self.green]
-        return self._yellow_state if self.yellow_left > self.all_red else "r" * len(self._yellow_state)
+        if self._holding or self.yellow_left <= self.all_red:
+            return "r" * len(self._yellow_state)
+        return self._yellow_state
+
+    @property
+    def change_ending(self) -> bool:
+        """The change's last second has just been shown and red may still be held (hold_red):
+        whether the junction is occupied is worth reading now."""
+        return self.yellow_left == 0 and self.green_elapsed == 0 and self.held < self.hold_red and self.switches > 0
+
+    def hold(self, occupied: bool) -> bool:
+        """After a second: if the change has just ended and `occupied`, one more second of red on
+        every link before the green (at most hold_red per change). Returns whether it held."""
+        self._holding = False
+        if not (occupied and self.change_ending):
+            return False
+        self.yellow_left = 1
+        self.held += 1
+        self.held_total += 1
+        self._holding = True
+        return True
 
     def advance(self, seconds: int = 1) -> None:
+        self._holding = False  # a held second has been shown
         for _ in range(seconds):
             shown = -1
             if self.yellow_left > 0:
