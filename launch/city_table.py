@@ -27,8 +27,16 @@ from dist_tlc.episodes import level_of_service
 BASELINES = ("max-pressure", "actuated", "fixed-time", "network-program")
 
 
-def rows_table(parts: list[Path], out: Path | None) -> str:
-    rows = [r for p in parts for r in json.loads(p.read_text())]
+def read_part(part: str) -> list[dict]:
+    """A part's rows; PATH@TAG appends ' TAG' to each controller's name (the same controllers run
+    under two settings, e.g. rows@all_red=2)."""
+    path, _, tag = part.partition("@")
+    rows = json.loads(Path(path).read_text())
+    return [{**r, "controller": f"{r['controller']} {tag}"} for r in rows] if tag else rows
+
+
+def rows_table(parts: list[str], out: Path | None) -> str:
+    rows = [r for p in parts for r in read_part(p)]
     if out is not None:
         out.write_text(json.dumps(rows, indent=1))
     ctrls = list(dict.fromkeys(r["controller"] for r in rows))
@@ -93,11 +101,12 @@ def signals_table(parts: list[Path]) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("parts", nargs="+", type=Path, help="evaluate --json files (or --csv files with --signals)")
+    ap.add_argument("parts", nargs="+", help="evaluate --json files, each PATH or PATH@TAG (TAG appended to its "
+                                             "controllers' names), or --csv files with --signals")
     ap.add_argument("--out", type=Path, help="write the merged rows here")
     ap.add_argument("--signals", action="store_true", help="the parts are per-signal CSVs")
     args = ap.parse_args()
-    print(signals_table(args.parts) if args.signals else rows_table(args.parts, args.out))
+    print(signals_table([Path(p) for p in args.parts]) if args.signals else rows_table(args.parts, args.out))
 
 
 if __name__ == "__main__":
