@@ -247,3 +247,12 @@ def test_a_bad_number_is_named(bad, what):
     last = proc.stderr.strip().splitlines()[-1]
     assert last.startswith("bench.py scale: error: argument") and what in last, proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_ingest_timer_takes_every_batch_through_the_real_learner():
+    from dist_tlc.tools.bench.ingest import measure_ingest
+    r = measure_ingest(capacity=5000, full=True, batches=80)  # 64 interleaved actors: frames must outlive a round
+    assert r["batches"] == r["accepted"] == 80 and r["dropped"] == {} and r["replay_skipped"] == 0, r
+    assert 0 < r["decode_ms"] <= r["recv_ms"] and 0 < r["on_message_ms"] <= r["handle_ms"]
+    assert r["ingest_ms_per_batch"] == pytest.approx(r["recv_ms"] + r["handle_ms"])
+    assert r["update_ms"] > 0 and set(r["core_left_for_updates"]) == {16, 32, 64}
