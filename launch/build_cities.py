@@ -485,7 +485,7 @@ def write_configs(name: str, out_root: Path, configs: Path) -> list[Path]:
         text = (about + f"# {'A3C' if algo == 'a3c' else 'Ape-X DQN'}: the settings of configs/{template} with this "
                 "scenario and the real-city settings\n# (docs/results_cities.md): the traffic observation, a warm "
                 "start from the better of max-pressure\n# and actuated that keeps imitating while it learns, "
-                "pending_weight, max_red by lane.\n# Camera frames instead: --set env.observation=\\\"camera\\\"\n"
+                "pending_weight, max_red by lane, clearance_hold.\n# Camera frames instead: --set env.observation=\\\"camera\\\"\n"
                 f"#   dist-tlc train --config configs/{algo}_{name}.toml --workers 2 --max-minutes 20\n\n"
                 + _join(tables))
         written.append(_write(configs / f"{algo}_{name}.toml", text))
@@ -493,8 +493,9 @@ def write_configs(name: str, out_root: Path, configs: Path) -> list[Path]:
 
 
 # What the real cities are trained with, chosen on the development districts (drt_district, fkk_in;
-# docs/results_cities.md) and used unchanged on the held-out one.
-CITY_ENV = ['observation = "traffic"', "pending_weight = 5.0", 'max_red_by = "lane"']
+# clearance_hold on bs3d at 1.4x its demand and fkk_in; docs/results_cities.md) and used unchanged on
+# the held-out ones.
+CITY_ENV = ['observation = "traffic"', "pending_weight = 5.0", 'max_red_by = "lane"', "clearance_hold = 6"]
 CITY_WARM_START = ['teacher = "best"', "episodes = 2", "updates = 800", "keep_weight = 1.0"]
 
 
