@@ -54,7 +54,8 @@ def read_signals(sumo: Any, tls_ids: Sequence[str], cfg: EnvConfig,
                            PhaseMachine(greens, cfg.yellow_time, cfg.min_green, cfg.max_green,
                                         cfg.max_red, cfg.all_red, cfg.max_red_by, link_in, cfg.clearance_hold))
         sig.moves = moves
-        sig.inside = inside_lanes(sumo, links) if cfg.clearance_hold else []
+        if cfg.clearance_hold:
+            sig.inside = inside_lanes(sumo, links)
         sig.green_in = green_lanes(greens, sig.incoming, moves)
         if camera is not None:
             sig.camera = camera(sig)

@@ -94,7 +94,6 @@ class PhaseMachine:
         self.switches = 0
         self.held = 0  # seconds of red held (hold_red) in the current change
         self.held_total = 0  # and over the episode
-        self._holding = False
         self.unserved = [0] * len(self.greens)  # per green: seconds since it was last shown
         self.lane_starving = [0] * len(self.lanes)  # by lane: seconds waiting without moving or its best green
         self.forced = False
@@ -164,7 +163,8 @@ class PhaseMachine:
         """The link state string to show during the coming second."""
         if not self.in_yellow:
             return self.greens[self.green]
-        if self._holding or self.yellow_left <= self.all_red:
+        # red: the change's all_red, and any second held after it (a hold starts once the change is over)
+        if self.held or self.yellow_left <= self.all_red:
             return "r" * len(self._yellow_state)
         return self._yellow_state
 
@@ -177,17 +177,14 @@ class PhaseMachine:
     def hold(self, occupied: bool) -> bool:
         """After a second: if the change has just ended and `occupied`, one more second of red on
         every link before the green (at most hold_red per change). Returns whether it held."""
-        self._holding = False
         if not (occupied and self.change_ending):
             return False
         self.yellow_left = 1
         self.held += 1
         self.held_total += 1
-        self._holding = True
         return True
 
     def advance(self, seconds: int = 1) -> None:
-        self._holding = False  # a held second has been shown
         for _ in range(seconds):
             shown = -1
             if self.yellow_left > 0:

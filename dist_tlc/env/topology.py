@@ -36,6 +36,9 @@ class TrafficLight:
     green_in: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), bool))
     # per link index: every (incoming lane, outgoing lane) pair it controls
     moves: list[list[tuple[str, str]]] = field(default_factory=list)
+    # the internal lanes of its links, where a turning vehicle waits inside the junction (read by
+    # env.clearance_hold; empty without it)
+    inside: list[str] = field(default_factory=list)
 
     @property
     def n_greens(self) -> int:
