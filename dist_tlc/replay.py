@@ -28,6 +28,12 @@ import numpy as np
 __all__ = ["SumTree", "PrioritizedReplay"]
 
 
+def _check_priorities(pri: np.ndarray) -> None:
+    """A sum tree's priorities (non-empty float64) must be finite and >= 0."""
+    if not np.all(np.isfinite(pri)) or pri.min() < 0:
+        raise ValueError("priorities must be finite and >= 0")
+
+
 class SumTree:
     """Array-based binary sum tree over `capacity` non-negative priorities.
 
@@ -65,8 +71,7 @@ class SumTree:
             return
         if idx.min() < 0 or idx.max() >= self.capacity:
             raise ValueError(f"indices must be in [0, {self.capacity}), got range [{idx.min()}, {idx.max()}]")
-        if not np.all(np.isfinite(pri)) or pri.min() < 0:
-            raise ValueError("priorities must be finite and >= 0")
+        _check_priorities(pri)
         tree = self._tree
         node = idx + self._size
         tree[node] = pri
@@ -87,8 +92,7 @@ class SumTree:
             return
         if n > self.capacity:
             raise ValueError(f"{n} priorities for a tree of capacity {self.capacity}")
-        if not np.all(np.isfinite(pri)) or pri.min() < 0:
-            raise ValueError("priorities must be finite and >= 0")
+        _check_priorities(pri)
         start = int(start) % self.capacity
         first = min(n, self.capacity - start)  # the run up to the end of the leaves, then the wrapped rest
         self._update_run(start, pri[:first])
