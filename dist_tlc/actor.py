@@ -21,6 +21,15 @@ from .transport.messages import ActorTransport, new_incarnation
 
 LOG = logging.getLogger("dist_tlc.actor")
 
+# how often an actor process looks for the learner's stop (and its parent) between two decisions of
+# a rollout: a look is a non-blocking poll of the parameter socket, a getppid and, when a broadcast
+# is waiting, its header; the newest broadcast is held for the next rollout, never loaded mid-rollout
+STOP_POLL_SECONDS = 0.5
+
+
+class Interrupted(Exception):
+    """Raised by EpisodeRunner.step, before a decision, when the actor process is to stop."""
+
 
 def train_seed(master_seed: int, actor_id: int, episode: int, eval_seed: int) -> int:
     """Scenario seed of an actor's k-th training episode: a fixed stream per (seed, actor id), so a
@@ -39,6 +48,8 @@ class EpisodeRunner:
         self.episode = first_episode
         self.obs: np.ndarray | None = None
         self.finished: list[dict] = []  # metrics of episodes ended since the shell last took them
+        # asked before every decision (Actor.run sets it): True abandons the rollout (Interrupted)
+        self.interrupt: Callable[[], bool] | None = None
 
     @property
     def at_boundary(self) -> bool:
@@ -50,6 +61,8 @@ class EpisodeRunner:
         return self.obs
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, bool, dict]:
+        if self.interrupt is not None and self.interrupt():
+            raise Interrupted
         self.ensure_started()
         obs, r, term, trunc, info = self.env.step(action)
         if term or trunc:
@@ -83,6 +96,12 @@ class Actor:
         self.send_timeouts = 0  # messages dropped because the learner's queue stayed full
         self.rejoins = 0  # times a restarted learner was joined
         self.kind = message_kind  # what the core's arrays are sent as (its Algo entry's message_kind)
+        # a broadcast taken from the socket inside a rollout (_stop_due), and when: the next sync_params
+        # uses it if nothing newer came, so looking for the stop never changes which parameters act
+        self._held: Message | None = None
+        self._held_at = 0.0
+        self._next_look = 0.0
+        self._should_stop: Callable[[], bool] = lambda: False  # run()'s
 
     def _message(self, kind: str, arrays: dict | None = None, meta: dict | None = None) -> Message:
         self.seq += 1
@@ -92,8 +111,12 @@ class Actor:
 
     def sync_params(self, timeout_ms: int = 0) -> bool:
         """Load the newest published parameters; True if they changed."""
-        msg = self.transport.poll_params(timeout_ms)
+        msg = self.transport.poll_params(0 if self._held is not None else timeout_ms)
         now = time.monotonic()
+        received = now
+        if msg is None and self._held is not None:  # nothing newer than what a look inside the rollout took
+            msg, received = self._held, self._held_at
+        self._held = None
         t = self.cfg.transport
         if msg is None:
             silent = now - self._last_params
@@ -107,7 +130,7 @@ class Actor:
                             "after %.0f s)", self.actor_id, silent, t.learner_timeout_seconds)
                 self.paused = True
             return False
-        self._last_params = now
+        self._last_params = received
         if self.paused:
             LOG.warning("actor %d: parameters again after a pause; acting on", self.actor_id)
             self.paused = False
@@ -169,7 +192,11 @@ class Actor:
         if self.paused:  # the learner is away: wait for its parameters without acting or sending
             self.sync_params(timeout_ms=500)
             return 0
-        arrays, meta, steps = self.core.collect(self.runner)
+        try:
+            arrays, meta, steps = self.core.collect(self.runner)
+        except Interrupted:  # the stop (or a dead parent) came inside the rollout: nobody would apply it
+            self.sync_params()  # the held broadcast: its stop, its checks
+            return 0
         self.steps += steps
         self._send(self._message(self.kind, arrays, {**meta, "steps": steps}))
         for ep in self.runner.finished:
@@ -178,7 +205,31 @@ class Actor:
         self.heartbeat()
         return steps
 
+    def _stop_due(self) -> bool:
+        """Between two decisions of a rollout (EpisodeRunner.interrupt, at most every
+        STOP_POLL_SECONDS): has the learner broadcast its stop, or is `should_stop()` true? The
+        broadcast taken is held for the next sync_params. A stop used to wait for the rollout's end,
+        and was lost when the socket's queue was full meanwhile (a busy actor: the learner's PUB
+        drops what a full subscriber cannot take), so the actor sat out the supervisor's grace."""
+        now = time.monotonic()
+        if now < self._next_look:
+            return False
+        self._next_look = now + STOP_POLL_SECONDS
+        if self._should_stop():
+            return True
+        msg = self.transport.poll_params(0)
+        if msg is not None:
+            self._held, self._held_at = msg, now
+        return self._held is not None and bool(self._held.meta.get("stop"))
+
     def run(self, should_stop: Callable[[], bool] = lambda: False) -> None:
-        self.heartbeat(force=True)
-        while not self.stopped and not should_stop():
-            self.step()
+        """Act until the learner's stop or `should_stop()`; both are also looked for inside a
+        rollout, which is then abandoned unsent."""
+        self._should_stop = should_stop
+        self.runner.interrupt = self._stop_due
+        try:
+            self.heartbeat(force=True)
+            while not self.stopped and not should_stop():
+                self.step()
+        finally:
+            self.runner.interrupt = None

@@ -56,6 +56,10 @@ class Evaluator:
         self.incarnation = incarnation if incarnation is not None else new_incarnation()
         self._last_sent = 0.0
         self._should_stop: Callable[[], bool] = lambda: False  # run()'s, also read between decisions
+        # run(): the channel is also polled between decisions (a request or the stop; requests are
+        # rare and small in number, so every decision); step() alone (the debug mode) does not
+        self._look_between = False
+        self._busy: int | None = None  # the epoch being evaluated: its repeated requests are not new
 
     def _send(self, kind: str, param_version: int, meta: dict) -> None:
         self.seq += 1
@@ -72,18 +76,18 @@ class Evaluator:
         """Run an evaluation if one is due and the env is free; True if one ran."""
         msg = self.transport.poll_params(timeout_ms)
         if msg is not None:
-            self.stopped = bool(msg.meta.get("stop"))
-            epoch = int(msg.meta.get("eval_epoch", 0))
-            # a stop broadcast carries parameters too, but nobody would read their evaluation
-            if not self.stopped and epoch > self.last_epoch and epoch not in self.answered and msg.arrays:
-                self.pending = msg
+            self._take(msg)
         if self.pending is None or not self.env_free():
             return False
         msg, self.pending = self.pending, None
         load_arrays(self.model, msg.arrays)
         t0 = time.monotonic()
-        rows = run_episodes(self.env, self.policy, eval_seeds(self.cfg), on_step=self._between_decisions)
         epoch = int(msg.meta["eval_epoch"])
+        self._busy = epoch
+        try:
+            rows = run_episodes(self.env, self.policy, eval_seeds(self.cfg), on_step=self._between_decisions)
+        finally:
+            self._busy = None
         for row in rows:
             row.update(epoch=epoch, param_version=msg.param_version, train_steps=msg.meta.get("steps", 0),
                        train_episodes=msg.meta.get("episodes", 0), params_elapsed_s=msg.meta.get("elapsed_s", 0.0))
@@ -91,15 +95,32 @@ class Evaluator:
         self._send("eval", msg.param_version, {"rows": rows, "epoch": epoch, "seconds": time.monotonic() - t0})
         return True
 
+    def _take(self, msg: Message) -> None:
+        """A broadcast on this evaluator's channel: the stop, or a request held in `pending` until
+        the env is free (not one already answered, nor a repeat of the epoch being evaluated)."""
+        self.stopped = bool(msg.meta.get("stop"))
+        epoch = int(msg.meta.get("eval_epoch", 0))
+        # a stop broadcast carries parameters too, but nobody would read their evaluation
+        if (not self.stopped and epoch > self.last_epoch and epoch not in self.answered and epoch != self._busy
+                and msg.arrays):
+            self.pending = msg
+
     def _between_decisions(self) -> None:
         self.heartbeat()
         if self._should_stop():  # e.g. the learner died: a network evaluation can take minutes
             raise EvaluationAbandoned
+        if self._look_between:  # the learner's stop too (run()), instead of after the episodes
+            msg = self.transport.poll_params(0)
+            if msg is not None:
+                self._take(msg)
+                if self.stopped:
+                    raise EvaluationAbandoned
 
     def run(self, should_stop: Callable[[], bool] = lambda: False) -> None:
-        """Evaluate what the learner asks until it says stop or `should_stop()`; that is also read
+        """Evaluate what the learner asks until it says stop or `should_stop()`; both are also read
         between the decisions of an evaluation, which is then abandoned unsent."""
         self._should_stop = should_stop
+        self._look_between = True
         try:
             while not self.stopped and not should_stop():
                 self.step(timeout_ms=200)

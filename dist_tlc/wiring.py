@@ -487,23 +487,49 @@ class Supervisor:
         since = self.started_at[actor_id]
         return self.learner.last_heard(actor_id, since=since) > since
 
-    def stop(self, grace_s: float = 10.0) -> None:
+    def stop(self, grace_s: float = 10.0, tell: Callable[[], None] | None = None) -> None:
         """After the learner's final checkpoint and stop broadcast: every process ends. One the learner
         never heard from since its start is still starting (importing torch, loading its simulation):
         it holds no work, and one that subscribes after the broadcast never sees it and would sit out
         the whole grace waiting for parameters (a 3 s training took 19 s); it is terminated at once.
         The others get `grace_s` to see the broadcast and exit on their own (closing their
-        simulation), then are terminated."""
+        simulation), then are terminated. `tell` (the stop broadcast again) is called every
+        STOP_REPEAT_SECONDS meanwhile: a busy process's full socket queue drops a broadcast (the
+        PUB's high-water mark), and one that lost all three of finish() used to sit out the grace."""
         for actor_id, proc in self.procs.items():
             if proc.is_alive() and not self.heard_from(actor_id):
                 proc.terminate()
         deadline = time.monotonic() + grace_s
         for proc in self.procs.values():
-            proc.join(max(0.0, deadline - time.monotonic()))
+            while proc.is_alive() and (left := deadline - time.monotonic()) > 0:
+                if tell is None:
+                    proc.join(left)
+                    break
+                tell()
+                proc.join(min(STOP_REPEAT_SECONDS, left))
         for proc in self.procs.values():
             if proc.is_alive():
                 proc.terminate()
                 proc.join(2)
+
+
+STOP_REPEAT_SECONDS = 0.25  # the stop broadcast is repeated this often while the run's processes exit
+REMOTE_STOP_SECONDS = 5.0  # and for at most this long after, while remote (--connect) hosts are connected
+
+
+def _see_remote_actors_off(endpoint: LearnerEndpoint, publish_stop: Callable[[], None],
+                           seconds: float = REMOTE_STOP_SECONDS) -> None:
+    """Once the local processes are gone, the peers still on the parameter broadcast are other hosts'
+    (`--connect` actors, or their forwarder). No supervisor stops them: they exit on the stop
+    broadcast, and one that lost it (a full queue while it was busy: the PUB drops what a subscriber
+    cannot take, and closing the PUB discards what is still queued) waited
+    transport.learner_timeout_seconds (120 s) for parameters before exiting. So the stop goes out
+    again every STOP_REPEAT_SECONDS until no peer is left (a host whose actors have exited closes
+    its connection) or `seconds` pass. A run without remote peers loses no time here."""
+    deadline = time.monotonic() + seconds
+    while endpoint.param_peers() > 0 and time.monotonic() < deadline:
+        publish_stop()
+        time.sleep(STOP_REPEAT_SECONDS)
 
 
 def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: Resume | dict[str, Any] | None = None,
@@ -555,7 +581,8 @@ def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: Resume | 
                     if sup.failure:
                         learner.fail(sup.failure)
                         break
-            sup.stop()
+            sup.stop(tell=lambda: learner.publish(stop=True))
+            _see_remote_actors_off(endpoint, lambda: learner.publish(stop=True))
     finally:
         # every child, not only sup.procs: a Ctrl-C can land while the supervisor is starting a
         # replacement, before it is recorded; a survivor would keep the launcher's stdout open

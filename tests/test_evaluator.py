@@ -107,3 +107,46 @@ def test_an_evaluator_told_to_stop_abandons_its_evaluation_between_decisions(tmp
     while (msg := learner_side.recv(0)) is not None:
         kinds.append(msg.kind)
     assert "eval" not in kinds  # the abandoned evaluation sent nothing
+
+
+def test_an_evaluator_that_hears_the_stop_inside_an_episode_abandons_it(tmp_path):
+    """The learner's stop broadcast is read between decisions too (Evaluator.run): the evaluator
+    ends inside the episode instead of finishing it first, and sends no rows. A repeat of the
+    request being evaluated is not taken as a new one."""
+    from dist_tlc.env import make_signal_env
+    from dist_tlc.evaluator import Evaluator
+    from dist_tlc.policy import build_policy
+    from dist_tlc.wiring import env_specs
+
+    cfg = load_config(SMOKE, {"train.eval_every_episodes": 1, "train.eval_episodes": 1})
+    hub = InProcHub("run-x")
+    learner_side = hub.learner_side()
+    learner = make_learner(cfg, learner_side, RunDir(tmp_path / "r"), "run-x", echo=False)
+    side = hub.actor_side(EVALUATOR_ID, channel="evaluator")
+    learner.handle(_episode(1))  # an epoch ends: the request goes out
+    env = make_signal_env(cfg)
+    specs = env_specs(env)
+    model = build_policy(cfg, specs.observation.shape, specs.n_actions, specs.n_agents)
+    evaluator = Evaluator(cfg, model, env, side, "run-x")
+    acts = []
+    net = getattr(env, "network", env)
+    step = net.step
+
+    def counted(*a):
+        acts.append(1)
+        if len(acts) == 3:  # the request again (the learner repeats it while unanswered)
+            learner.request_eval(now=time.monotonic() + learner.EVAL_REPEAT_SECONDS + 0.1)
+        if len(acts) == 6:  # and then the run ends
+            learner.finish()
+        return step(*a)
+    net.step = counted
+    try:
+        evaluator.run()
+    finally:
+        env.close()
+    assert len(acts) == 6  # of the episode's 40 decisions: the stop was read before the 7th
+    assert evaluator.stopped and evaluator.pending is None  # the repeat of epoch 1 was not queued
+    kinds = []
+    while (msg := learner_side.recv(0)) is not None:
+        kinds.append(msg.kind)
+    assert "eval" not in kinds

@@ -158,3 +158,57 @@ def test_stop_terminates_a_process_never_heard_from_at_once_and_gives_the_others
     assert log[0] == ("terminate", "starting")  # before waiting on anyone
     assert not working.terminated and hung.terminated and starting.terminated
     assert log.index(("join", "hung")) < log.index(("terminate", "hung"))  # the grace first
+
+
+class DeafProc(StoppingProc):
+    """Heard from, but it lost the stop broadcast: it exits once it has been told `tells_needed` times."""
+
+    def __init__(self, log: list[tuple[str, str]], told: list[int], tells_needed: int):
+        super().__init__("deaf", log, exits_on_join=False)
+        self.told, self.tells_needed = told, tells_needed
+
+    def join(self, timeout: float | None = None) -> None:
+        self.log.append(("join", self.name))
+        if len(self.told) >= self.tells_needed:
+            self.alive = False
+
+
+def test_stop_repeats_the_stop_broadcast_while_it_waits(tmp_path):
+    """A busy process's full socket queue drops a broadcast: the stop goes out again every
+    STOP_REPEAT_SECONDS of the grace, so one that lost the first ones exits when it hears a later
+    one instead of being terminated at the end of the grace."""
+    learner = FakeLearner()
+    sup, _, _ = _supervisor(tmp_path, learner)
+    now = time.monotonic()
+    log: list[tuple[str, str]] = []
+    told: list[int] = []
+    deaf = DeafProc(log, told, tells_needed=3)
+    sup.procs, sup.started_at, learner.heard = {0: deaf}, {0: now - 5.0}, {0: now - 0.5}
+    t0 = time.monotonic()
+    sup.stop(grace_s=10.0, tell=lambda: told.append(1))
+    assert len(told) == 3 and not deaf.alive and not deaf.terminated  # it exited on its own, on the third
+    assert time.monotonic() - t0 < 5.0
+
+
+class FakeEndpoint:
+    """param_peers() as the learner's PUB monitor counts them: remote hosts leave one by one."""
+
+    def __init__(self, peers: list[int]):
+        self.peers = peers
+
+    def param_peers(self) -> int:
+        return self.peers.pop(0) if len(self.peers) > 1 else self.peers[0]
+
+
+def test_remote_hosts_are_told_to_stop_until_they_have_left(monkeypatch):
+    from dist_tlc import wiring
+    monkeypatch.setattr(wiring, "STOP_REPEAT_SECONDS", 0.01)
+    told: list[int] = []
+    wiring._see_remote_actors_off(FakeEndpoint([2, 2, 1, 0]), lambda: told.append(1), seconds=10.0)
+    assert len(told) == 3  # until the last remote peer has gone, not the 10 s
+    told.clear()
+    wiring._see_remote_actors_off(FakeEndpoint([0]), lambda: told.append(1), seconds=10.0)
+    assert told == []  # none connected: a local run loses no time
+    t0 = time.monotonic()
+    wiring._see_remote_actors_off(FakeEndpoint([1]), lambda: told.append(1), seconds=0.2)
+    assert told and 0.2 <= time.monotonic() - t0 < 2.0  # one that never leaves: only until the deadline
