@@ -50,8 +50,10 @@ def _group_of(entry: Path) -> int | None:
 
 def test_sigkill_of_an_actor_mid_run_is_restarted(tmp_path):
     run = tmp_path / "run"
+    # 800 decisions (was 1500): the kill comes at the first checkpoint (20 updates, ~160 decisions) and
+    # the supervisor logs the restart within a second of it; what is left is margin for a late kill
     proc = subprocess.Popen([sys.executable, str(ROOT / "launch" / "train.py"), "--config", str(SMOKE),
-                             "--workers", "2", "--max-steps", "1500", "--run-dir", str(run),
+                             "--workers", "2", "--max-steps", "800", "--run-dir", str(run),
                              "--set", "a3c.rollout_steps=8", "--set", "train.eval_every_episodes=0",
                              "--set", "train.checkpoint_every=20"],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -72,7 +74,7 @@ def test_sigkill_of_an_actor_mid_run_is_restarted(tmp_path):
     log = (run / "log.txt").read_text()
     assert "restarting it under the same id" in log
     c = load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]
-    assert c["steps"] >= 1500 and c["updates"] > updates_before
+    assert c["steps"] >= 800 and c["updates"] > updates_before
     assert set(c["contributions"]) == {"0", "1"}
 
 
