@@ -262,6 +262,10 @@ class TrainConfig:
     best_metric: str = doc("evaluation figure that picks checkpoints/best.pt: mean_delay (network-wide, counts trips "
                            "still waiting to enter), mean_waiting_time, mean_queue (lower is better) or mean_reward", "mean_delay")
     eval_seed: int = doc("first scenario seed of evaluation; training never uses seeds at or above it", 1_000_000)
+    final_eval_wait_seconds: float = doc("at the step or time budget of a distributed run, wait up to this long for "
+                                         "the evaluations the evaluators are running then, so that their epochs reach "
+                                         "eval.csv and best.pt (later epochs are not waited for); work that arrives "
+                                         "meanwhile is past the budget and not applied (0: the budget ends the run at once)", 0.0)
     publish_every: int = doc("the learner publishes parameters every this many updates", 1)
     checkpoint_every: int = doc("the learner checkpoints every this many updates (and at the end)", 500)
     log_every_seconds: float = doc("seconds between progress lines on the terminal", 5.0)
@@ -286,6 +290,7 @@ class TrainConfig:
         _positive("train.eval_episodes", self.eval_episodes)
         _range("train.eval_every_epochs", self.eval_every_epochs, 1, 10**6)
         _range("train.evaluators", self.evaluators, 1, 64)
+        _range("train.final_eval_wait_seconds", self.final_eval_wait_seconds, 0.0, 86400.0)
         _choice("train.best_metric", self.best_metric, ("mean_delay", "mean_waiting_time", "mean_queue", "mean_reward"))
         _positive("train.publish_every", self.publish_every)
         _positive("train.checkpoint_every", self.checkpoint_every)

@@ -229,6 +229,10 @@ class EvalSchedule:
         """Requested epochs still being evaluated, or waiting."""
         return sorted(self.pool.requests)
 
+    def in_flight(self) -> set[int]:
+        """Epochs an evaluator is running now."""
+        return {a.epoch for a in self.pool.assigned.values()}
+
     # ------------------------------------------------------------- evaluators
     def seen(self, eid: int, incarnation: int) -> None:
         """A message from evaluator `eid` under process `incarnation` (EvalPool.seen)."""

@@ -243,6 +243,16 @@ class Learner:
         self._maybe_log()
         return not (self.stop_requested or self.budget_reached())
 
+    def await_evaluations(self, seconds: float) -> None:
+        """At the budget: up to `seconds` for the answers of the evaluations running now (train.
+        final_eval_wait_seconds). Work arriving meanwhile is past the budget: read and not applied."""
+        waiting, deadline = self.evaluation.in_flight(), time.monotonic() + seconds
+        while waiting & self.evaluation.in_flight() and time.monotonic() < deadline and not self.stop_requested:
+            self.evaluation.send_due(time.monotonic())  # a request sent before its evaluator listened goes again
+            msg = self.transport.recv(50)
+            if msg is not None and is_evaluator(msg.actor_id):
+                self.handle(msg)
+
     def _receive(self, most: int, timeout_ms: int = 0) -> int:
         """Handle the messages waiting, up to `most` and the one after them (that showed there are
         more), or, with `most` 0, one message if it arrives within timeout_ms; returns how many of

@@ -581,6 +581,8 @@ def run_distributed(cfg: Config, workers: int, rundir: RunDir, resume: Resume | 
                     if sup.failure:
                         learner.fail(sup.failure)
                         break
+                if learner.budget_reached() and not (learner.stop_requested or sup.failure):
+                    learner.await_evaluations(cfg.train.final_eval_wait_seconds)
             sup.stop(tell=lambda: learner.publish(stop=True))
             _see_remote_actors_off(endpoint, lambda: learner.publish(stop=True))
     finally:

@@ -225,6 +225,29 @@ def test_learner_two_evaluators_out_of_order_results_history_best_and_skips(tmp_
     assert ev0.poll_params().meta["stop"] and ev1.poll_params().meta["stop"]  # the stop reaches every evaluator
 
 
+@pytest.mark.sumo
+def test_at_the_budget_the_learner_waits_for_the_evaluation_running_and_applies_no_more_work(tmp_path):
+    cfg = load_config(SMOKE, {"train.eval_every_episodes": 1, "train.log_every_seconds": 60.0})
+    hub = InProcHub("run-x")
+    rundir = RunDir(tmp_path / "r")
+    learner = make_learner(cfg, hub.learner_side(), rundir, "run-x", echo=False)
+    ev0, actor = hub.actor_side(E0, channel=evaluator_channel(0)), hub.actor_side(0)
+    t0 = time.monotonic()
+    learner.await_evaluations(30.0)  # nothing running: no wait
+    assert time.monotonic() - t0 < 1.0
+    learner.handle(_episode(1))
+    request = ev0.poll_params()
+    assert request is not None and request.meta["eval_epoch"] == 1
+    t0 = time.monotonic()
+    learner.await_evaluations(0.3)  # no answer: the wait ends at its limit, and epoch 1 is still out
+    assert 0.3 <= time.monotonic() - t0 < 5.0 and learner.evaluation.in_flight() == {1}
+    actor.send(_episode(2))  # past the budget: read, not applied
+    ev0.send(_answer(request, E0, 1, waiting=4.0))
+    learner.await_evaluations(30.0)
+    assert [h["epoch"] for h in learner.eval_history] == [1] and learner.best["epoch"] == 1
+    assert learner.episodes == 1 and not learner.evaluation.in_flight()
+
+
 # ------------------------------------------------------------------ every k epochs (debug mode, one in-process evaluator)
 @pytest.mark.sumo
 def test_eval_every_two_epochs_evaluates_even_epochs_and_marks_the_others(tmp_path):

@@ -138,10 +138,13 @@ def test_greedy_policy_takes_the_best_green_a_signal_has():
 @pytest.mark.slow
 @pytest.mark.parametrize("algo", ["a3c", "apex"])
 def test_two_workers_train_and_evaluate_every_signal_of_the_2x2_grid(tmp_path, algo):
+    # 360 steps take ~3 s once the actors run, and the first evaluation came back ~1 s before the
+    # budget (measured): under a loaded full suite it once did not. The budget now waits for it.
     run = tmp_path / "run"
     proc = subprocess.run([sys.executable, str(ROOT / "launch" / "train.py"), "--config", str(GRID2), "--workers", "2",
                            "--max-steps", "360", "--run-dir", str(run), "--set", f'train.algo="{algo}"',
                            "--set", "train.eval_every_episodes=2", "--set", "train.eval_episodes=1",
+                           "--set", "train.final_eval_wait_seconds=120",
                            "--set", "a3c.rollout_steps=8", "--set", "apex.min_replay=50", "--set", "apex.send_every=8",
                            "--set", "train.checkpoint_every=20", "--set", "train.log_every_seconds=1.0"],
                           capture_output=True, text=True, timeout=300, cwd=ROOT)
