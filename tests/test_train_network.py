@@ -138,11 +138,13 @@ def test_greedy_policy_takes_the_best_green_a_signal_has():
 @pytest.mark.slow
 @pytest.mark.parametrize("algo", ["a3c", "apex"])
 def test_two_workers_train_and_evaluate_every_signal_of_the_2x2_grid(tmp_path, algo):
-    # 360 steps take ~3 s once the actors run, and the first evaluation came back ~1 s before the
-    # budget (measured): under a loaded full suite it once did not. The budget now waits for it.
+    # 360 steps took ~3 s once the actors ran: the first evaluation came back ~1 s before the
+    # budget (measured), and in a full suite one actor once made all 360 before the other's first
+    # rollout ({'1'} contributed). The budget now waits for the evaluation, and 960 steps give a
+    # late actor ~4 s more to contribute (a start gate for local actors would make it certain).
     run = tmp_path / "run"
     proc = subprocess.run([sys.executable, str(ROOT / "launch" / "train.py"), "--config", str(GRID2), "--workers", "2",
-                           "--max-steps", "360", "--run-dir", str(run), "--set", f'train.algo="{algo}"',
+                           "--max-steps", "960", "--run-dir", str(run), "--set", f'train.algo="{algo}"',
                            "--set", "train.eval_every_episodes=2", "--set", "train.eval_episodes=1",
                            "--set", "train.final_eval_wait_seconds=120",
                            "--set", "a3c.rollout_steps=8", "--set", "apex.min_replay=50", "--set", "apex.send_every=8",
@@ -150,7 +152,7 @@ def test_two_workers_train_and_evaluate_every_signal_of_the_2x2_grid(tmp_path, a
                           capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-3000:]
     c = load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]
-    assert c["steps"] >= 360 and set(c["contributions"]) == {"0", "1"} and c["seq_gaps"] == 0
+    assert c["steps"] >= 960 and set(c["contributions"]) == {"0", "1"} and c["seq_gaps"] == 0
     evals = RunDir(run).read_rows("eval")
     assert evals, "no evaluation came back"
     signals = json.loads(evals[0]["signals"])
