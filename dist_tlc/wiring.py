@@ -502,11 +502,9 @@ class Supervisor:
         deadline = time.monotonic() + grace_s
         for proc in self.procs.values():
             while proc.is_alive() and (left := deadline - time.monotonic()) > 0:
-                if tell is None:
-                    proc.join(left)
-                    break
-                tell()
-                proc.join(min(STOP_REPEAT_SECONDS, left))
+                if tell is not None:
+                    tell()
+                proc.join(left if tell is None else min(STOP_REPEAT_SECONDS, left))
         for proc in self.procs.values():
             if proc.is_alive():
                 proc.terminate()

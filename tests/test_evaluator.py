@@ -70,10 +70,9 @@ def test_no_evaluation_no_requests(tmp_path):
     assert evaluator.poll_params() is None
 
 
-def test_an_evaluator_told_to_stop_abandons_its_evaluation_between_decisions(tmp_path):
-    """A distributed evaluator's should_stop is "the learner is gone". A network evaluation takes
-    minutes, so it is read between decisions too: the evaluator stops inside an episode and sends
-    no rows (the soak once had to SIGKILL an evaluator 30 s after its learner died)."""
+def _evaluator_with_a_request(tmp_path):
+    """A learner whose first epoch has ended, and an in-process evaluator on the smoke env with that
+    request waiting on its channel: (learner, learner_side, env, evaluator)."""
     from dist_tlc.env import make_signal_env
     from dist_tlc.evaluator import Evaluator
     from dist_tlc.policy import build_policy
@@ -88,7 +87,14 @@ def test_an_evaluator_told_to_stop_abandons_its_evaluation_between_decisions(tmp
     env = make_signal_env(cfg)
     specs = env_specs(env)
     model = build_policy(cfg, specs.observation.shape, specs.n_actions, specs.n_agents)
-    evaluator = Evaluator(cfg, model, env, side, "run-x")
+    return learner, learner_side, env, Evaluator(cfg, model, env, side, "run-x")
+
+
+def test_an_evaluator_told_to_stop_abandons_its_evaluation_between_decisions(tmp_path):
+    """A distributed evaluator's should_stop is "the learner is gone". A network evaluation takes
+    minutes, so it is read between decisions too: the evaluator stops inside an episode and sends
+    no rows (the soak once had to SIGKILL an evaluator 30 s after its learner died)."""
+    _, learner_side, env, evaluator = _evaluator_with_a_request(tmp_path)
     calls, acts = [], []
     net = getattr(env, "network", env)  # what run_episodes steps
     step = net.step
@@ -113,21 +119,7 @@ def test_an_evaluator_that_hears_the_stop_inside_an_episode_abandons_it(tmp_path
     """The learner's stop broadcast is read between decisions too (Evaluator.run): the evaluator
     ends inside the episode instead of finishing it first, and sends no rows. A repeat of the
     request being evaluated is not taken as a new one."""
-    from dist_tlc.env import make_signal_env
-    from dist_tlc.evaluator import Evaluator
-    from dist_tlc.policy import build_policy
-    from dist_tlc.wiring import env_specs
-
-    cfg = load_config(SMOKE, {"train.eval_every_episodes": 1, "train.eval_episodes": 1})
-    hub = InProcHub("run-x")
-    learner_side = hub.learner_side()
-    learner = make_learner(cfg, learner_side, RunDir(tmp_path / "r"), "run-x", echo=False)
-    side = hub.actor_side(EVALUATOR_ID, channel="evaluator")
-    learner.handle(_episode(1))  # an epoch ends: the request goes out
-    env = make_signal_env(cfg)
-    specs = env_specs(env)
-    model = build_policy(cfg, specs.observation.shape, specs.n_actions, specs.n_agents)
-    evaluator = Evaluator(cfg, model, env, side, "run-x")
+    learner, learner_side, env, evaluator = _evaluator_with_a_request(tmp_path)
     acts = []
     net = getattr(env, "network", env)
     step = net.step
