@@ -209,6 +209,9 @@ class WarmStartConfig:
                        "and the one with the lower mean network delay over them teaches (docs/design.md, 'Warm start')", "")
     episodes: int = doc("teacher episodes recorded as demonstrations (on seeds of their own, below train.eval_seed); "
                         "with teacher 'best' each candidate runs these seeds", 2)
+    choose_episodes: int = doc("teacher 'best': each candidate runs this many seeds (the demonstration seeds and "
+                               "more, those without their frames) and the lower mean network delay over them "
+                               "teaches; at most `episodes` counts as the demonstration seeds alone", 0)
     updates: int = doc("supervised minibatch updates on the demonstrations before the first parameters go out", 1500)
     batch_size: int = doc("demonstration samples (signal-decisions) per update", 64)
     lr: float = doc("Adam learning rate of the warm start (the algorithm's own optimizer starts fresh after it)", 5e-4)
@@ -231,6 +234,7 @@ class WarmStartConfig:
                 raise ConfigError(f"warm_start.teacher = {self.teacher!r}: a teacher is a baseline controller "
                                   "(max-pressure, actuated, fixed-time, network-program) or 'best'")
         _range("warm_start.episodes", self.episodes, 1, 1000)
+        _range("warm_start.choose_episodes", self.choose_episodes, 0, 1000)
         _range("warm_start.updates", self.updates, 0, 10**7)
         _positive("warm_start.batch_size", self.batch_size)
         _positive("warm_start.lr", self.lr)

@@ -53,9 +53,12 @@ def demo_seeds(cfg: Config, n: int, first: int = 0) -> list[int]:
     return [train_seed(cfg.train.seed, DEMO_ACTOR_ID + k, 0, cfg.train.eval_seed) for k in range(first, first + n)]
 
 
-def record(cfg: Config, teacher: str, seed: int, progress: Callable[[str], None] | None = None) -> Episode:
+def record(cfg: Config, teacher: str, seed: int, progress: Callable[[str], None] | None = None,
+           frames: bool = True) -> Episode:
     """One episode of `teacher` in the run's env (its observation, reward and timing; the teacher runs
-    by a baseline's rules, without the agent's safety limits, as in `evaluate`)."""
+    by a baseline's rules, without the agent's safety limits, as in `evaluate`). frames=False: the
+    episode's decisions, rewards and row without its frames (an episode that only helps choose the
+    teacher; a 15-signal hour's frames are ~180 MB)."""
     from .env import make_network_env
     from .episodes import baseline_env, make_controller
 
@@ -66,11 +69,12 @@ def record(cfg: Config, teacher: str, seed: int, progress: Callable[[str], None]
         newest = (lambda o: o[:, -1]) if obs_space.stacked else (lambda o: o)
         obs, info = env.reset(seed=seed)
         controller.reset(env)
-        frames, actions, rewards = [], [], []
+        seen, actions, rewards = [], [], []
         t0 = time.monotonic()
         while "episode_metrics" not in info:
             act = controller.act(obs, info)
-            frames.append(newest(obs).copy())
+            if frames:
+                seen.append(newest(obs).copy())
             obs, r, _, _, info = env.step(act)
             # the green the teacher had shown by the end of the step: what its decision did (a request
             # held back by min_green keeps the current green; SUMO's own programs are read this way)
@@ -80,26 +84,29 @@ def record(cfg: Config, teacher: str, seed: int, progress: Callable[[str], None]
     if progress is not None:
         progress(f"warm start: {teacher} on seed {seed}: {len(actions)} decisions x {len(actions[0])} signals, "
                  f"network delay {row['mean_delay']:.2f} s/trip ({time.monotonic() - t0:.0f} s)")
-    return Episode(teacher, seed, np.stack(frames), np.stack(actions), np.stack(rewards), row)
+    shown = np.stack(seen) if frames else np.zeros((0, env.n_agents), np.uint8)
+    return Episode(teacher, seed, shown, np.stack(actions), np.stack(rewards), row)
 
 
-def choose_and_record(cfg: Config, record_fn: Callable[[list[tuple[str, int]]], list[Episode]],
+def choose_and_record(cfg: Config, record_fn: Callable[[list[tuple[str, int, bool]]], list[Episode]],
                       progress: Callable[[str], None] | None = None) -> tuple[str, list[Episode]]:
-    """The teacher and its demonstration episodes. `record_fn` runs a list of (teacher, seed) jobs
-    (in parallel processes, or one after another) and returns their episodes in order."""
+    """The teacher and its demonstration episodes. `record_fn` runs a list of (teacher, seed, frames)
+    jobs (in parallel processes, or one after another) and returns their episodes in order."""
     ws = cfg.warm_start
     seeds = demo_seeds(cfg, ws.episodes)
     if ws.teacher != "best":
-        return ws.teacher, record_fn([(ws.teacher, s) for s in seeds])
-    # Every candidate on every demonstration seed, chosen by its mean network delay over them: one
-    # seed each picked the worse one where the two are close (a10kw: max-pressure 22.2 against
-    # actuated 24.6 s/trip on the one seed, 35.1 against 32.1 on the evaluation seeds).
-    jobs = [(c, s) for c in CANDIDATES for s in seeds]
-    trial = dict(zip(jobs, record_fn(jobs)))
-    mean = {c: float(np.mean([trial[c, s].metrics["mean_delay"] for s in seeds])) for c in CANDIDATES}
+        return ws.teacher, record_fn([(ws.teacher, s, True) for s in seeds])
+    # Every candidate on every choice seed (the demonstration seeds, then more up to choose_episodes),
+    # chosen by its mean network delay over them. Two seeds picked the worse one where the two are
+    # close and the seeds vary more than they differ (a10kw: max-pressure 23.87 against actuated 24.56
+    # s/trip on 2 seeds, 34.24 against 29.29 on 20 evaluation seeds; one seed alone ran 24.6-38.6).
+    choice = demo_seeds(cfg, max(ws.episodes, ws.choose_episodes))
+    jobs = [(c, s, s in seeds) for c in CANDIDATES for s in choice]
+    trial = {(c, s): e for (c, s, _), e in zip(jobs, record_fn(jobs))}
+    mean = {c: float(np.mean([trial[c, s].metrics["mean_delay"] for s in choice])) for c in CANDIDATES}
     best = min(CANDIDATES, key=lambda c: mean[c])
     if progress is not None:
-        progress(f"warm start: teacher 'best' is {best} (mean network delay over {len(seeds)} seed(s): "
+        progress(f"warm start: teacher 'best' is {best} (mean network delay over {len(choice)} seed(s): "
                  + ", ".join(f"{c} {mean[c]:.2f}" for c in CANDIDATES) + " s/trip)")
     return best, [trial[best, s] for s in seeds]
 
@@ -299,27 +306,27 @@ def agreement(model: nn.Module, demos: Demonstrations, rows: np.ndarray, mask: t
 
 
 def record_in_this_process(cfg: Config, progress: Callable[[str], None] | None = None
-                           ) -> Callable[[list[tuple[str, int]]], list[Episode]]:
-    return lambda jobs: [record(cfg, teacher, seed, progress) for teacher, seed in jobs]
+                           ) -> Callable[[list[tuple[str, int, bool]]], list[Episode]]:
+    return lambda jobs: [record(cfg, teacher, seed, progress, frames) for teacher, seed, frames in jobs]
 
 
-def _record_job(cfg_text: str, teacher: str, seed: int) -> Episode:  # a pool process: one simulation each
+def _record_job(cfg_text: str, teacher: str, seed: int, frames: bool) -> Episode:  # a pool process: one simulation each
     import tomllib
 
     from .config import from_dict
     torch.set_num_threads(1)
-    return record(from_dict(tomllib.loads(cfg_text), source="(from the learner)"), teacher, seed)
+    return record(from_dict(tomllib.loads(cfg_text), source="(from the learner)"), teacher, seed, frames=frames)
 
 
 def record_in_processes(cfg: Config, workers: int, progress: Callable[[str], None] | None = None
-                        ) -> Callable[[list[tuple[str, int]]], list[Episode]]:
+                        ) -> Callable[[list[tuple[str, int, bool]]], list[Episode]]:
     """Jobs in up to `workers` fresh processes at a time (libsumo: one simulation per process)."""
     import multiprocessing as mp
 
     def run(jobs: list[tuple[str, int]]) -> list[Episode]:
         text = cfg.to_toml()
         with mp.get_context("spawn").Pool(min(workers, len(jobs)), maxtasksperchild=1) as pool:
-            out = pool.starmap(_record_job, [(text, teacher, seed) for teacher, seed in jobs])
+            out = pool.starmap(_record_job, [(text, teacher, seed, frames) for teacher, seed, frames in jobs])
         if progress is not None:
             for e in out:
                 progress(f"warm start: {e.teacher} on seed {e.seed}: {e.actions.shape[0]} decisions x "
@@ -329,7 +336,7 @@ def record_in_processes(cfg: Config, workers: int, progress: Callable[[str], Non
 
 
 def warm_start(cfg: Config, core: Any, algo: str, observation: Any, action_mask: np.ndarray,
-               record_fn: Callable[[list[tuple[str, int]]], list[Episode]],
+               record_fn: Callable[[list[tuple[str, int, bool]]], list[Episode]],
                progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Choose the teacher, record its episodes, train the core's network on them, give the core a
     fresh optimizer (and Ape-X a synced target). Returns what the run's event records."""

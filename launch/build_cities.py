@@ -496,7 +496,7 @@ def write_configs(name: str, out_root: Path, configs: Path) -> list[Path]:
 # clearance_hold on bs3d at 1.4x its demand and fkk_in; docs/results_cities.md) and used unchanged on
 # the held-out ones.
 CITY_ENV = ['observation = "traffic"', "pending_weight = 5.0", 'max_red_by = "lane"', "clearance_hold = 6"]
-CITY_WARM_START = ['teacher = "best"', "episodes = 2", "updates = 800", "keep_weight = 1.0"]
+CITY_WARM_START = ['teacher = "best"', "episodes = 2", "choose_episodes = 6", "updates = 800", "keep_weight = 1.0"]
 
 
 def _city_settings(tables: dict[str, list[str]]) -> None:

@@ -127,25 +127,18 @@ def test_teacher_best_is_chosen_on_every_demonstration_seed_not_the_first():
     """'best' compares max-pressure and actuated by their mean delay over all demonstration seeds:
     here max-pressure wins the first seed but loses the mean, so actuated must teach, and its own
     episodes (every seed, in order) are the demonstrations."""
-    import numpy as np
-
     from dist_tlc.config import load_config
-    from dist_tlc.warmstart import CANDIDATES, Episode, choose_and_record, demo_seeds
+    from dist_tlc.warmstart import CANDIDATES, choose_and_record, demo_seeds
 
     cfg = load_config(None, {"warm_start.teacher": "best", "warm_start.episodes": 3})
     seeds = demo_seeds(cfg, 3)
     delay = {("max-pressure", seeds[0]): 20.0, ("actuated", seeds[0]): 25.0,
              ("max-pressure", seeds[1]): 40.0, ("actuated", seeds[1]): 30.0,
              ("max-pressure", seeds[2]): 40.0, ("actuated", seeds[2]): 30.0}
-    asked = []
-
-    def record_fn(jobs):
-        asked.extend(jobs)
-        return [Episode(t, s, np.zeros((1, 1, 2)), np.zeros((1, 1), np.int64), np.zeros((1, 1)),
-                        {"mean_delay": delay[t, s]}) for t, s in jobs]
+    asked, record_fn = _fake_recorder(delay)
     said = []
     teacher, episodes = choose_and_record(cfg, record_fn, said.append)
-    assert set(asked) == {(c, s) for c in CANDIDATES for s in seeds}  # every candidate, every seed, once
+    assert set(asked) == {(c, s, True) for c in CANDIDATES for s in seeds}  # every candidate, every seed, once
     assert len(asked) == len(set(asked))
     assert teacher == "actuated"
     assert [(e.teacher, e.seed) for e in episodes] == [("actuated", s) for s in seeds]
@@ -153,4 +146,56 @@ def test_teacher_best_is_chosen_on_every_demonstration_seed_not_the_first():
     fixed = load_config(None, {"warm_start.teacher": "max-pressure", "warm_start.episodes": 2})
     asked.clear()
     teacher, episodes = choose_and_record(fixed, record_fn)
-    assert teacher == "max-pressure" and asked == [("max-pressure", s) for s in demo_seeds(fixed, 2)]
+    assert teacher == "max-pressure" and asked == [("max-pressure", s, True) for s in demo_seeds(fixed, 2)]
+
+
+def _fake_recorder(delay):
+    """A record_fn whose episodes have the given (teacher, seed) delays, and the jobs it was asked."""
+    import numpy as np
+
+    from dist_tlc.warmstart import Episode
+    asked = []
+
+    def record_fn(jobs):
+        asked.extend(jobs)
+        return [Episode(t, s, np.zeros((1 if f else 0, 1, 2)), np.zeros((1, 1), np.int64), np.zeros((1, 1)),
+                        {"mean_delay": delay[t, s]}) for t, s, f in jobs]
+    return asked, record_fn
+
+
+def test_teacher_best_chooses_on_choose_episodes_seeds_and_keeps_only_the_demonstrations_frames():
+    """warm_start.choose_episodes: both candidates run the demonstration seeds and more; the extra
+    seeds run without frames, decide the choice by the mean over all of them (here they turn it from
+    max-pressure, better on the 2 demonstration seeds, to actuated), and are not demonstrations."""
+    from dist_tlc.config import load_config
+    from dist_tlc.warmstart import CANDIDATES, choose_and_record, demo_seeds
+
+    cfg = load_config(None, {"warm_start.teacher": "best", "warm_start.episodes": 2,
+                             "warm_start.choose_episodes": 5})
+    seeds = demo_seeds(cfg, 5)
+    assert seeds[:2] == demo_seeds(cfg, 2)
+    delay = {("max-pressure", s): d for s, d in zip(seeds, (22.0, 23.0, 40.0, 38.0, 35.0))}
+    delay.update({("actuated", s): d for s, d in zip(seeds, (24.0, 25.0, 28.0, 30.0, 29.0))})
+    asked, record_fn = _fake_recorder(delay)
+    said = []
+    teacher, episodes = choose_and_record(cfg, record_fn, said.append)
+    assert sorted(asked) == sorted((c, s, s in seeds[:2]) for c in CANDIDATES for s in seeds)
+    assert teacher == "actuated" and "over 5 seed(s)" in said[0]
+    assert [(e.teacher, e.seed) for e in episodes] == [("actuated", s) for s in seeds[:2]]
+    assert all(e.frames.shape[0] == 1 for e in episodes)
+    # at most `episodes`: the demonstration seeds alone, as before (max-pressure wins those)
+    few = load_config(None, {"warm_start.teacher": "best", "warm_start.episodes": 2, "warm_start.choose_episodes": 1})
+    asked.clear()
+    assert choose_and_record(few, record_fn)[0] == "max-pressure" and len(asked) == 4
+
+
+@pytest.mark.sumo
+def test_an_episode_recorded_without_frames_has_the_same_decisions_rewards_and_row():
+    """record(frames=False), for the seeds that only choose the teacher: the same episode as with
+    its frames (same decisions, rewards, metrics), without them."""
+    cfg = load_config("configs/grid2x2_baselines.toml", {"env.observation": "traffic",
+                                                         "scenario.episode_seconds": 300})
+    full, bare = (ws.record(cfg, "max-pressure", 7, frames=f) for f in (True, False))
+    assert full.frames.shape[0] == full.actions.shape[0] > 10 and bare.frames.shape[0] == 0
+    assert np.array_equal(full.actions, bare.actions) and np.array_equal(full.rewards, bare.rewards)
+    assert full.metrics == bare.metrics
