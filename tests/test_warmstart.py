@@ -62,7 +62,7 @@ def test_a_cloned_policy_picks_max_pressures_green_on_unseen_episodes(algo, reco
     record = _record_once(cfg, recorded_episodes)
     figures = ws.warm_start(cfg, core, algo, observation, mask, record)
     assert figures["teacher"] == "max-pressure" and figures["episodes"] == 4
-    unseen = record([("max-pressure", seed) for seed in (999001, 999002)])  # seeds it never saw
+    unseen = record([("max-pressure", seed, True) for seed in (999001, 999002)])  # seeds it never saw
     demos = ws.Demonstrations(unseen, observation.stack, observation.stacked, 0.9, 0.0)
     agree = ws.agreement(core.model, demos, demos.train, torch.from_numpy(mask), takes_agent(core.model))
     # keeping the current green would agree on every decision the teacher held: the clone must do far better
