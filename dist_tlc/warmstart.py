@@ -321,11 +321,14 @@ def _record_job(cfg_text: str, teacher: str, seed: int, frames: bool) -> Episode
 def record_in_processes(cfg: Config, workers: int, progress: Callable[[str], None] | None = None
                         ) -> Callable[[list[tuple[str, int, bool]]], list[Episode]]:
     """Jobs in up to `workers` fresh processes at a time (libsumo: one simulation per process)."""
-    import multiprocessing as mp
+    import os
 
-    def run(jobs: list[tuple[str, int]]) -> list[Episode]:
+    from . import procs
+
+    def run(jobs: list[tuple[str, int, bool]]) -> list[Episode]:
         text = cfg.to_toml()
-        with mp.get_context("spawn").Pool(min(workers, len(jobs)), maxtasksperchild=1) as pool:
+        with procs.context().Pool(min(workers, len(jobs)), maxtasksperchild=1, initializer=procs.prepare_child,
+                                  initargs=(dict(os.environ), os.getpid())) as pool:
             out = pool.starmap(_record_job, [(text, teacher, seed, frames) for teacher, seed, frames in jobs])
         if progress is not None:
             for e in out:

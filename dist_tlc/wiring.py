@@ -7,7 +7,8 @@ The graph, edge by edge:
   learner  --> run directory (config, metrics.csv, episodes.csv, eval.csv, checkpoints, log)
 `run_debug` is literally the same objects on one loop over an in-process transport that still
 encodes and decodes every message; `run_distributed` puts each actor (and each evaluator) in its
-own spawned process with its own libsumo, and supervises them from the learner's process.
+own process (dist_tlc.procs: forked from the fork server) with its own libsumo, and supervises them
+from the learner's process.
 """
 from __future__ import annotations
 
@@ -32,6 +33,7 @@ import torch
 
 from .actor import Actor, EpisodeRunner, train_seed
 from .algos import get_algo
+from . import procs
 from .config import Config, from_dict, merge_for_resume
 from .evaluator import Evaluator
 from .events import EVALUATOR_ID, LEARNER_PROCESS, evaluator_id, evaluator_index, is_evaluator, process_name
@@ -251,10 +253,6 @@ def _config_from_text(text: str) -> Config:
     return from_dict(tomllib.loads(text), source="(from the learner)")
 
 
-def _parent_alive(parent_pid: int) -> bool:
-    return os.getppid() == parent_pid
-
-
 def _keep_freed_memory() -> None:
     """Tell glibc to keep freed memory instead of handing it back to the kernel at once.
 
@@ -312,7 +310,7 @@ def actor_main(cfg_text: str, actor_id: int, data_address: str, param_address: s
                                   plain_params=params_via_forwarder)
         actor = make_actor(cfg, actor_id, transport, run_id, first_episode, n_actors=n_actors, incarnation=incarnation)
         try:
-            actor.run(should_stop=(lambda: not _parent_alive(parent_pid)) if parent_pid else (lambda: False))
+            actor.run(should_stop=(lambda: not procs.parent_alive(parent_pid)) if parent_pid else (lambda: False))
         except KeyboardInterrupt:  # Ctrl-C reaches the whole process group; the learner checkpoints
             pass
         finally:
@@ -345,7 +343,7 @@ def _evaluator_main(cfg_text: str, data_address: str, param_address: str, run_id
         # no floor (last_epoch -1): the learner sends a restarted evaluator only what it assigns it,
         # which may be an epoch older than others already answered (a re-assigned request)
         Evaluator(cfg, model, env, transport, run_id, evaluator_id=evaluator_id(index), incarnation=incarnation).run(
-            should_stop=lambda: not _parent_alive(parent_pid))
+            should_stop=lambda: not procs.parent_alive(parent_pid))
     except KeyboardInterrupt:
         pass
     finally:
@@ -367,7 +365,6 @@ class Supervisor:
         """learner: what the supervisor reads of the learner and tells it (Learner.for_supervisor)."""
         self.cfg, self.learner, self.endpoint, self.workers, self.keys_dir = cfg, learner, endpoint, workers, keys_dir
         self.rundir, self.run_id = rundir, run_id
-        self.ctx = mp.get_context("spawn")
         self.text = cfg.to_toml()
         self.procs: dict[int, Any] = {}
         self.started_at: dict[int, float] = {}
@@ -395,7 +392,7 @@ class Supervisor:
         self.errors_dir.mkdir(parents=True, exist_ok=True)
         self.error_path(actor_id).unlink(missing_ok=True)
         index = evaluator_index(actor_id)
-        # the process's incarnation, secret (handed over the spawn pipe, not the command line): the
+        # the process's incarnation, secret (handed over the start pipe, not the command line): the
         # learner credits this id's liveness only to messages that carry it (Learner.process_started),
         # so a message forged by someone who reads the parameter broadcast cannot keep a hung process alive
         incarnation = new_incarnation()
@@ -403,14 +400,14 @@ class Supervisor:
             # a restarted evaluator gets no floor: the learner re-sends or re-assigns what it held
             args = (self.text, self.endpoint.data_address, self.endpoint.param_address, self.run_id,
                     index, self.keys_dir, os.getpid(), str(self.error_path(actor_id)))
-            proc = self.ctx.Process(target=evaluator_main, args=args, kwargs={"incarnation": incarnation}, daemon=True,
-                                    name="dist_tlc-evaluator" + (f"-{index}" if index else ""))
+            proc = procs.process(evaluator_main, args, {"incarnation": incarnation}, daemon=True,
+                                 name="dist_tlc-evaluator" + (f"-{index}" if index else ""))
         else:
             args = (self.text, actor_id, self.endpoint.data_address, self.endpoint.param_address,
                     self.run_id, self.learner.first_episode(actor_id), self.workers,
                     self.keys_dir, os.getpid(), str(self.error_path(actor_id)))
-            proc = self.ctx.Process(target=actor_main, args=args, kwargs={"incarnation": incarnation},
-                                    name=f"dist_tlc-actor-{actor_id}", daemon=True)
+            proc = procs.process(actor_main, args, {"incarnation": incarnation},
+                                 name=f"dist_tlc-actor-{actor_id}", daemon=True)
         self.learner.started(actor_id, incarnation)
         self.started_wall[actor_id] = time.time() - 1.0
         proc.start()
@@ -616,21 +613,18 @@ def run_remote_actors(cfg: Config, connect: str, workers: int, first_id: int = 0
         forwarder = ParamForwarder(param_address, curve=keys)
         print(f"[{time.strftime('%H:%M:%S')}] {workers} actors here share one parameter stream from "
               f"{param_address} (forwarder on {forwarder.address})", file=sys.stderr, flush=True)
-    ctx = mp.get_context("spawn")
     text = cfg.to_toml()
-    procs = [ctx.Process(target=actor_main, args=(text, first_id + i, connect,
-                                                  forwarder.address if forwarder else param_address, None, 0,
-                                                  n_actors,
-                                                  cfg.transport.keys_dir, 0, "", forwarder is not None),
-                         name=f"dist_tlc-actor-{first_id + i}")
-             for i in range(workers)]
+    actors = [procs.process(actor_main, (text, first_id + i, connect, forwarder.address if forwarder else param_address,
+                                         None, 0, n_actors, cfg.transport.keys_dir, 0, "", forwarder is not None),
+                            name=f"dist_tlc-actor-{first_id + i}")
+              for i in range(workers)]
     try:
-        for p in procs:
+        for p in actors:
             p.start()
-        for p in procs:
+        for p in actors:
             p.join()
     finally:
-        for p in procs:  # Ctrl-C reaches the actors too: give them a moment to send their last messages
+        for p in actors:  # Ctrl-C reaches the actors too: give them a moment to send their last messages
             p.join(5)
             if p.is_alive():
                 p.kill()

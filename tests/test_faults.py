@@ -28,19 +28,11 @@ pytestmark = [pytest.mark.sumo, pytest.mark.slow]
 
 
 def _spawned_children(pid: int) -> list[int]:
-    """Actor/evaluator processes started by multiprocessing 'spawn' under the launcher."""
-    out = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        stat = proc_parent_and_group(entry)
-        try:
-            cmd = (entry / "cmdline").read_bytes()
-        except OSError:
-            continue
-        if stat is not None and stat[0] == pid and b"spawn_main" in cmd:
-            out.append(int(entry.name))
-    return out
+    """The actor and evaluator processes of the launcher `pid`: its descendants by name (forked from
+    the launcher's fork server, or spawned by the launcher itself)."""
+    from dist_tlc.tools.soak import descendants, process_table
+    return [p.pid for p in descendants(process_table(), pid)
+            if p.state != "Z" and p.name.startswith(("dtlc-actor-", "dtlc-eval"))]
 
 
 def _group_of(entry: Path) -> int | None:
@@ -200,6 +192,9 @@ def test_sigkill_of_the_learner_then_resume_continues_the_step_counter(tmp_path)
         while time.monotonic() < deadline and len(RunDir(run).checkpoints()) < 2:
             time.sleep(0.5)
         children = _spawned_children(proc.pid)
+        assert len(children) == 2, children
+        from dist_tlc.tools.soak import descendants, process_table
+        children = [p.pid for p in descendants(process_table(), proc.pid)[1:]]  # the fork server too
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(10)
     finally:
@@ -207,7 +202,7 @@ def test_sigkill_of_the_learner_then_resume_continues_the_step_counter(tmp_path)
             proc.kill()
     saved = load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]
     assert saved["steps"] > 0
-    deadline = time.monotonic() + 20  # orphaned actors notice their parent is gone and exit
+    deadline = time.monotonic() + 20  # orphaned actors (and the fork server) notice their parent is gone and exit
     while time.monotonic() < deadline and any(Path(f"/proc/{c}").exists() for c in children):
         time.sleep(0.5)
     assert not any(Path(f"/proc/{c}/cmdline").exists() and Path(f"/proc/{c}/cmdline").read_bytes() for c in children)

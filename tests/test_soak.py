@@ -262,6 +262,7 @@ def test_proc_parsing_and_tree():
     assert role_of("python", "python -c from multiprocessing.spawn import spawn_main; spawn_main(tracker_fd=5)") == "starting"
     assert role_of("python", "python -c from multiprocessing.resource_tracker import main;main(8)") == "other"
     assert role_of("dtlc-evaluator") == "evaluator" and role_of("dtlc-actor-12") == "actors"
+    assert role_of("dtlc-starting") == "starting" and role_of("dtlc-forkserver") == "other"
 
 
 def test_render_md_reports_the_books():

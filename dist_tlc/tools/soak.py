@@ -64,6 +64,7 @@ from ..events import EVALUATOR_PROCESS_PREFIX  # every evaluator: dtlc-evaluator
 from ..events import LEARNER_PROCESS as LEARNER_NAME
 from ..events import read_events
 from ..host import PACKAGE_ROOT, proc_status_bytes, read_csv
+from ..procs import STARTING_NAME
 
 ROLES = ("learner", "actors", "evaluator", "starting", "other")
 MIB = 2**20
@@ -175,15 +176,18 @@ def rss_of(pid: int, proc: str = "/proc") -> int | None:
 
 
 def role_of(name: str, cmdline: str = "") -> str:
-    """learner / actors / evaluator by process name; an unnamed child is "starting" when it is a
-    multiprocessing spawn child (a replacement that has not reached actor_main yet: its memory
-    belongs to the restart), else "other" (multiprocessing's resource tracker)."""
+    """learner / actors / evaluator by process name; a child that has not named itself yet is
+    "starting" (a replacement that has not reached actor_main: its memory belongs to the restart),
+    forked (dist_tlc.procs.STARTING_NAME) or spawned (its command line); else "other"
+    (multiprocessing's fork server and resource tracker)."""
     if name == LEARNER_NAME:
         return "learner"
     if name.startswith(ACTOR_PREFIX):
         return "actors"
     if name.startswith(EVALUATOR_PROCESS_PREFIX):
         return "evaluator"
+    if name == STARTING_NAME:  # forked from the fork server, before it names itself (dist_tlc.procs)
+        return "starting"
     return "starting" if "spawn_main" in cmdline else "other"
 
 
