@@ -17,13 +17,13 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 from .baselines import Actuated, Controller, FixedTime, MaxPressure, NetworkProgram, Random
 from .config import Config, EnvConfig
-from .policy import CheckpointController, GreedyPolicy
 
 Progress = Callable[[dict, int, int], None]  # (row, episode index from 1, episodes)
 # columns of a row that are bookkeeping, not a result
@@ -73,7 +73,11 @@ AGENT_LIMITS = ("max_green", "max_red")
 
 def is_baseline(controller: Controller) -> bool:
     """A controller that is not a learned policy (a trained one brings its own limits, `env_config`)."""
-    return getattr(controller, "env_config", None) is None and not isinstance(controller, GreedyPolicy)
+    # a learned policy is a GreedyPolicy of dist_tlc.policy, loaded only once one is made: baselines
+    # alone evaluate without importing torch (2 s of a core in every `dist-tlc evaluate`)
+    policy = sys.modules.get(f"{__package__}.policy")
+    learned = policy is not None and isinstance(controller, policy.GreedyPolicy)
+    return getattr(controller, "env_config", None) is None and not learned
 
 
 def baseline_env(env: EnvConfig) -> EnvConfig:
@@ -182,8 +186,12 @@ register_controller("network-program", _no_arg("network-program", NetworkProgram
 register_controller("max-pressure", _max_pressure, usage="max-pressure[:G+G+...]")
 register_controller("random", lambda arg, cfg: Random(_number("random:" + arg, arg, int) if arg else cfg.train.seed),
                     usage="random[:SEED]")
-register_controller("checkpoint", lambda arg, cfg: CheckpointController(arg, cfg),
-                    usage="checkpoint:PATH")  # PATH: a .pt file or a run directory
+def _checkpoint(arg: str, cfg: Config) -> Controller:
+    from .policy import CheckpointController  # torch: imported when a learned policy is asked for
+    return CheckpointController(arg, cfg)
+
+
+register_controller("checkpoint", _checkpoint, usage="checkpoint:PATH")  # PATH: a .pt file or a run directory
 
 
 # ------------------------------------------------------------------------------ summaries and tables

@@ -138,3 +138,21 @@ def test_cli_bad_input_is_one_line_and_exit_code_2(args, message):
     assert proc.returncode == 2
     assert proc.stdout == ""
     assert proc.stderr.count("\n") == 1 and message in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+
+
+@pytest.mark.sumo
+def test_evaluating_baselines_never_imports_torch(tmp_path):
+    """`dist-tlc evaluate` with baselines only runs without torch (2 s of a core to import, in every
+    evaluate process); a checkpoint controller imports it when asked for."""
+    code = ("import sys\nfrom dist_tlc.commands.cli import main\n"
+            f"rc = main(['evaluate', '--config', 'smoke', '--controller', 'max-pressure,fixed-time', '--episodes', '1',"
+            f" '--json', {str(tmp_path / 'rows.json')!r}])\n"
+            "assert rc in (0, None), rc\nprint('torch' in sys.modules)\n"
+            "from dist_tlc.episodes import make_controller\nfrom dist_tlc.config import load_config\n"
+            "try:\n    make_controller('checkpoint:' + sys.argv[1], load_config('configs/smoke.toml'))\n"
+            "except Exception:\n    pass\nprint('torch' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "none.pt")], cwd=ROOT, capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split()[-2:] == ["False", "True"], out.stdout[-500:]
+    assert len(json.loads((tmp_path / "rows.json").read_text())) == 2

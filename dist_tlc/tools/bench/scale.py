@@ -54,7 +54,6 @@ import argparse
 import copy
 import gc
 import math
-import multiprocessing as mp
 import os
 import queue
 import sys
@@ -67,6 +66,7 @@ from typing import Any
 
 import numpy as np
 
+from ... import procs as run_procs
 from ...host import available_memory, load_average, name_process, proc_status_bytes
 from ...transport.messages import Message, encode
 from ...transport.zmq_transport import (
@@ -319,7 +319,7 @@ def actor_process_main(spec: dict[str, Any], canned: Canned, actor_ids: list[int
         for t in threads:
             t.start()
         while not stop.wait(0.5):
-            if os.getppid() != spec["parent_pid"] or all(not t.is_alive() for t in threads):
+            if not run_procs.parent_alive(spec["parent_pid"]) or all(not t.is_alive() for t in threads):
                 break
         halt.set()
         for t in threads:
@@ -515,7 +515,7 @@ def measure(cfg: Any, canned: Canned, param_bytes: int, n: int, rate: float, sec
     rd.write_config(cfg)
     run_id = f"scale-{cfg.train.algo}-{n}"
     endpoint = LearnerEndpoint(run_id, "127.0.0.1", 0, 0)
-    ctx = mp.get_context("spawn")
+    ctx = run_procs.context()
     procs: list[Any] = []
     counts: list[Any] = []  # per process: its actors' messages sent, then their send timeouts
     stop = ctx.Event()
@@ -531,8 +531,8 @@ def measure(cfg: Any, canned: Canned, param_bytes: int, n: int, rate: float, sec
         groups = [list(range(n))[i::hosts] for i in range(hosts)]
         for ids in groups:
             slots = ctx.Array("q", 2 * len(ids), lock=False)  # each thread writes its own slots: no lock needed
-            proc = ctx.Process(target=actor_process_main, args=(spec, canned, ids, slots, stop, results),
-                               name=f"dist_tlc-synthetic-{ids[0]}", daemon=True)
+            proc = run_procs.process(actor_process_main, (spec, canned, ids, slots, stop, results),
+                                     name=f"dist_tlc-synthetic-{ids[0]}", daemon=True)
             proc.start()
             procs.append(proc)
             counts.append(slots)
