@@ -54,3 +54,19 @@ def test_the_start_method_can_be_spawn_and_nothing_else(monkeypatch):
     monkeypatch.setenv("DIST_TLC_START_METHOD", "fork")
     with pytest.raises(ValueError, match="DIST_TLC_START_METHOD='fork'"):
         procs.start_method()
+
+
+@pytest.mark.slow
+def test_bench_start_times_both_methods_per_count(tmp_path):
+    """`dist-tlc bench start`: one row per process count with both methods' seconds and their ratio."""
+    import json
+    import subprocess
+
+    out = tmp_path / "start.json"
+    proc = subprocess.run([sys.executable, "-m", "dist_tlc", "bench", "start", "--processes", "1", "--repeats", "1",
+                           "--json", str(out)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = json.loads(out.read_text())["rows"]
+    assert [r["processes"] for r in rows] == [1]
+    assert rows[0]["spawn_s"] > 0 and rows[0]["forkserver_s"] > 0
+    assert rows[0]["ratio"] == pytest.approx(rows[0]["spawn_s"] / rows[0]["forkserver_s"])

@@ -7,6 +7,7 @@
     dist-tlc bench scale --actors 1,2,4,8,16,32,64 --seconds 12 [--algo a3c|apex|both --rate R --json OUT --plot OUT.png]
                          [--processes P --forwarder --bare-seconds S]
     dist-tlc bench prefetch --batch-sizes 32,256 --seconds 5 --rounds 3 [--device cuda --json OUT]
+    dist-tlc bench start --processes 2,8,32 --repeats 3 [--json OUT]
 
 `env`: decisions per second of SignalEnv on the paper scenario with random actions in one
 process, with camera and with vector observations; and, when sumo-rl is importable by the
@@ -38,8 +39,9 @@ stack 4) on a full replay of synthetic transitions, rounds alternating inline, p
 figures are medians and the gain is the median of the paired rounds' ratio. Updates only (no
 ingest, no publish: `apex` times those).
 
+`start`: seconds to start N processes that import what an actor imports, spawned or forked.
 This module parses the arguments; the benchmarks are dist_tlc/tools/bench/ (env and grid in
-simulation.py, a3c, apex and prefetch in trainer.py, scale in scale.py).
+simulation.py, a3c, apex and prefetch in trainer.py, scale in scale.py, start in start.py).
 """
 from __future__ import annotations
 
@@ -142,6 +144,10 @@ def main(argv: list[str] | None = None) -> int:
     pre.add_argument("--seed", type=int, default=0)
     pre.add_argument("--device", choices=("cpu", "cuda"), default="cpu", help="where the learner runs (default cpu)")
     pre.add_argument("--json", type=Path, help="also write the figures to this file")
+    start = sub.add_parser("start", help="seconds to start N run processes, spawned or from the fork server")
+    start.add_argument("--processes", type=positive_int_list, default=[2, 8, 32], help="counts (default 2,8,32)")
+    start.add_argument("--repeats", type=positive_int, default=3, help="runs per figure (default 3)")
+    start.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
     return run(args)
 

@@ -6,6 +6,7 @@ option types below; `run(args)` calls the subcommand's cmd_<subcommand>(args)):
   grid_episode.py);
 - trainer.py: `bench a3c`, `bench apex` and `bench prefetch`, the real trainer and its parts;
 - scale.py: `bench scale`, synthetic actors against the real learner;
+- start.py: `bench start`, a run's processes started spawned or from the fork server;
 - util.py: what they share (the benchmark config, timers, machine facts, synthetic Ape-X batches).
 """
 from __future__ import annotations
@@ -15,7 +16,7 @@ import importlib
 
 # subcommand -> its module under dist_tlc/tools/bench/, which runs it as cmd_<subcommand>(args)
 RUNS = {"env": "simulation", "grid": "simulation", "a3c": "trainer", "apex": "trainer", "prefetch": "trainer",
-        "scale": "scale"}
+        "scale": "scale", "start": "start"}
 
 
 def run(args: argparse.Namespace) -> int:
