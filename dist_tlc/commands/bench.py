@@ -23,16 +23,10 @@ actor spends per gradient message on serialization + zmq vs its rollout (collect
 that fits in 24 GiB; learner updates/s of the real path (replay, ingest, publish) vs a bare PyTorch
 loop on random tensors, alternating; whole-system decisions/s with 1 and 2 actor processes.
 
-`scale`: the real learner (wiring.make_learner, a LearnerEndpoint on tcp loopback, its own step
-loop) against 1, 2, 4, ... synthetic actors: threads in a few spawned processes, each with a real
-ActorEndpoint (PUSH + parameter SUB), sending canned but valid messages made once by the real actor
-core at a set rate. Per actor count: messages/s offered, sent, ingested and applied, updates/s,
-staleness, drops by reason, learner and actor CPU, parameter broadcast bytes/s and the learner's
-parameter peers, the bare loop's updates/s (the learner core's arithmetic alone) and the learner's
-efficiency against it, and the knee (the first count ingesting under 90% of what was offered).
---forwarder gives each actor process one ParamForwarder, as a --connect host has; --processes 1
-puts every actor on one host.
-
+`scale`: the real learner (its own step loop, tcp loopback) against 1, 2, 4, ... synthetic actors
+sending canned but valid messages at a set rate: per actor count messages/s offered, ingested and
+applied, updates/s, staleness, drops, CPU, broadcast bytes/s, the learner's efficiency against its
+bare loop, and the knee (dist_tlc/tools/bench/scale.py says what each figure is).
 `prefetch`: Ape-X learner updates/s with the minibatch drawn inline vs by the sampler thread
 (`apex.prefetch`), per batch size, on this machine's CPU: the paper's camera observation (128x128,
 stack 4) on a full replay of synthetic transitions, rounds alternating inline, prefetch, ...;

@@ -9,7 +9,7 @@ what gives out first (its loop, the parameter broadcast, the queues)?
   `Learner.finishing()`. Only its `Supervisor` is left out (it starts SUMO actors); in its place
   the loop watches the synthetic actors' processes. The process is set up as the learner process
   is (one torch thread, glibc keeping freed memory).
-- **The actors are synthetic**: no SUMO and no torch. A few spawned processes each host several
+- **The actors are synthetic**: no SUMO and no torch. A few processes (dist_tlc.procs) each host several
   threads; each thread is one actor and owns a real `ActorEndpoint` (PUSH to the learner, SUB
   on the "actors" parameter channel). It sends, at a set rate, a message built once at start by
   the algorithm's real actor core from random observations (A3C: one rollout's gradient, named
