@@ -9,7 +9,7 @@ what gives out first (its loop, the parameter broadcast, the queues)?
   `Learner.finishing()`. Only its `Supervisor` is left out (it starts SUMO actors); in its place
   the loop watches the synthetic actors' processes. The process is set up as the learner process
   is (one torch thread, glibc keeping freed memory).
-- **The actors are synthetic**: no SUMO and no torch. A few processes (dist_tlc.procs) each host several
+- **The actors are synthetic**: no SUMO and no torch. A few spawned processes each host several
   threads; each thread is one actor and owns a real `ActorEndpoint` (PUSH to the learner, SUB
   on the "actors" parameter channel). It sends, at a set rate, a message built once at start by
   the algorithm's real actor core from random observations (A3C: one rollout's gradient, named
@@ -54,6 +54,7 @@ import argparse
 import copy
 import gc
 import math
+import multiprocessing as mp
 import os
 import queue
 import sys
@@ -515,7 +516,7 @@ def measure(cfg: Any, canned: Canned, param_bytes: int, n: int, rate: float, sec
     rd.write_config(cfg)
     run_id = f"scale-{cfg.train.algo}-{n}"
     endpoint = LearnerEndpoint(run_id, "127.0.0.1", 0, 0)
-    ctx = run_procs.context()
+    ctx = mp.get_context("spawn")  # not the fork server: a synthetic actor has no torch (it would preload it)
     procs: list[Any] = []
     counts: list[Any] = []  # per process: its actors' messages sent, then their send timeouts
     stop = ctx.Event()
@@ -531,8 +532,8 @@ def measure(cfg: Any, canned: Canned, param_bytes: int, n: int, rate: float, sec
         groups = [list(range(n))[i::hosts] for i in range(hosts)]
         for ids in groups:
             slots = ctx.Array("q", 2 * len(ids), lock=False)  # each thread writes its own slots: no lock needed
-            proc = run_procs.process(actor_process_main, (spec, canned, ids, slots, stop, results),
-                                     name=f"dist_tlc-synthetic-{ids[0]}", daemon=True)
+            proc = ctx.Process(target=actor_process_main, args=(spec, canned, ids, slots, stop, results),
+                               name=f"dist_tlc-synthetic-{ids[0]}", daemon=True)
             proc.start()
             procs.append(proc)
             counts.append(slots)
