@@ -94,8 +94,6 @@ def parent_alive(parent_pid: int) -> bool:
         return True
     try:
         os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # a pid now someone else's
+    except (ProcessLookupError, PermissionError):  # gone, or its pid now someone else's
         return False
     return started is None or _start_time(pid) == started

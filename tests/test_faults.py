@@ -27,12 +27,13 @@ NET = ROOT / "configs" / "nets" / "four_phase" / "four_phase.net.xml"
 pytestmark = [pytest.mark.sumo, pytest.mark.slow]
 
 
-def _spawned_children(pid: int) -> list[int]:
+def _actor_processes(pid: int) -> list[int]:
     """The actor and evaluator processes of the launcher `pid`: its descendants by name (forked from
     the launcher's fork server, or spawned by the launcher itself)."""
+    from dist_tlc.events import ACTOR_PROCESS_PREFIX, EVALUATOR_PROCESS_PREFIX
     from dist_tlc.tools.soak import descendants, process_table
     return [p.pid for p in descendants(process_table(), pid)
-            if p.state != "Z" and p.name.startswith(("dtlc-actor-", "dtlc-eval"))]
+            if p.state != "Z" and p.name.startswith((ACTOR_PROCESS_PREFIX, EVALUATOR_PROCESS_PREFIX))]
 
 
 def _group_of(entry: Path) -> int | None:
@@ -55,7 +56,7 @@ def test_sigkill_of_an_actor_mid_run_is_restarted(tmp_path):
             time.sleep(0.5)  # wait until training is under way
         assert RunDir(run).checkpoints(), "no checkpoint before the kill"
         updates_before = load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]["updates"]
-        victims = _spawned_children(proc.pid)
+        victims = _actor_processes(proc.pid)
         assert len(victims) == 2, victims
         os.kill(victims[0], signal.SIGKILL)
         _, err = proc.communicate(timeout=240)
@@ -191,7 +192,7 @@ def test_sigkill_of_the_learner_then_resume_continues_the_step_counter(tmp_path)
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and len(RunDir(run).checkpoints()) < 2:
             time.sleep(0.5)
-        children = _spawned_children(proc.pid)
+        children = _actor_processes(proc.pid)
         assert len(children) == 2, children
         from dist_tlc.tools.soak import descendants, process_table
         children = [p.pid for p in descendants(process_table(), proc.pid)[1:]]  # the fork server too

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
-from test_faults import _spawned_children
+from test_faults import _actor_processes
 
 from dist_tlc.events import read_events
 from dist_tlc.host import read_csv
@@ -63,7 +63,7 @@ def test_sigterm_writes_a_final_checkpoint_and_a_done_event(tmp_path, mode, targ
     try:
         _wait_for(lambda: _updates_logged(run), 120, "update in metrics.csv", proc)
         assert not RunDir(run, create=False).checkpoints()  # none yet: whatever is there after, SIGTERM wrote
-        children = _spawned_children(proc.pid)
+        children = _actor_processes(proc.pid)
         assert len(children) == (0 if mode == "debug" else 2), children
         t0 = time.monotonic()
         if target == "group":

@@ -67,7 +67,6 @@ from typing import Any
 
 import numpy as np
 
-from ... import procs as run_procs
 from ...host import available_memory, load_average, name_process, proc_status_bytes
 from ...transport.messages import Message, encode
 from ...transport.zmq_transport import (
@@ -320,7 +319,7 @@ def actor_process_main(spec: dict[str, Any], canned: Canned, actor_ids: list[int
         for t in threads:
             t.start()
         while not stop.wait(0.5):
-            if not run_procs.parent_alive(spec["parent_pid"]) or all(not t.is_alive() for t in threads):
+            if os.getppid() != spec["parent_pid"] or all(not t.is_alive() for t in threads):
                 break
         halt.set()
         for t in threads:

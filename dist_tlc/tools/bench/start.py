@@ -15,6 +15,7 @@ from typing import Any
 
 from .util import machine, write_json
 
+
 def child(queue: Any) -> None:
     """One started process: what an actor imports before its environment, then its report."""
     import dist_tlc.wiring  # noqa: F401  (imported for its cost)
