@@ -93,6 +93,11 @@ class EnvConfig:
                               "program is fixed and does not (0: none)", 0)
     max_red: int = doc("a green with a halting vehicle on its lanes is shown at the latest this many seconds after it was last shown, overriding the action (0: no limit)", 0)
     max_red_by: str = doc("what max_red protects: 'phase' (a green with a halting vehicle on its lanes, not shown for max_red s, is switched to) or 'lane' (an incoming lane with a halting vehicle, from which no vehicle has crossed the stop line for max_red s and which was not shown its best green then, gets the green serving it best: a 'G' before a 'g'; a lane moving under a permissive green does not count); bounds in PhaseMachine", "phase")
+    greens: str = doc("which of a signal program's greens are its actions: 'all', or 'maximal' (a green another one "
+                      "dominates is left out: one whose every link the other shows at least as green, 'G' over "
+                      "'g', and more; typically the few seconds of a green after some of its movements ended, as "
+                      "in joined clusters). The agent, max-pressure and SUMO's actuated program alike get the "
+                      "greens kept; a checkpoint is evaluated with its own", "all")
     neighbour_reward_weight: float = doc("each signal's reward adds this weight x the sum of its neighbours' rewards (signals one edge away)", 0.0)
     pending_weight: float = doc("each signal's reward loses this weight x the vehicles waiting to enter the network on its incoming roads (spill-back the reward cannot otherwise see), before reward_scale", 0.0)
 
@@ -115,6 +120,8 @@ class EnvConfig:
         _range("env.max_red", self.max_red, 0, 3600)
         from .env.phases import MAX_RED_BY
         _choice("env.max_red_by", self.max_red_by, MAX_RED_BY)
+        from .scenario.programs import GREENS
+        _choice("env.greens", self.greens, GREENS)
         _range("env.all_red", self.all_red, 0, 60)
         _range("env.clearance_hold", self.clearance_hold, 0, 60)
         if self.max_green and self.max_green < self.min_green:

@@ -31,7 +31,7 @@ def network_spec(cfg: Config) -> tuple[Observation, np.ndarray]:
 
 def _spec(cfg: Config) -> tuple[Observation, np.ndarray, int]:
     """network_spec and the most incoming lanes a controlled signal has."""
-    layout = list(network_layout(load_scenario(cfg.scenario)).values())
+    layout = list(network_layout(load_scenario(cfg.scenario), cfg.env.greens).values())
     n_actions = max(len(greens) for greens, _ in layout)
     mask = np.zeros((len(layout), n_actions), bool)
     for k, (greens, _) in enumerate(layout):
@@ -77,6 +77,7 @@ def build_policy(cfg: Config, obs_shape: tuple[int, ...] | None = None, n_action
 
 # ----------------------------------------------------------------- learned policies as controllers
 OBS_FIELDS = ("observation", "frame_size", "frame_stack", "fov_m")  # how the policy sees
+ACTION_FIELDS = ("greens",)  # which greens its actions are
 TIMING_FIELDS = ("delta_t", "yellow_time", "min_green")  # what its actions mean
 # the guard it was trained under travels with it: a checkpoint is a controller, safety limits included
 SAFETY_FIELDS = ("max_green", "max_red", "max_red_by", "all_red", "clearance_hold")
@@ -143,7 +144,8 @@ class CheckpointController(GreedyPolicy):
         default_env = type(cfg.env)()
         safety = {f: getattr(trained.env, f) if getattr(cfg.env, f) == getattr(default_env, f) else getattr(cfg.env, f)
                   for f in SAFETY_FIELDS}
-        self.env_config = replace(cfg.env, **{f: getattr(trained.env, f) for f in OBS_FIELDS}, **safety)
+        self.env_config = replace(cfg.env, **{f: getattr(trained.env, f) for f in OBS_FIELDS + ACTION_FIELDS},
+                                  **safety)
         self.trained_cfg = trained
         here = replace(cfg, env=self.env_config, train=trained.train, model=trained.model)
         model = build_policy(here)

@@ -74,6 +74,45 @@ def test_every_city_config_starts_and_steps_one_decision(config: str) -> None:
         assert obs.shape[0] == SIGNALS[name] and np.isfinite(rewards).all() and not terminated
 
 
+def test_maximal_greens_are_the_actions_of_the_agent_its_checkpoint_and_sumos_actuated(tmp_path: Path) -> None:
+    """drt_district: 20 of its 43 greens are sub-phases of another (joinedS_2 has 8, 4 of them the
+    5-s tails of the others). env.greens = 'maximal' leaves them out for every controller alike: the
+    file-only layout, the env libsumo reads and SUMO's actuated program agree, and a checkpoint
+    trained so is evaluated with its own greens under a config that keeps them all."""
+    import torch
+
+    from dist_tlc.env import make_network_env
+    from dist_tlc.env.control import actuated_file
+    from dist_tlc.policy import CheckpointController, build_policy, network_spec
+    from dist_tlc.scenario import network_layout
+
+    base = load_config(CONFIGS / "apex_drt_district.toml", overrides={"scenario.end": 25200 + 2 * 5})
+    cfg = load_config(CONFIGS / "apex_drt_district.toml", overrides={"scenario.end": 25200 + 2 * 5,
+                                                                     "env.greens": "maximal"})
+    scenario = load_scenario(cfg.scenario)
+    every, maximal = network_layout(scenario), network_layout(scenario, "maximal")
+    assert sum(len(g) for g, _ in every.values()) == 43 and sum(len(g) for g, _ in maximal.values()) == 23
+    joined = next(t for t in every if t == "joinedS_2")
+    assert len(every[joined][0]) == 8 and len(maximal[joined][0]) == 4
+    assert set(maximal[joined][0]) <= set(every[joined][0])
+    with make_network_env(cfg) as env:
+        assert {s.tls_id: s.greens for s in env.signals} == {t: g for t, (g, _) in maximal.items()}
+        assert env.n_actions == max(len(g) for g, _ in maximal.values())
+        assert env.action_mask.sum(axis=1).tolist() == [len(maximal[s.tls_id][0]) for s in env.signals]
+    program = ET.parse(actuated_file(tmp_path, scenario, cfg.env)).getroot()
+    shown = {t.get("id"): [p.get("state") for p in t.iter("phase") if "y" not in p.get("state")
+                          and any(c in "Gg" for c in p.get("state"))] for t in program.iter("tlLogic")}
+    assert {t: sorted(set(g)) for t, g in shown.items()} == {t: sorted(g) for t, (g, _) in maximal.items()}
+    # a checkpoint of the maximal greens, evaluated under the config with all of them: its own greens
+    _, mask = network_spec(cfg)
+    model = build_policy(cfg)
+    path = tmp_path / "best.pt"
+    torch.save({"model": model.state_dict(), "config": cfg.to_toml(), "counters": {"updates": 0}}, path)
+    controller = CheckpointController(str(path), base)
+    assert controller.env_config.greens == "maximal" and base.env.greens == "all"
+    assert mask.shape[1] == 4 and network_spec(base)[1].shape[1] == 8
+
+
 @pytest.mark.parametrize("name", CITIES)
 def test_each_city_is_one_hour_of_routable_flows_and_one_program_a_signal(name: str) -> None:
     folder = CONFIGS / "nets" / name

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dist_tlc.env.phases import PhaseMachine, green_phases, yellow_between
+from dist_tlc.env.phases import PhaseMachine, green_phases, select_greens, yellow_between
 
 NS, EW = "GGgrrrGGgrrr", "rrrGGgrrrGGg"
 PAPER_PROGRAM = [NS, "yyyrrryyyrrr", EW, "rrryyyrrryyy"]
@@ -27,6 +27,21 @@ def test_green_phases_skip_all_red_and_duplicates_and_need_one_green():
     assert green_phases(["rrrr", "GGrr", "yyrr", "rrGG", "GGrr"]) == ["GGrr", "rrGG"]
     with pytest.raises(ValueError, match="no green"):
         green_phases(["rrrr", "yyyy"])
+
+
+def test_maximal_greens_leave_out_each_green_another_one_dominates():
+    # drt_district's joinedS_2 pattern: a 14-s green, then 5 s of it with some movements ended
+    lead, trail, other = "GGGgrrGG", "GGGgrrrr", "rrrrGGrr"
+    program = [lead, trail, "yyyyrrrr", other, "rrrryyrr"]
+    assert select_greens(green_phases(program), "all") == [lead, trail, other]
+    assert select_greens(green_phases(program), "maximal") == [lead, other]
+    # 'G' serves more than 'g': a green with a permissive link where another has priority is dominated,
+    # the other way round it is not; neither of two greens serving different links is
+    assert select_greens(["GgGr", "GGGr"], "maximal") == ["GGGr"]
+    assert select_greens(["GGrr", "GgGr"], "maximal") == ["GGrr", "GgGr"]
+    assert select_greens(["Grrr", "rGrr", "GGrr"], "maximal") == ["GGrr"]
+    with pytest.raises(ValueError, match="greens 'some'"):
+        select_greens([lead], "some")
 
 
 def test_yellow_between():

@@ -29,7 +29,7 @@ def actuated_file(workdir: Path, scenario: Scenario, cfg: EnvConfig) -> Path:
     """SUMO's actuated controller over each controlled signal's own greens (in program order)."""
     path = workdir / "actuated.add.xml"
     if not path.exists():  # the greens from the file: SUMO may not run yet
-        layout = {tls: greens for tls, (greens, _) in network_layout(scenario).items()}
+        layout = {tls: greens for tls, (greens, _) in network_layout(scenario, cfg.greens).items()}
         path.write_text(actuated_program(layout, ACTUATED_ID, cfg.min_green, cfg.yellow_time, cfg.all_red))
     return path
 

@@ -9,7 +9,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ..config import EnvConfig
-from .phases import PhaseMachine, green_phases
+from .phases import PhaseMachine, green_phases, select_greens
 from .topology import TrafficLight, green_lanes
 
 
@@ -34,13 +34,13 @@ def controlled_junctions(sumo: Any, tls: str, link_in: list[str]) -> list[str]:
 
 def read_signals(sumo: Any, tls_ids: Sequence[str], cfg: EnvConfig,
                  camera: Callable[[TrafficLight], Any] | None = None) -> list[TrafficLight]:
-    """Each signal of `tls_ids` as SUMO has it: its first program's greens, its links (and every
+    """Each signal of `tls_ids` as SUMO has it: its first program's greens (those env.greens keeps), its links (and every
     (incoming, outgoing) lane pair each controls), its junctions and their centre, and the lanes
     each green serves; camera: made for each signal as it is read (None: none yet)."""
     signals = []
     for tls in tls_ids:
         logic = sumo.trafficlight.getAllProgramLogics(tls)[0]
-        greens = green_phases([p.state for p in logic.phases])
+        greens = select_greens(green_phases([p.state for p in logic.phases]), cfg.greens)
         links = sumo.trafficlight.getControlledLinks(tls)
         link_in = [ls[0][0] if ls else "" for ls in links]
         link_out = [ls[0][1] if ls else "" for ls in links]

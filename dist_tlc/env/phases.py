@@ -6,9 +6,9 @@ from __future__ import annotations
 
 from typing import Sequence
 
-from ..scenario.programs import GREEN, STOP, green_phases, yellow_between
+from ..scenario.programs import GREEN, GREENS, STOP, green_phases, select_greens, yellow_between
 
-__all__ = ["GREEN", "STOP", "MAX_RED_BY", "green_phases", "yellow_between", "PhaseMachine", "actuated_program"]
+__all__ = ["GREEN", "GREENS", "STOP", "select_greens", "MAX_RED_BY", "green_phases", "yellow_between", "PhaseMachine", "actuated_program"]
 
 MAX_RED_BY = ("phase", "lane")  # what max_red protects (env.max_red_by)
 

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from ..config import EnvConfig, ScenarioConfig
 from . import paper
-from .programs import green_phases
+from .programs import green_phases, select_greens
 
 LOG = logging.getLogger("dist_tlc.scenario")
 
@@ -713,8 +713,9 @@ def _filtered_copy(path: Path, root: ET.Element, drop: list[ET.Element]) -> Path
     return out
 
 
-def network_layout(scenario: Scenario) -> dict[str, tuple[list[str], list[str]]]:
-    """tls id -> (green phase states, incoming lanes) of every controlled signal, from the network file.
+def network_layout(scenario: Scenario, greens: str = "all") -> dict[str, tuple[list[str], list[str]]]:
+    """tls id -> (green phase states, incoming lanes) of every controlled signal, from the network file;
+    greens: which of a program's greens are actions (env.greens, programs.select_greens).
 
     The learner builds its model from this without starting a simulation; the env reads the same
     from libsumo, and a test checks that both agree.
@@ -736,7 +737,8 @@ def network_layout(scenario: Scenario) -> dict[str, tuple[list[str], list[str]]]
     for tls in scenario.tls_ids:
         if tls not in logics:
             raise ScenarioError(f"{scenario.net_file} has no traffic light {tls!r}")
-        out[tls] = (green_phases([p.get("state", "") for p in logics[tls].iter("phase")]), sorted(incoming[tls]))
+        out[tls] = (select_greens(green_phases([p.get("state", "") for p in logics[tls].iter("phase")]), greens),
+                    sorted(incoming[tls]))
     return out
 
 
