@@ -48,6 +48,16 @@ def context() -> Any:
     return ctx
 
 
+def start_early() -> None:
+    """Start the fork server now, not at the first process: its imports (~2-3 s of a core) then run
+    beside this process's own set-up (importing torch, the learner, the warm start) instead of after
+    it. Nothing where processes are spawned."""
+    if start_method() == "forkserver":
+        context()  # the preload list first
+        from multiprocessing import forkserver
+        forkserver.ensure_running()
+
+
 def process(target: Callable[..., Any], args: tuple = (), kwargs: dict[str, Any] | None = None,
             name: str | None = None, daemon: bool | None = None) -> Any:
     """context().Process running target(*args, **kwargs) in this process's environment as it is now."""

@@ -20,8 +20,6 @@ import tomllib
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
-import torch
-
 from .atomic import TMP_SUFFIX, atomic_write, read_json, write_json
 from .config import Config, changed_keys, from_dict, load_config, resumable
 from .events import EVENTS_FILE, append_event, read_events
@@ -278,6 +276,7 @@ class RunDir:
         if not (folder / BEST).is_file():
             return {}
         try:
+            import torch
             best = torch.load(folder / BEST, map_location="cpu", weights_only=True, mmap=True).get("best", {})
         except Exception as e:  # noqa: BLE001 - an unreadable best.pt holds nothing worth keeping
             self.log(f"best.json and {BEST} are both unreadable ({one_line(e)}); the next evaluation sets best.pt")
@@ -346,6 +345,7 @@ class RunDir:
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
     # weights_only: a checkpoint is data, never code
+    import torch  # here, not at the top: `train`'s bad-input errors come before torch is loaded
     state = torch.load(path, map_location="cpu", weights_only=True)
     if not isinstance(state, dict) or "model" not in state or "counters" not in state:
         raise ValueError(f"{path} is not a dist_tlc checkpoint (no model/counters)")
@@ -354,6 +354,7 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
 
 def _atomic_save(state: dict[str, Any], final: Path) -> Path:
     # atomic: a reader sees the old or the new file, never half of one; a failed write leaves no .tmp
+    import torch
     return atomic_write(final, lambda f: torch.save(state, f))
 
 

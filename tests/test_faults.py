@@ -182,41 +182,6 @@ def test_learner_drops_bad_messages_and_keeps_training(tmp_path, scenario):
         actor.runner.env.close()
 
 
-def test_sigkill_of_the_learner_then_resume_continues_the_step_counter(tmp_path):
-    run = tmp_path / "run"
-    args = ["--set", "a3c.rollout_steps=8", "--set", "train.eval_every_episodes=0", "--set", "train.checkpoint_every=10"]
-    proc = subprocess.Popen([sys.executable, str(ROOT / "launch" / "train.py"), "--config", str(SMOKE),
-                             "--workers", "2", "--max-steps", "100000", "--run-dir", str(run), *args],
-                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and len(RunDir(run).checkpoints()) < 2:
-            time.sleep(0.5)
-        children = _actor_processes(proc.pid)
-        assert len(children) == 2, children
-        from dist_tlc.tools.soak import descendants, process_table
-        children = [p.pid for p in descendants(process_table(), proc.pid)[1:]]  # the fork server too
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    saved = load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]
-    assert saved["steps"] > 0
-    deadline = time.monotonic() + 20  # orphaned actors (and the fork server) notice their parent is gone and exit
-    while time.monotonic() < deadline and any(Path(f"/proc/{c}").exists() for c in children):
-        time.sleep(0.5)
-    assert not any(Path(f"/proc/{c}/cmdline").exists() and Path(f"/proc/{c}/cmdline").read_bytes() for c in children)
-    resumed = subprocess.run([sys.executable, str(ROOT / "launch" / "train.py"), "--resume", str(run),
-                              "--max-steps", str(saved["steps"] + 200)], cwd=ROOT, capture_output=True, text=True,
-                             timeout=240)
-    assert resumed.returncode == 0, resumed.stderr[-3000:]
-    final = load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]
-    assert final["steps"] >= saved["steps"] + 200
-    assert final["updates"] > saved["updates"]
-    assert "resuming from" in (run / "log.txt").read_text()
-
-
 def test_ctrl_c_writes_a_final_checkpoint(tmp_path):
     run = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, str(ROOT / "launch" / "train.py"), "--config", str(SMOKE),

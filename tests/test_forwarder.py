@@ -78,9 +78,9 @@ def test_learner_counts_direct_param_peers():
 
 @pytest.mark.slow
 def test_two_actor_groups_on_two_hosts_each_one_stream(tmp_path):
-    """Two "hosts" on loopback, each a `--connect` group of 2 actors with its own forwarder, plus
-    one local actor: every group's gradients are applied, and the learner's parameter broadcast
-    has 3 peers (the local actor and one per group), not 5."""
+    """Two "hosts" on loopback, `--connect` groups of 2 actors and of 1, each with its own forwarder,
+    plus one local actor: every group's gradients are applied (a lone remote actor's too), and the
+    learner's parameter broadcast has 3 peers (the local actor and one per group), not 4."""
     data_port, param_port = free_port(), free_port()
     ports = ["--set", f"transport.data_port={data_port}", "--set", f"transport.param_port={param_port}"]
     common = ["--config", str(SMOKE), "--set", "a3c.rollout_steps=8", "--set", "train.eval_every_episodes=0",
@@ -93,10 +93,10 @@ def test_two_actor_groups_on_two_hosts_each_one_stream(tmp_path):
     learner = subprocess.Popen([*train, *common, *ports, "--workers", "1", "--max-steps", "2400",
                                 "--run-dir", str(run)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True)
-    groups = [subprocess.Popen([*train, *common, *ports, "--workers", "2", "--connect", f"tcp://127.0.0.1:{data_port}",
+    groups = [subprocess.Popen([*train, *common, *ports, "--workers", str(n), "--connect", f"tcp://127.0.0.1:{data_port}",
                                 "--actor-id-offset", str(first)], cwd=ROOT,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-              for first in (1, 3)]
+              for first, n in ((1, 2), (3, 1))]
     try:
         _, err = learner.communicate(timeout=300)
         assert learner.returncode == 0, err[-3000:]
@@ -111,7 +111,7 @@ def test_two_actor_groups_on_two_hosts_each_one_stream(tmp_path):
     c = load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]["contributions"]
     assert c.get("0", 0) > 0, c
     assert c.get("1", 0) + c.get("2", 0) > 0, c  # host A's actors' gradients were applied
-    assert c.get("3", 0) + c.get("4", 0) > 0, c  # and host B's
+    assert c.get("3", 0) > 0, c  # and host B's one actor's
     peers = [e["n"] for e in read_events(run, ["param_peers"])]
     assert peers and max(peers) == 3, peers
 

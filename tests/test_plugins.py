@@ -68,7 +68,7 @@ def test_a_users_reward_module_is_used_by_every_process_of_a_two_worker_run(tmp_
            "PLUGIN_MARKS": str(marks_file)}
     run = tmp_path / "run"
     proc = subprocess.run([sys.executable, "-m", "dist_tlc", "train", "--config", str(SMOKE), "--workers", "2",
-                           "--max-minutes", "0.3", "--run-dir", str(run),
+                           "--max-steps", "400", "--run-dir", str(run),  # 10 episodes of 40 decisions
                            "--set", 'train.plugins=["my_rewards"]', "--set", 'env.reward="seven_below"',
                            "--set", 'env.observation="vector"', "--set", "env.reward_scale=0.5",
                            "--set", "train.eval_every_episodes=2"],

@@ -1,5 +1,6 @@
 """Issue 22 with real processes: SIGTERM takes the Ctrl-C path (final checkpoint, `done` with why,
-children stopped), and SIGKILL + --resume neither repeats nor loses CSV rows. The faults that are
+children stopped), and a learner's SIGKILL + --resume continues its counters and neither repeats nor
+loses CSV rows. The faults that are
 not about processes (a full disk, a reused folder, a corrupt checkpoint) are in test_rundir.py."""
 from __future__ import annotations
 
@@ -93,11 +94,16 @@ def _csv_rows(run: Path) -> dict[str, int]:
     return {t: len(read_csv(run / f"{t}.csv")) for t in ("episodes", "metrics", "eval")}
 
 
-def test_sigkill_then_resume_rolls_the_csvs_back_to_the_checkpoint(tmp_path):
+def test_sigkill_of_the_learner_then_resume_rolls_the_csvs_back_and_continues_the_counters(tmp_path):
+    """A 2-worker run's learner SIGKILLed past a checkpoint: its actors (and the fork server) notice
+    and exit, and --resume continues the step counter from the checkpoint, neither repeating nor
+    losing a CSV row (the rows after the checkpoint go to side files)."""
+    from dist_tlc.tools.soak import descendants, process_table
     run = tmp_path / "run"
     sets = [*QUICK, "--set", "train.checkpoint_every=10", "--set", "train.log_every_seconds=0.2"]
-    proc = subprocess.Popen([*TRAIN, "--config", str(SMOKE), "--debug", "--max-steps", "100000", "--run-dir", str(run),
-                             *sets], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([*TRAIN, "--config", str(SMOKE), "--workers", "2", "--max-steps", "100000",
+                             "--run-dir", str(run), *sets], cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
 
     def past_the_checkpoint() -> bool:  # rows the newest checkpoint does not have: what a kill now leaves behind
         try:
@@ -109,6 +115,8 @@ def test_sigkill_then_resume_rolls_the_csvs_back_to_the_checkpoint(tmp_path):
 
     try:
         _wait_for(past_the_checkpoint, 120, "episodes past a checkpoint", proc)
+        assert len(_actor_processes(proc.pid)) == 2
+        children = [p.pid for p in descendants(process_table(), proc.pid)[1:]]  # the fork server too
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(10)
     finally:
@@ -117,12 +125,17 @@ def test_sigkill_then_resume_rolls_the_csvs_back_to_the_checkpoint(tmp_path):
     before = _csv_rows(run)
     newest = RunDir(run).checkpoints()[-1]
     saved = load_checkpoint(newest)
+    assert saved["counters"]["steps"] > 0
     past = {t: before[t] - saved["tables"][t] for t in before}
     assert past["episodes"] >= 1 and past["metrics"] >= 1, (before, saved["tables"])  # the kill left rows to roll back
-    resumed = subprocess.run([*TRAIN, "--resume", str(run), "--debug", "--max-steps",
-                              str(saved["counters"]["steps"] + 48)], cwd=ROOT, capture_output=True, text=True,
-                             timeout=240)
+    # orphaned actors (and the fork server) notice their parent is gone and exit
+    _wait_for(lambda: not any(_alive(c) for c in children), 20, "exit of the orphaned children")
+    resumed = subprocess.run([*TRAIN, "--resume", str(run), "--max-steps", str(saved["counters"]["steps"] + 200)],
+                             cwd=ROOT, capture_output=True, text=True, timeout=240)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
+    final = load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]
+    assert final["steps"] >= saved["counters"]["steps"] + 200 and final["updates"] > saved["counters"]["updates"]
+    assert "resuming from" in (run / "log.txt").read_text()
     episodes = read_csv(run / "episodes.csv")
     assert [int(r["episodes"]) for r in episodes] == list(range(1, len(episodes) + 1))  # none repeated, none missing
     assert len(episodes) > saved["tables"]["episodes"]

@@ -15,10 +15,11 @@ pytestmark = [pytest.mark.sumo, pytest.mark.slow]
 
 def test_dist_tlc_soak_runs_train_as_a_module_from_any_folder(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    # one kill at 14-16 s, which may be taken until the quiet tail (28 s); with 0.3 minutes and a kill
+    # one kill at 9-11 s, which may be taken until the quiet tail (19 s); with 0.3 minutes and a kill
     # at 6-8 s (window until 13 s) an actor still starting on a loaded machine was not alive in time
-    proc = subprocess.run([sys.executable, "-m", "dist_tlc", "soak", "--config", "smoke", "--minutes", "0.6",
-                           "--workers", "1", "--kill-every", "14:16", "--quiet-tail", "8", "--warmup", "0",
+    # (before actors were forked from a fork server, and `train` imported torch before parsing)
+    proc = subprocess.run([sys.executable, "-m", "dist_tlc", "soak", "--config", "smoke", "--minutes", "0.45",
+                           "--workers", "1", "--kill-every", "9:11", "--quiet-tail", "8", "--warmup", "0",
                            "--window", "3", "--sample-every", "1", "--grace", "60", "--out", "run",
                            "--set", 'env.observation="vector"'],
                           cwd=tmp_path, env=env, capture_output=True, text=True, timeout=240)

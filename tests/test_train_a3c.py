@@ -5,10 +5,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 import torch
-from helpers import float32_mismatch, free_port
+from helpers import float32_mismatch
 
 from dist_tlc.config import load_config
 from dist_tlc.policy import build_policy
@@ -122,40 +121,30 @@ def test_two_worker_distributed_run(tmp_path):
 
 
 @pytest.mark.slow
-def test_resume_continues_the_step_counter(tmp_path):
+def test_resume_continues_the_step_counter_applies_workers_and_budgets_and_refuses_a_new_seed(tmp_path):
+    from dist_tlc.config import load_config as load
     run = tmp_path / "r"
     common = ["--debug", "--set", "a3c.rollout_steps=8", "--set", "train.eval_every_episodes=0"]
     first = _train("--config", str(SMOKE), "--max-steps", "80", "--run-dir", str(run), *common)
     assert first.returncode == 0, first.stderr[-3000:]
     steps1 = load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]["steps"]
     assert steps1 >= 80
-    second = _train("--resume", str(run), "--max-steps", "160", *common)
-    assert second.returncode == 0, second.stderr[-3000:]
-    c = load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]
-    assert c["steps"] >= 160 and c["updates"] > 10
-    assert f"resuming from" in (run / "log.txt").read_text()
-    # the resumed segment started from the saved counter, not from zero
-    assert c["steps"] - steps1 < 160
-
-
-@pytest.mark.slow
-def test_resume_applies_workers_and_budgets_and_refuses_a_new_seed(tmp_path):
-    from dist_tlc.config import load_config as load
-    run = tmp_path / "r"
-    first = _train("--config", str(SMOKE), "--debug", "--max-steps", "16", "--run-dir", str(run),
-                   "--set", "a3c.rollout_steps=8", "--set", "train.eval_every_episodes=0")
-    assert first.returncode == 0, first.stderr[-3000:]
     refused = _train("--resume", str(run), "--seed", "5", "--max-steps", "32")
     assert refused.returncode == 2 and "Traceback" not in refused.stderr
     assert "--resume cannot change train.seed (0 -> 5)" in refused.stderr, refused.stderr
     refused = _train("--resume", str(run), "--set", "a3c.lr=0.5")
     assert refused.returncode == 2 and "a3c.lr" in refused.stderr, refused.stderr
-    second = _train("--resume", str(run), "--debug", "--workers", "3", "--max-steps", "32",
+    second = _train("--resume", str(run), "--debug", "--workers", "3", "--max-steps", "160",
                     "--set", "train.log_every_seconds=7.0")
     assert second.returncode == 0, second.stderr[-3000:]
+    c = load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]
+    assert c["steps"] >= 160 and c["updates"] > 10
+    assert "resuming from" in (run / "log.txt").read_text()
+    # the resumed segment started from the saved counter, not from zero
+    assert c["steps"] - steps1 < 160
     resumed = load(run / "config.toml")  # what the resumed segment ran with, for the next resume
-    assert (resumed.train.workers, resumed.train.max_steps, resumed.train.log_every_seconds) == (3, 32, 7.0)
-    assert resumed.train.seed == 0 and load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]["steps"] >= 32
+    assert (resumed.train.workers, resumed.train.max_steps, resumed.train.log_every_seconds) == (3, 160, 7.0)
+    assert resumed.train.seed == 0
 
 
 @pytest.mark.slow
@@ -171,30 +160,3 @@ def test_a3c_learns_one_axis_demand_better_than_random(tmp_path):
     from learning import train_and_compare
     trained, rand = train_and_compare(tmp_path, "a3c", 600)
     assert trained < 0.5 * rand, (trained, rand)
-
-
-@pytest.mark.slow
-def test_remote_actor_joins_with_connect(tmp_path):
-    data_port, param_port = free_port(), free_port()
-    ports = ["--set", f"transport.data_port={data_port}", "--set", f"transport.param_port={param_port}"]
-    common = ["--config", str(SMOKE), "--set", "a3c.rollout_steps=8", "--set", "train.eval_every_episodes=0"]
-    run = tmp_path / "learner"
-    # 2000 steps: under a loaded -n 2 run one actor once made all of 600 before the other was up
-    learner = subprocess.Popen([sys.executable, str(ROOT / "launch" / "train.py"), *common, *ports, "--workers", "1",
-                                "--max-steps", "2000", "--run-dir", str(run)], cwd=ROOT,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    remote = subprocess.Popen([sys.executable, str(ROOT / "launch" / "train.py"), *common, *ports, "--workers", "1",
-                               "--connect", f"tcp://127.0.0.1:{data_port}", "--actor-id-offset", "1"], cwd=ROOT,
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        _, err = learner.communicate(timeout=240)
-        assert learner.returncode == 0, err[-3000:]
-        remote.communicate(timeout=60)  # it exits on the learner's stop broadcast
-        assert remote.returncode == 0
-    finally:
-        for p in (learner, remote):
-            if p.poll() is None:
-                p.kill()
-    c = load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]
-    assert c["contributions"].get("1", 0) > 0, c["contributions"]  # the remote actor's gradients were applied
-    assert c["contributions"].get("0", 0) > 0

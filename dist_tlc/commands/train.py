@@ -71,6 +71,9 @@ def main(argv: list[str] | None = None) -> int:
                 raise ConfigError(f"--resume {args.resume}: no config.toml there, so it is not a run directory "
                                   "(--config names the config to resume with)")
         cfg = load_config(config_path, overrides, overrides_from=given_by)
+        if not args.debug:  # actor processes to come: their fork server imports while this process does
+            from dist_tlc import procs
+            procs.start_early()
         from dist_tlc import wiring
         if args.connect:
             wiring.run_remote_actors(cfg, args.connect, cfg.train.workers, args.actor_id_offset,
