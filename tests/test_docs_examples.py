@@ -66,7 +66,7 @@ def readme_section(title: str) -> str:
 def test_readmes_your_own_network_runs_its_four_commands(tmp_path, monkeypatch, capsys):
     """The section's config, with the files it names copied from the shipped 2x2 grid (net and route
     file, as sumo-rl's networks come), and its commands as written; only the budgets are cut: 120 s
-    episodes, 1 episode per evaluation, 15 s of training. The training is `python -m dist_tlc` in its
+    episodes, 1 episode per evaluation, 6 s of training (its final checkpoint is what the evaluations read). The training is `python -m dist_tlc` in its
     own process; the evaluations are the same entry point (`dist-tlc` is commands.cli:main) called in
     this one, the first while the training runs (it does not read the run), to save three
     interpreters' start and the training's wall time."""
@@ -82,7 +82,7 @@ def test_readmes_your_own_network_runs_its_four_commands(tmp_path, monkeypatch, 
     (tmp_path / "my.toml").write_text(config.replace("episode_seconds = 1800", "episode_seconds = 120"))
     lines = [line for line in commands.strip().splitlines() if line.strip()]
     assert len(lines) == 4 and all(line.startswith("dist-tlc ") for line in lines)
-    cut = [re.sub(r"--episodes \d+", "--episodes 1", line.replace("--max-minutes 30", "--max-minutes 0.25"))
+    cut = [re.sub(r"--episodes \d+", "--episodes 1", line.replace("--max-minutes 30", "--max-minutes 0.1"))
            for line in lines]
     runs = [shlex.split(line)[1:] for line in cut]
     assert [args[0] for args in runs] == ["evaluate", "train", "evaluate", "evaluate"]

@@ -154,7 +154,7 @@ def test_stop_terminates_a_process_never_heard_from_at_once_and_gives_the_others
     sup.procs = {0: working, 1: hung, 2: starting}
     sup.started_at = {0: now - 5.0, 1: now - 5.0, 2: now - 1.0}
     learner.heard = {0: now - 0.5, 1: now - 0.5, 2: now - 3.0}  # 2's last word came from its predecessor
-    sup.stop(grace_s=10.0)
+    sup.stop(grace_s=0.5)  # all of it waited on "hung" (a fake's join returns at once: 10 s took 10 s)
     assert log[0] == ("terminate", "starting")  # before waiting on anyone
     assert not working.terminated and hung.terminated and starting.terminated
     assert log.index(("join", "hung")) < log.index(("terminate", "hung"))  # the grace first
