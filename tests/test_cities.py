@@ -113,6 +113,16 @@ def test_maximal_greens_are_the_actions_of_the_agent_its_checkpoint_and_sumos_ac
     assert mask.shape[1] == 4 and network_spec(base)[1].shape[1] == 8
 
 
+@pytest.mark.parametrize("greens,note", [("all", True), ("maximal", False)])
+def test_evaluate_names_the_sub_phases_a_baseline_would_cycle_through(capsys, greens, note):
+    from dist_tlc.commands import cli
+    rc = cli.main(["evaluate", "--config", str(CONFIGS / "fokr_bs_baselines.toml"), "--controller", "fixed-time",
+                   "--episodes", "1", "--set", "scenario.end=54010", "--set", f'env.greens="{greens}"'])
+    err = capsys.readouterr().err
+    assert rc == 0, err[-2000:]
+    assert ("2 of the network's 6 greens are sub-phases of another green" in err) == note, err[-2000:]
+
+
 @pytest.mark.parametrize("name", CITIES)
 def test_each_city_is_one_hour_of_routable_flows_and_one_program_a_signal(name: str) -> None:
     folder = CONFIGS / "nets" / name

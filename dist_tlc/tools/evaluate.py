@@ -18,7 +18,7 @@ from ..config import ConfigError, load_config, parse_overrides
 from ..env import SimulationError
 from ..episodes import (cut_short, evaluate, file_safe, format_signal_table, format_table, is_baseline,
                         limits_set, make_controller, signal_means)
-from ..scenario import ScenarioError, load_scenario
+from ..scenario import ScenarioError, load_scenario, network_layout
 
 
 def fail(error: Exception) -> int:
@@ -133,6 +133,13 @@ def run(args, specs: list[str]) -> int:
                  else f"by {'its' if len(baselines) == 1 else 'their'} own rules, without the agent's safety limits "
                       f"({', '.join(limits_set(cfg.env))}), as in the report; --guard-baselines runs them under it"),
               file=sys.stderr)
+    if baselines and cfg.env.greens == "all":
+        every, kept = (network_layout(load_scenario(cfg.scenario), g) for g in ("all", "maximal"))
+        n, left_out = sum(len(g) for g, _ in every.values()), sum(len(every[t][0]) - len(kept[t][0]) for t in every)
+        if left_out:
+            print(f"note: {left_out} of the network's {n} greens are sub-phases of another green (each of their "
+                  "links is green in that one too); SUMO's actuated program cycles through every green and "
+                  "max-pressure may pick them: --set env.greens=\"maximal\" leaves them out", file=sys.stderr)
     decisions = None
     if args.decisions_csv:
         from .outputs import DecisionLog
