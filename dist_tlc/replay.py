@@ -140,13 +140,122 @@ class SumTree:
         return self.find_prefix(np.minimum(values, np.nextafter(total, 0.0)))
 
 
+def _checked_batch(frame_shape: tuple[int, ...], frame_dtype: np.dtype, stack: int, frame_serials, frames,
+                   obs_refs, next_obs_refs, actions, returns, discounts, dones, priorities, agents) -> tuple:
+    """add()'s arguments as arrays of the replay's shapes and dtypes: (serials, frames, obs_refs,
+    next_obs_refs, columns by name); a wrong shape, dtype or a non-finite priority is a ValueError."""
+    serials = np.asarray(frame_serials, dtype=np.int64).ravel()
+    frames = np.asarray(frames)
+    f = serials.shape[0]
+    if frames.shape != (f, *frame_shape):
+        raise ValueError(f"frames must have shape {(f, *frame_shape)}, got {frames.shape}")
+    if not np.can_cast(frames.dtype, frame_dtype, casting="same_kind"):
+        raise ValueError(f"frames dtype {frames.dtype} cannot be stored as {frame_dtype}")
+    if f > 1 and np.any(np.diff(serials) <= 0):
+        raise ValueError("frame_serials must be strictly increasing")
+    obs_refs = np.asarray(obs_refs, dtype=np.int64)
+    t = obs_refs.shape[0] if obs_refs.ndim == 2 else -1
+    next_obs_refs = np.asarray(next_obs_refs, dtype=np.int64)
+    for name, x in (("obs_refs", obs_refs), ("next_obs_refs", next_obs_refs)):
+        if x.shape != (t, stack):
+            raise ValueError(f"{name} must have shape (T, {stack}), got {x.shape}")
+    cols = {}
+    for name, x, dt in (("actions", actions, np.int64), ("returns", returns, np.float32),
+                        ("discounts", discounts, np.float32), ("dones", dones, bool),
+                        ("priorities", priorities, np.float64),
+                        ("agents", np.zeros(t if t > 0 else 0) if agents is None else agents, np.int16)):
+        cols[name] = np.asarray(x, dtype=dt).ravel()
+        if cols[name].shape != (t,):
+            raise ValueError(f"{name} must have shape ({t},), got {np.shape(x)}")
+    if not np.all(np.isfinite(cols["priorities"])):
+        raise ValueError("priorities must be finite")
+    return serials, frames, obs_refs, next_obs_refs, cols
+
+
 # Bytes per transition slot besides frames: refs 2*stack*int64 + min_g, tid, action (int64)
 # + return, discount (float32) + done, valid (bool).
 def _slot_bytes(stack: int) -> int:
     return 2 * stack * 8 + 3 * 8 + 2 * 4 + 2 + 2  # ... + the signal index (int16)
 
 
-class PrioritizedReplay:
+class _ReplayState:
+    """PrioritizedReplay's checkpoint: its exact contents as numpy arrays and back, and its sampler's
+    random stream (kept in checkpoints even without the contents)."""
+
+    def rng_state(self) -> dict:
+        """The sampler's random stream (JSON-able): checkpoints keep it even without the contents."""
+        with self._lock:
+            return self._rng.bit_generator.state
+
+    def set_rng_state(self, state: dict) -> None:
+        with self._lock:
+            self._rng.bit_generator.state = state
+
+    def _layout(self) -> np.ndarray:
+        return np.array([self.capacity, self.frame_capacity, self.stack, self.ref_window,
+                         *self.frame_shape], dtype=np.int64)
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """Exact contents (frames, transitions, priorities, actor tables, RNG) as numpy copies."""
+        with self._lock:
+            return self._state_dict()
+
+    def _state_dict(self) -> dict[str, np.ndarray]:
+        ids = sorted(self._actors)
+        rng = json.dumps(self._rng.bit_generator.state).encode()
+        return {
+            "layout": self._layout(),
+            "frame_dtype": np.frombuffer(self.frame_dtype.str.encode(), dtype=np.uint8).copy(),
+            "frames": self._frames.copy(),
+            "counters": np.array([self._frame_count, self._trans_count, self.skipped], dtype=np.int64),
+            "refs": self._refs.copy(),
+            "min_g": self._min_g.copy(),
+            "tid": self._tid.copy(),
+            "actions": self._actions.copy(),
+            "returns": self._returns.copy(),
+            "discounts": self._discounts.copy(),
+            "dones": self._dones.copy(),
+            "valid": self._valid.copy(),
+            "agents": self._agents.copy(),
+            "priorities": self._tree.priorities(),
+            "actor_ids": np.array(ids, dtype=np.int64),
+            "actor_serials": np.array([self._actors[a][0] for a in ids], dtype=np.int64).reshape(-1, self.ref_window),
+            "actor_g": np.array([self._actors[a][1] for a in ids], dtype=np.int64).reshape(-1, self.ref_window),
+            "actor_newest": np.array([self._actors[a][2] for a in ids], dtype=np.int64),
+            "rng_state": np.frombuffer(rng, dtype=np.uint8).copy(),
+        }
+
+    def load_state_dict(self, d: dict[str, np.ndarray]) -> None:
+        """Restore from state_dict(); the layout (capacity, frame shape/dtype, stack, ...) must match.
+        alpha/beta/eps stay as constructed (stored priorities are already transformed)."""
+        with self._lock:
+            self._load_state_dict(d)
+
+    def _load_state_dict(self, d: dict[str, np.ndarray]) -> None:
+        if not np.array_equal(np.asarray(d["layout"]), self._layout()):
+            raise ValueError(f"state_dict layout {list(d['layout'])} != this replay's {list(self._layout())}")
+        dtype = bytes(np.asarray(d["frame_dtype"], dtype=np.uint8)).decode()
+        if np.dtype(dtype) != self.frame_dtype:
+            raise ValueError(f"state_dict frame_dtype {dtype} != {self.frame_dtype}")
+        self._frames[...] = d["frames"]
+        self._frame_count, self._trans_count, self.skipped = (int(x) for x in d["counters"])
+        for name in ("refs", "min_g", "tid", "actions", "returns", "discounts", "dones", "valid"):
+            getattr(self, "_" + name)[...] = d[name]
+        self._agents[...] = d["agents"] if "agents" in d else 0  # replays saved before networks: one signal
+        self._tree = SumTree(self.capacity)
+        self._tree.update(np.arange(self.capacity), np.asarray(d["priorities"]))
+        self._n_valid = int(self._valid.sum())
+        live = self._min_g[self._valid]
+        self._min_live_g = int(live.min()) if live.size else np.iinfo(np.int64).max
+        self._actors = {
+            int(a): [np.array(s, dtype=np.int64), np.array(g, dtype=np.int64), int(n)]
+            for a, s, g, n in zip(d["actor_ids"], d["actor_serials"], d["actor_g"], d["actor_newest"])
+        }
+        self._rng = np.random.default_rng()
+        self._rng.bit_generator.state = json.loads(bytes(np.asarray(d["rng_state"], dtype=np.uint8)).decode())
+
+
+class PrioritizedReplay(_ReplayState):
     """Proportional prioritized replay of n-step transitions whose observations are stacks of
     de-duplicated frames sent by several actors.
 
@@ -280,31 +389,10 @@ class PrioritizedReplay:
     def _add(self, actor_id, frame_serials, frames, obs_refs, next_obs_refs, actions, returns, discounts, dones,
              priorities, agents) -> int:
         actor_id = int(actor_id)
-        serials = np.asarray(frame_serials, dtype=np.int64).ravel()
-        frames = np.asarray(frames)
-        f = serials.shape[0]
-        if frames.shape != (f, *self.frame_shape):
-            raise ValueError(f"frames must have shape {(f, *self.frame_shape)}, got {frames.shape}")
-        if not np.can_cast(frames.dtype, self.frame_dtype, casting="same_kind"):
-            raise ValueError(f"frames dtype {frames.dtype} cannot be stored as {self.frame_dtype}")
-        if f > 1 and np.any(np.diff(serials) <= 0):
-            raise ValueError("frame_serials must be strictly increasing")
-        obs_refs = np.asarray(obs_refs, dtype=np.int64)
-        t = obs_refs.shape[0] if obs_refs.ndim == 2 else -1
-        next_obs_refs = np.asarray(next_obs_refs, dtype=np.int64)
-        for name, x in (("obs_refs", obs_refs), ("next_obs_refs", next_obs_refs)):
-            if x.shape != (t, self.stack):
-                raise ValueError(f"{name} must have shape (T, {self.stack}), got {x.shape}")
-        cols = {}
-        for name, x, dt in (("actions", actions, np.int64), ("returns", returns, np.float32),
-                            ("discounts", discounts, np.float32), ("dones", dones, bool),
-                            ("priorities", priorities, np.float64),
-                            ("agents", np.zeros(t if t > 0 else 0) if agents is None else agents, np.int16)):
-            cols[name] = np.asarray(x, dtype=dt).ravel()
-            if cols[name].shape != (t,):
-                raise ValueError(f"{name} must have shape ({t},), got {np.shape(x)}")
-        if not np.all(np.isfinite(cols["priorities"])):
-            raise ValueError("priorities must be finite")
+        serials, frames, obs_refs, next_obs_refs, cols = _checked_batch(
+            self.frame_shape, self.frame_dtype, self.stack, frame_serials, frames, obs_refs, next_obs_refs,
+            actions, returns, discounts, dones, priorities, agents)
+        f, t = serials.shape[0], obs_refs.shape[0]
 
         # 1) frames: append to the ring and to this actor's serial table.
         table = self._actor(actor_id)
@@ -451,76 +539,3 @@ class PrioritizedReplay:
         with self._lock:
             live = (tid >= 0) & (self._tid[pos] == tid) & self._valid[pos]
             self._tree.update(pos[live], prio[live])
-
-    # ------------------------------------------------------------------ checkpoint
-    def rng_state(self) -> dict:
-        """The sampler's random stream (JSON-able): checkpoints keep it even without the contents."""
-        with self._lock:
-            return self._rng.bit_generator.state
-
-    def set_rng_state(self, state: dict) -> None:
-        with self._lock:
-            self._rng.bit_generator.state = state
-
-    def _layout(self) -> np.ndarray:
-        return np.array([self.capacity, self.frame_capacity, self.stack, self.ref_window,
-                         *self.frame_shape], dtype=np.int64)
-
-    def state_dict(self) -> dict[str, np.ndarray]:
-        """Exact contents (frames, transitions, priorities, actor tables, RNG) as numpy copies."""
-        with self._lock:
-            return self._state_dict()
-
-    def _state_dict(self) -> dict[str, np.ndarray]:
-        ids = sorted(self._actors)
-        rng = json.dumps(self._rng.bit_generator.state).encode()
-        return {
-            "layout": self._layout(),
-            "frame_dtype": np.frombuffer(self.frame_dtype.str.encode(), dtype=np.uint8).copy(),
-            "frames": self._frames.copy(),
-            "counters": np.array([self._frame_count, self._trans_count, self.skipped], dtype=np.int64),
-            "refs": self._refs.copy(),
-            "min_g": self._min_g.copy(),
-            "tid": self._tid.copy(),
-            "actions": self._actions.copy(),
-            "returns": self._returns.copy(),
-            "discounts": self._discounts.copy(),
-            "dones": self._dones.copy(),
-            "valid": self._valid.copy(),
-            "agents": self._agents.copy(),
-            "priorities": self._tree.priorities(),
-            "actor_ids": np.array(ids, dtype=np.int64),
-            "actor_serials": np.array([self._actors[a][0] for a in ids], dtype=np.int64).reshape(-1, self.ref_window),
-            "actor_g": np.array([self._actors[a][1] for a in ids], dtype=np.int64).reshape(-1, self.ref_window),
-            "actor_newest": np.array([self._actors[a][2] for a in ids], dtype=np.int64),
-            "rng_state": np.frombuffer(rng, dtype=np.uint8).copy(),
-        }
-
-    def load_state_dict(self, d: dict[str, np.ndarray]) -> None:
-        """Restore from state_dict(); the layout (capacity, frame shape/dtype, stack, ...) must match.
-        alpha/beta/eps stay as constructed (stored priorities are already transformed)."""
-        with self._lock:
-            self._load_state_dict(d)
-
-    def _load_state_dict(self, d: dict[str, np.ndarray]) -> None:
-        if not np.array_equal(np.asarray(d["layout"]), self._layout()):
-            raise ValueError(f"state_dict layout {list(d['layout'])} != this replay's {list(self._layout())}")
-        dtype = bytes(np.asarray(d["frame_dtype"], dtype=np.uint8)).decode()
-        if np.dtype(dtype) != self.frame_dtype:
-            raise ValueError(f"state_dict frame_dtype {dtype} != {self.frame_dtype}")
-        self._frames[...] = d["frames"]
-        self._frame_count, self._trans_count, self.skipped = (int(x) for x in d["counters"])
-        for name in ("refs", "min_g", "tid", "actions", "returns", "discounts", "dones", "valid"):
-            getattr(self, "_" + name)[...] = d[name]
-        self._agents[...] = d["agents"] if "agents" in d else 0  # replays saved before networks: one signal
-        self._tree = SumTree(self.capacity)
-        self._tree.update(np.arange(self.capacity), np.asarray(d["priorities"]))
-        self._n_valid = int(self._valid.sum())
-        live = self._min_g[self._valid]
-        self._min_live_g = int(live.min()) if live.size else np.iinfo(np.int64).max
-        self._actors = {
-            int(a): [np.array(s, dtype=np.int64), np.array(g, dtype=np.int64), int(n)]
-            for a, s, g, n in zip(d["actor_ids"], d["actor_serials"], d["actor_g"], d["actor_newest"])
-        }
-        self._rng = np.random.default_rng()
-        self._rng.bit_generator.state = json.loads(bytes(np.asarray(d["rng_state"], dtype=np.uint8)).decode())
