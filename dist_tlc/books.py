@@ -9,6 +9,7 @@ of them sees a message, a model or the transport.
 """
 from __future__ import annotations
 
+import math
 import time
 from collections import Counter, deque
 from dataclasses import dataclass
@@ -77,7 +78,8 @@ class Clock:
         started = min(self.start_share, share)  # a resumed run: what was left when this segment began
         eta = spent * (1.0 - share) / (share - started) if share > started + 1e-6 else None
         left = "" if eta is None or share >= 1 else f", ~{minutes(eta)} left"
-        return f" | {100.0 * min(share, 1.0):.0f}% of {of}{left}"
+        # floored: 99.6% with 5 s to go reads 99%, not 100% with time left
+        return f" | {math.floor(100.0 * min(share, 1.0)):.0f}% of {of}{left}"
 
 
 class Drops:

@@ -51,6 +51,9 @@ def test_a_resumed_clock_counts_the_earlier_segments_and_this_ones_pace(clock_ti
     steps = Clock(_train(max_steps=100, max_minutes=0.0), steps=50)
     clock_time.now += 30.0
     assert steps.text(75) == " | 75% of 100 steps, ~30 s left"
+    near = Clock(_train(max_steps=1000, max_minutes=0.0))
+    assert near.text(996).startswith(" | 99% of 1000 steps")  # floored: not 100% while steps are left
+    assert near.text(1000) == " | 100% of 1000 steps"
 
 
 def test_drops_are_counted_by_reason_and_logged_at_powers_of_ten(tmp_path):
