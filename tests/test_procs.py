@@ -70,3 +70,25 @@ def test_bench_start_times_both_methods_per_count(tmp_path):
     assert [r["processes"] for r in rows] == [1]
     assert rows[0]["spawn_s"] > 0 and rows[0]["forkserver_s"] > 0
     assert rows[0]["ratio"] == pytest.approx(rows[0]["spawn_s"] / rows[0]["forkserver_s"])
+
+
+@pytest.mark.skipif(procs.start_method() != "forkserver", reason="no fork server here")
+def test_start_early_has_the_fork_server_importing_before_any_process_is_asked_for():
+    """`train` calls procs.start_early() right after reading its config: the server (named once its
+    imports are done) is up while the starting process has not imported torch or made a process."""
+    import subprocess
+    code = ("import sys, time\n"
+            "from dist_tlc import procs\n"
+            "from dist_tlc.tools.soak import descendants, process_table\n"
+            "import os\n"
+            "procs.start_early()\n"
+            "deadline = time.monotonic() + 60\n"
+            "while time.monotonic() < deadline:\n"
+            "    names = [p.name for p in descendants(process_table(), os.getpid())[1:]]\n"
+            "    if procs.SERVER_NAME in names:\n"
+            "        break\n"
+            "    time.sleep(0.1)\n"
+            "print(procs.SERVER_NAME in names, 'torch' in sys.modules)\n")  # beside it: the resource tracker
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == "True False", out.stdout
