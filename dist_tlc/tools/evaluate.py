@@ -19,6 +19,7 @@ from ..env import SimulationError
 from ..episodes import (cut_short, evaluate, file_safe, format_signal_table, format_table, is_baseline,
                         limits_set, make_controller, signal_means)
 from ..scenario import ScenarioError, load_scenario, network_layout
+from ..scenario.programs import select_greens
 
 
 def fail(error: Exception) -> int:
@@ -108,7 +109,7 @@ def run(args, specs: list[str]) -> int:
             from ..env.network_env import use_traci
             use_traci("sumo-gui")
         cfg = load_config(args.config or trained_config(specs), parse_overrides(args.set), overrides_from="--set")
-        load_scenario(cfg.scenario)  # a user's broken files fail here, before any episode
+        scenario = load_scenario(cfg.scenario)  # a user's broken files fail here, before any episode
         if any(spec.startswith("checkpoint:") for spec in specs):
             one_torch_thread()
         controllers = [make_controller(spec, cfg) for spec in specs]
@@ -134,8 +135,8 @@ def run(args, specs: list[str]) -> int:
                       f"({', '.join(limits_set(cfg.env))}), as in the report; --guard-baselines runs them under it"),
               file=sys.stderr)
     if baselines and cfg.env.greens == "all":
-        every, kept = (network_layout(load_scenario(cfg.scenario), g) for g in ("all", "maximal"))
-        n, left_out = sum(len(g) for g, _ in every.values()), sum(len(every[t][0]) - len(kept[t][0]) for t in every)
+        greens = [g for g, _ in network_layout(scenario).values()]
+        n, left_out = sum(map(len, greens)), sum(len(g) - len(select_greens(g, "maximal")) for g in greens)
         if left_out:
             print(f"note: {left_out} of the network's {n} greens are sub-phases of another green (each of their "
                   "links is green in that one too); SUMO's actuated program cycles through every green and "
