@@ -150,7 +150,14 @@ class A3CConfig:
     entropy_coef: float = doc("weight of the entropy bonus", 0.01)
     value_coef: float = doc("weight of the value loss", 0.5)
     max_grad_norm: float = doc("gradients are clipped to this global L2 norm by the actor", 40.0)
-    max_staleness: int = doc("gradients computed with parameters more than this many versions old are dropped", 8)
+    max_staleness: int = doc("gradients computed with parameters more than this many versions old are dropped "
+                             "(late_gradients = 'drop') or weighted down ('scale')", 8)
+    late_gradients: str = doc("a gradient more than max_staleness versions old: 'drop' it (the bound of the paper's "
+                              "A3C) or 'scale' it by max_staleness / staleness and apply it (staleness-aware "
+                              "asynchronous SGD, Zhang et al. 2016); gradients within max_staleness are applied "
+                              "as they are either way, so with few actors the two are the same", "drop")
+    staleness_limit: int = doc("late_gradients = 'scale': gradients more than this many versions old are still "
+                               "dropped", 256)
     accumulate: int = doc("at most this many gradients that arrive together are applied as one Adam step on "
                           "their mean (1: each on its own, the paper's A3C); many actors then make fewer, "
                           "larger updates and their gradients stay within max_staleness", 1)
@@ -164,6 +171,15 @@ class A3CConfig:
         _range("a3c.value_coef", self.value_coef, 0.0, 100.0)
         _positive("a3c.max_grad_norm", self.max_grad_norm)
         _range("a3c.max_staleness", self.max_staleness, 0, 10**6)
+        _choice("a3c.late_gradients", self.late_gradients, ("drop", "scale"))
+        _range("a3c.staleness_limit", self.staleness_limit, 0, 10**6)
+        if self.late_gradients == "scale":
+            if self.max_staleness < 1:
+                raise ConfigError("a3c.late_gradients = 'scale' weights a late gradient by max_staleness / staleness: "
+                                  "a3c.max_staleness must be at least 1 (it is 0)")
+            if self.staleness_limit < self.max_staleness:
+                raise ConfigError(f"a3c.staleness_limit ({self.staleness_limit}) is below a3c.max_staleness "
+                                  f"({self.max_staleness}): no late gradient would be scaled")
 
 
 @dataclass

@@ -154,3 +154,77 @@ def test_accumulate_is_checked():
     from dist_tlc.config import ConfigError, load_config
     with pytest.raises(ConfigError, match="a3c.accumulate"):
         load_config(None, {"a3c.accumulate": 0})
+
+
+# ------------------------------------------------------------------ a3c.late_gradients: weight late gradients, not drop them
+def _late_learner(late: str, max_staleness: int = 2, limit: int = 256, accumulate: int = 1):
+    import torch
+    from torch import nn
+
+    from dist_tlc.algos.a3c import A3CLearnerCore
+    from dist_tlc.config import load_config
+    torch.manual_seed(0)
+    cfg = load_config(None, {"a3c.late_gradients": late, "a3c.max_staleness": max_staleness,
+                             "a3c.staleness_limit": limit, "a3c.accumulate": accumulate, "a3c.lr": 1e-2})
+    return A3CLearnerCore(cfg, nn.Linear(3, 2), torch.device("cpu"))
+
+
+def _advance(core, n: int) -> None:
+    """n fresh gradients: the learner's version moves to n."""
+    for s in range(n):
+        assert core.on_message(_gradient(core.updates, 100 + s)) is None
+    core.update()
+
+
+@pytest.mark.parametrize("accumulate", [1, 4])
+def test_a_late_gradient_is_applied_weighted_by_max_staleness_over_its_staleness(accumulate):
+    """Version 8, a gradient computed on version 0 (staleness 8) with max_staleness 2: 'drop'
+    drops it; 'scale' applies it as a fresh gradient of a quarter its size would be."""
+    import torch
+    from dist_tlc.transport.messages import Message
+    scaled, reference, dropped = (_late_learner(m, accumulate=accumulate) for m in ("scale", "drop", "drop"))
+    for core in (scaled, reference, dropped):
+        for _ in range(8):  # one update per pass, whatever accumulate
+            assert core.on_message(_gradient(core.updates, 100 + core.updates)) is None
+            core.update()
+        assert core.updates == 8
+    late = _gradient(0, 7)
+    assert dropped.on_message(late) == "stale" and dropped.updates == 8
+    assert scaled.on_message(late) is None
+    quarter = Message("gradients", "run", 0, 8, {}, {k: v * np.float32(0.25) for k, v in late.arrays.items()})
+    assert reference.on_message(quarter) is None
+    scaled.update(), reference.update()
+    assert scaled.updates == reference.updates == 9
+    for k, v in _params(scaled).items():
+        assert torch.equal(v, _params(reference)[k]), k
+    assert late.arrays["bias"].tolist() == _gradient(0, 7).arrays["bias"].tolist(), "the message is not changed"
+    assert scaled.metrics()["train/late_weight_mean"] == pytest.approx((8 * 1.0 + 0.25) / 9)
+    assert "train/late_weight_mean" in scaled.metric_names and "train/late_weight_mean" not in dropped.metric_names
+
+
+def test_within_max_staleness_scale_is_drop_bit_for_bit_and_past_the_limit_it_drops():
+    import torch
+    scaled, dropped = _late_learner("scale", max_staleness=2, limit=5), _late_learner("drop", max_staleness=2)
+    for core in (scaled, dropped):
+        for version in (0, 0, 1, 0):  # staleness 0, 1, 1, 3 ... in turn as the version advances
+            core.on_message(_gradient(version, version + 3))
+    # the last one was 3 versions old: dropped by 'drop', applied at 2/3 by 'scale'
+    assert dropped.updates == 3 and scaled.updates == 4
+    a, b = _late_learner("scale", max_staleness=2), _late_learner("drop", max_staleness=2)
+    for version in (0, 1, 1, 2, 3):  # every one within max_staleness
+        assert a.on_message(_gradient(version, version)) is None and b.on_message(_gradient(version, version)) is None
+    for k, v in _params(a).items():
+        assert torch.equal(v, _params(b)[k]), k
+    _advance(scaled, 6)
+    assert scaled.on_message(_gradient(0, 1)) == "stale", "10 versions old, past staleness_limit 5"
+    assert scaled.on_message(_gradient(scaled.updates + 1, 1)) == "future_version"
+
+
+def test_late_gradients_is_checked():
+    from dist_tlc.config import ConfigError, load_config
+    with pytest.raises(ConfigError, match="a3c.late_gradients"):
+        load_config(None, {"a3c.late_gradients": "keep"})
+    with pytest.raises(ConfigError, match="max_staleness must be at least 1"):
+        load_config(None, {"a3c.late_gradients": "scale", "a3c.max_staleness": 0})
+    with pytest.raises(ConfigError, match="staleness_limit"):
+        load_config(None, {"a3c.late_gradients": "scale", "a3c.max_staleness": 8, "a3c.staleness_limit": 4})

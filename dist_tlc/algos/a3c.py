@@ -4,7 +4,8 @@
 - `A3CActorCore`: rolls out up to M decisions with the current policy, computes the
   actor-critic gradient locally and sends it (message kind "gradients").
 - `A3CLearnerCore`: applies each gradient with Adam as it arrives, dropping those more than
-  `a3c.max_staleness` versions old; with `a3c.accumulate = N > 1`, the gradients that arrive
+  `a3c.max_staleness` versions old (or, with `a3c.late_gradients = "scale"`, applying them weighted
+  by max_staleness / staleness); with `a3c.accumulate = N > 1`, the gradients that arrive
   within one pass of the learner's loop (at most N) are applied as one step on their mean.
 Gradient clipping: torch.nn.utils.clip_grad_norm_ (re-exported here as `clip_grad_norm`).
 """
@@ -20,7 +21,7 @@ import torch.nn.functional as F
 from torch import nn
 from torch.nn.utils import clip_grad_norm_ as clip_grad_norm
 
-from ..models import ActorCritic, _check_names_shapes, as_batch, assign_grads, grads_to_arrays
+from ..models import ActorCritic, _check_names_shapes, assign_grads, grads_to_arrays
 from .core import LOGIT_MASK, Algo, ArrayLayout, EpisodeStepper, SignalSpecs, agent_rows, make_adam, masked, mean_stats
 
 if TYPE_CHECKING:
@@ -204,11 +205,14 @@ class A3CLearnerCore:
 
     def __init__(self, cfg: "Config", model: nn.Module, device: torch.device):
         self.cfg = cfg.a3c
+        if self.cfg.late_gradients == "scale":
+            self.metric_names = (*self.metric_names, "train/late_weight_mean")
         self.device = device
         self.model = model.to(device)
         self.optimizer = make_adam(self.model.parameters(), self.cfg.lr)
         self.updates = 0
         self.staleness: deque[int] = deque(maxlen=200)
+        self.weights: deque[float] = deque(maxlen=200)  # late_gradients = 'scale': the factor of each applied gradient
         self.stats: dict[str, deque[float]] = {}
         self._sum: dict[str, np.ndarray] | None = None  # a3c.accumulate > 1: the batch's gradient sum
         self._in_sum = 0
@@ -220,33 +224,55 @@ class A3CLearnerCore:
         gradient to a3c.max_grad_norm, so a longer one is no actor's ("grad_norm"): applied, a
         huge one (1e20 is finite) would overflow Adam's second moment and freeze those weights."""
         staleness = self.updates - msg.param_version
-        if staleness > self.cfg.max_staleness or staleness < 0:
-            return "stale" if staleness > 0 else "future_version"
+        if staleness < 0:
+            return "future_version"
+        weight = self._weight(staleness)
+        if weight is None:
+            return "stale"
         with np.errstate(over="ignore"):  # float32 sums: an overflow is inf, which fails the comparison as it should
             norm = math.sqrt(sum(float(np.dot(g.reshape(-1), g.reshape(-1))) for g in msg.arrays.values()))
         if not norm <= self.cfg.max_grad_norm * 1.01:  # 1%: float32 rounding of two norms, far from an attack
             return "grad_norm"
+        arrays = msg.arrays
+        if weight != 1.0:
+            try:
+                _check_names_shapes("gradients", self._shapes, arrays)
+            except ValueError:
+                return "shape"
+            arrays = {k: v * np.float32(weight) for k, v in arrays.items()}
         if self.cfg.accumulate > 1:
             try:
-                _check_names_shapes("gradients", self._shapes, msg.arrays)
+                _check_names_shapes("gradients", self._shapes, arrays)
             except ValueError:
                 return "shape"
             if self._sum is None:
-                self._sum = {k: np.array(v, dtype=np.float32) for k, v in msg.arrays.items()}
+                self._sum = {k: np.array(v, dtype=np.float32) for k, v in arrays.items()}
             else:
-                for k, v in msg.arrays.items():
+                for k, v in arrays.items():
                     self._sum[k] += v
             self._in_sum += 1
-            self._took(staleness, msg)
+            self._took(staleness, msg, weight)
             if self._in_sum >= self.cfg.accumulate:
                 self._apply_sum()
             return None
         try:
-            self._step(msg.arrays)
+            self._step(arrays)
         except ValueError:
             return "shape"
-        self._took(staleness, msg)
+        self._took(staleness, msg, weight)
         return None
+
+    def _weight(self, staleness: int) -> float | None:
+        """The factor a gradient `staleness` versions old is applied with, or None to drop it:
+        1 within max_staleness; beyond it None (late_gradients 'drop') or max_staleness /
+        staleness ('scale', up to staleness_limit), so a gradient counts less the older the
+        parameters it was computed with (Zhang et al. 2016, "Staleness-aware Async-SGD")."""
+        cfg = self.cfg
+        if staleness <= cfg.max_staleness:
+            return 1.0
+        if cfg.late_gradients == "drop" or staleness > cfg.staleness_limit:
+            return None
+        return cfg.max_staleness / staleness
 
     def _step(self, arrays: dict[str, np.ndarray]) -> None:
         if self.device.type == "cuda":
@@ -256,8 +282,9 @@ class A3CLearnerCore:
         self.optimizer.step()
         self.updates += 1
 
-    def _took(self, staleness: int, msg: "Message") -> None:
+    def _took(self, staleness: int, msg: "Message", weight: float) -> None:
         self.staleness.append(staleness)
+        self.weights.append(weight)
         for k in ("policy_loss", "value_loss", "entropy", "grad_norm"):
             if k in msg.meta:
                 self.stats.setdefault(k, deque(maxlen=100)).append(float(msg.meta[k]))
@@ -286,6 +313,8 @@ class A3CLearnerCore:
         if self.staleness:
             out["train/staleness_mean"] = float(np.mean(self.staleness))
             out["train/staleness_max"] = float(np.max(self.staleness))
+        if self.cfg.late_gradients == "scale" and self.weights:
+            out["train/late_weight_mean"] = float(np.mean(self.weights))
         if self.batch_sizes:
             out["train/gradients_per_update"] = float(np.mean(self.batch_sizes))
         return out

@@ -638,6 +638,8 @@ def _row(n: int, rate: float, processes: int, depth: int, worst: float, canned: 
         # the A3C core's own figures: its last 200 applied gradients (absent for Ape-X, whose data is off-policy)
         "learner_staleness_mean": core_metrics.get("train/staleness_mean"),
         "learner_staleness_max": core_metrics.get("train/staleness_max"),
+        # a3c.late_gradients = "scale": the mean factor of its last 200 applied gradients (1: none late)
+        "learner_late_weight_mean": core_metrics.get("train/late_weight_mean"),
         "dropped": dropped, "dropped_stale": dropped.get("stale", 0),
         "dropped_bad": sum(v for k, v in dropped.items() if k != "stale"),
         "seq_gaps": b["seq_gaps"] - a["seq_gaps"], "replay_skipped": b["skipped"] - a["skipped"],
