@@ -249,6 +249,10 @@ class WarmStartConfig:
                              "holds the policy near the teacher while its reward finds better decisions", 0.0)
     keep_every: int = doc("learner updates between two imitation steps (keep_weight)", 4)
     keep_updates: int = doc("learner updates after which the imitation weight has decayed to 0", 20000)
+    keep_rearm: float = doc("re-arm the imitation when an evaluation comes back more than this fraction worse than "
+                            "the best one so far (0.03: 3%): its weight goes back to keep_weight and decays again over "
+                            "keep_updates. RL is left alone while its evaluations improve and pulled back to the "
+                            "teacher when they swing back (0: off)", 0.0)
 
     def validate(self) -> None:
         if self.teacher and self.teacher != "best":
@@ -267,6 +271,10 @@ class WarmStartConfig:
         _range("warm_start.keep_weight", self.keep_weight, 0.0, 100.0)
         _positive("warm_start.keep_every", self.keep_every)
         _positive("warm_start.keep_updates", self.keep_updates)
+        _range("warm_start.keep_rearm", self.keep_rearm, 0.0, 10.0)
+        if self.keep_rearm > 0 and self.keep_weight <= 0:
+            raise ConfigError(f"warm_start.keep_rearm = {self.keep_rearm} re-arms the imitation weight keep_weight, "
+                              "which is 0: set warm_start.keep_weight > 0 (or keep_rearm = 0)")
 
 
 @dataclass

@@ -188,6 +188,7 @@ class EvalSchedule:
         self.history: list[dict] = list(history)  # one summary per evaluated epoch, sorted by epoch
         self.skipped: Counter[str] = Counter()  # why -> epochs not evaluated (eval_skipped events)
         self.best = rundir.read_best()  # {"epoch", "metric", "value", ...} of checkpoints/best.pt
+        self.worse_by: float | None = None  # the last answer against the best before it (warm_start.keep_rearm)
         every = cfg.train.eval_every_epochs
         if cfg.train.eval_every_episodes and every > 1:
             books.log(f"evaluating epochs {every}, {2 * every}, ... (train.eval_every_epochs = {every}); "
@@ -260,6 +261,7 @@ class EvalSchedule:
         if sent is None:
             return "eval_not_in_flight"
         rows = msg.meta.get("rows", [])
+        self.worse_by = None
         index = evaluator_index(msg.actor_id)
         many = len(self.pool.ids) > 1
         extra: dict[str, Any] = {}  # columns that exist only when they say something (k = 1, N = 1: as before)
@@ -273,6 +275,7 @@ class EvalSchedule:
                        **{k: mean_of(rows, k) for k in SUMMARY}}
             bisect.insort(self.history, summary, key=lambda h: int(h.get("epoch") or 0))
             self.books.event("eval", **summary, episodes=len(rows), evaluator=index, time_s=time_s)
+            self.worse_by = self._worse_by(summary)
             new_best = self.keep_if_best(summary, len(rows), sent)
             delay = f", delay {summary['mean_delay']:.2f} s" if summary["mean_delay"] != "" else ""
             by = f", evaluator {index}" if many else ""
@@ -283,6 +286,17 @@ class EvalSchedule:
                 f"{summary['mean_waiting_time']:.2f} s, queue {summary['mean_queue']:.2f}{delay}, "
                 f"reward {summary['mean_reward']:.3f}{' (best so far: checkpoints/best.pt)' if new_best else ''}")
         return None
+
+    def _worse_by(self, summary: dict[str, Any]) -> float | None:
+        """How much worse than the best evaluation so far `summary` is, as a fraction of the best
+        (negative: better); None for the first, or a figure that is missing."""
+        metric = self.cfg.train.best_metric
+        value = summary.get(metric)
+        if self.best.get("metric") != metric or value in (None, "") or not self.best.get("value"):
+            return None
+        best = float(self.best["value"])
+        gap = (best - float(value)) if metric in HIGHER_IS_BETTER else (float(value) - best)
+        return gap / abs(best)
 
     def keep_if_best(self, summary: dict[str, Any], n_episodes: int, sent: Message) -> bool:
         """Save the evaluated parameters (`sent`: the request the evaluator ran) as

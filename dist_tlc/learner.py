@@ -184,6 +184,8 @@ class Learner:
             reason = self.evaluation.answer(msg)
             if reason is not None:
                 self._drop(reason, msg)
+            elif self.evaluation.worse_by is not None and hasattr(self.core, "on_evaluation"):
+                self.core.on_evaluation(self.evaluation.worse_by)  # warm_start.keep_rearm (warmstart.KeepImitating)
             return reason is None
         if msg.kind == "heartbeat":
             return True

@@ -177,6 +177,8 @@ class KeepImitating:
     """warm_start.keep_weight: after the warm start, every keep_every learner updates one step of the
     imitation loss on the demonstrations (its own Adam), weighted keep_weight x (1 - updates /
     keep_updates): the policy stays near the teacher while RL moves it where its reward says.
+    With keep_rearm > 0, an evaluation that comes back more than that fraction worse than the best
+    so far (`on_evaluation`) starts the decay again from keep_weight at the current update.
     Installed around the core's update entry (A3C: each applied gradient; Ape-X: each update)."""
 
     def __init__(self, core: Any, algo: str, demos: Demonstrations, mask: np.ndarray, cfg: Config):
@@ -189,9 +191,17 @@ class KeepImitating:
         self.steps = 0
         self.last_loss = float("nan")
         self._seen = core.updates
+        self.armed_at = 0  # the update the decay counts from: 0, or the last re-arm
+        self.rearms = 0
 
     def weight(self) -> float:
-        return self.ws.keep_weight * max(0.0, 1.0 - self.core.updates / self.ws.keep_updates)
+        return self.ws.keep_weight * max(0.0, 1.0 - (self.core.updates - self.armed_at) / self.ws.keep_updates)
+
+    def on_evaluation(self, worse_by: float) -> None:
+        """An evaluation `worse_by` (a fraction) worse than the best before it (negative: better)."""
+        if self.ws.keep_rearm > 0 and worse_by > self.ws.keep_rearm:
+            self.armed_at = self.core.updates
+            self.rearms += 1
 
     def after_update(self) -> None:
         if self.core.updates - self._seen < self.ws.keep_every:
@@ -238,8 +248,11 @@ class KeepImitating:
             out["warm_start/keep_weight"] = self.weight()
             out["warm_start/keep_steps"] = float(self.steps)
             out["warm_start/imitation_loss"] = self.last_loss  # nan before the first step
+            if self.ws.keep_rearm > 0:
+                out["warm_start/rearms"] = float(self.rearms)
             return out
         core.metrics = metrics
+        core.on_evaluation = self.on_evaluation
 
 
 def _scores(model: nn.Module, obs: torch.Tensor, agents: torch.Tensor, takes_agent: bool):

@@ -8,7 +8,7 @@ import torch
 from dist_tlc import warmstart as ws
 from dist_tlc.algos import get_algo
 from dist_tlc.algos.core import SignalSpecs
-from dist_tlc.config import load_config
+from dist_tlc.config import ConfigError, load_config
 from dist_tlc.models import takes_agent
 from dist_tlc.policy import build_policy
 from dist_tlc.wiring import network_spec
@@ -104,6 +104,43 @@ def test_keep_imitating_steps_every_k_updates_and_fades_out():
     keep._seen = 296
     keep.after_update()
     assert keep.steps == 50 and keep.weight() == 0.0
+    keep.on_evaluation(5.0)
+    assert keep.weight() == 0.0 and keep.rearms == 0, "keep_rearm 0: never re-armed"
+
+
+def test_keep_rearm_restarts_the_decay_after_an_evaluation_worse_than_the_best():
+    from types import SimpleNamespace
+    cfg = load_config(None, {"warm_start.teacher": "max-pressure", "warm_start.keep_weight": 2.0,
+                             "warm_start.keep_updates": 100, "warm_start.keep_rearm": 0.03})
+    core = SimpleNamespace(updates=0, model=torch.nn.Linear(2, 2), metrics=lambda: {}, update=lambda: True)
+    demos = ws.Demonstrations([ws.Episode("t", 0, np.zeros((4, 1, 2), np.float32), np.zeros((4, 1), np.int64),
+                                          np.zeros((4, 1)))], 1, False, 0.9, 0.0)
+    keep = ws.KeepImitating(core, "apex", demos, np.ones((1, 2), bool), cfg)
+    keep.install()
+    core.updates = 150
+    assert keep.weight() == 0.0
+    core.on_evaluation(0.02)  # within 3% of the best: left alone
+    assert keep.weight() == 0.0 and keep.rearms == 0
+    core.on_evaluation(0.05)
+    assert keep.weight() == 2.0 and keep.rearms == 1
+    core.updates = 200
+    assert keep.weight() == pytest.approx(1.0), "decays again over keep_updates from the re-arm"
+    assert core.metrics()["warm_start/rearms"] == 1.0
+    with pytest.raises(ConfigError, match="keep_weight"):
+        load_config(None, {"warm_start.keep_rearm": 0.03})
+
+
+@pytest.mark.parametrize("metric, best, value, worse_by", [
+    ("mean_delay", 40.0, 42.0, 0.05), ("mean_delay", 40.0, 38.0, -0.05),
+    ("mean_reward", -0.5, -0.6, 0.2), ("mean_reward", -0.5, -0.4, -0.2)])
+def test_an_evaluation_is_measured_against_the_best_before_it(metric, best, value, worse_by):
+    from types import SimpleNamespace
+
+    from dist_tlc.eval_schedule import EvalSchedule
+    cfg = load_config(None, {"train.best_metric": metric})
+    sched = SimpleNamespace(cfg=cfg, best={"metric": metric, "value": best})
+    assert EvalSchedule._worse_by(sched, {metric: value}) == pytest.approx(worse_by)
+    assert EvalSchedule._worse_by(SimpleNamespace(cfg=cfg, best={}), {metric: value}) is None, "no best yet"
 
 
 @pytest.mark.slow
@@ -112,15 +149,27 @@ def test_a_debug_run_evaluates_the_warm_started_policy_as_epoch_0(tmp_path):
     import json
     from dist_tlc.commands.train import main as train
     run = tmp_path / "run"
-    assert train(["--config", "grid2x2_baselines", "--debug", "--max-steps", "130", "--run-dir", str(run),
+    # a3c.lr 0.05 and short rollouts: the greedy policy changes between evaluations, some get worse
+    assert train(["--config", "grid2x2_baselines", "--debug", "--max-steps", "260", "--run-dir", str(run),
                   "--set", 'env.observation="traffic"', "--set", 'warm_start.teacher="max-pressure"',
                   "--set", "warm_start.updates=50", "--set", "warm_start.episodes=1",
-                  "--set", "train.eval_every_episodes=1", "--set", "train.eval_episodes=1"]) == 0
+                  "--set", "train.eval_every_episodes=1", "--set", "train.eval_episodes=1",
+                  "--set", "warm_start.keep_weight=1.0", "--set", "warm_start.keep_rearm=1e-9",
+                  "--set", "a3c.lr=0.05", "--set", "a3c.rollout_steps=8"]) == 0
     events = [json.loads(line) for line in (run / "events.jsonl").read_text().splitlines()]
     kinds = [e["event"] for e in events]
     assert kinds.index("warm_start") < kinds.index("start"), "the warm start comes before the first parameters"
     evals = [e for e in events if e["event"] == "eval"]
     assert evals and evals[0]["epoch"] == 0 and evals[0]["param_version"] == 0, evals[:1]
+    # keep_rearm: every evaluation worse than the best before it re-armed the imitation, and no other
+    worse, best = 0, None
+    for e in sorted(evals, key=lambda e: e["epoch"]):
+        worse += best is not None and e["mean_delay"] > best * (1 + 1e-9)
+        best = e["mean_delay"] if best is None else min(best, e["mean_delay"])
+    import csv
+    rows = list(csv.DictReader(open(run / "metrics.csv")))
+    assert worse >= 1, [e["mean_delay"] for e in evals]
+    assert float(rows[-1]["warm_start/rearms"]) == worse, (worse, [e["mean_delay"] for e in evals])
 
 
 def test_teacher_best_is_chosen_on_every_demonstration_seed_not_the_first():
