@@ -55,7 +55,12 @@ def test_sigkill_of_an_actor_mid_run_is_restarted(tmp_path):
         while time.monotonic() < deadline and not RunDir(run).checkpoints():
             time.sleep(0.5)  # wait until training is under way
         assert RunDir(run).checkpoints(), "no checkpoint before the kill"
-        updates_before = load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]["updates"]
+        for _ in range(40):  # the newest one; a checkpoint listed may be rotated away before it is read
+            try:
+                updates_before = load_checkpoint(RunDir(run).checkpoints()[-1])["counters"]["updates"]
+                break
+            except FileNotFoundError:
+                time.sleep(0.05)
         victims = _actor_processes(proc.pid)
         assert len(victims) == 2, victims
         os.kill(victims[0], signal.SIGKILL)

@@ -97,3 +97,68 @@ def test_the_first_session_holds_libsumo_the_next_go_over_traci_and_closing_free
     finally:
         after.close()
     assert session._owner is None
+
+
+# ------------------------------------------------------------------ a TraCI port two processes were given
+def _sumo_cmd(tmp_path: Path, name: str) -> tuple[list[str], list[str]]:
+    from dist_tlc.scenario.netconvert import sumo_binary
+    root = Path(__file__).resolve().parent.parent
+    args = ["-c", str(root / "configs" / "nets" / "grid2x2" / "grid2x2.sumocfg"), "--no-step-log", "true",
+            "--log", str(tmp_path / f"{name}.log")]
+    return [sumo_binary("sumo"), *args], args
+
+
+def _bound(port: int) -> bool:
+    import socket
+    s = socket.socket()
+    try:
+        s.bind(("localhost", port))
+        return False
+    except OSError:
+        return True
+    finally:
+        s.close()
+
+
+@pytest.mark.parametrize("holder", ["a socket", "another process's SUMO"])
+def test_a_port_taken_before_sumo_listens_is_tried_again_and_never_drives_a_strangers_sumo(tmp_path, monkeypatch, holder):
+    """getFreeSocketPort's port taken before our SUMO binds it: by a socket (our SUMO cannot listen:
+    started again on another port), or by another process's SUMO already listening there (our
+    connection reaches it first: dropped, not driven). Either way the session drives its own SUMO."""
+    import socket
+    import subprocess
+    import time
+
+    import sumolib.miscutils
+
+    from dist_tlc.env import session
+    taken = sumolib.miscutils.getFreeSocketPort()
+    ports = iter([taken])
+    real = sumolib.miscutils.getFreeSocketPort
+    monkeypatch.setattr(sumolib.miscutils, "getFreeSocketPort", lambda: next(ports, None) or real())
+    blocker, stranger = None, None
+    if holder == "a socket":
+        blocker = socket.socket()
+        blocker.bind(("localhost", taken))  # bound, not listening: a connection is refused, SUMO cannot bind
+    else:
+        cmd, _ = _sumo_cmd(tmp_path, "stranger")
+        stranger = subprocess.Popen(cmd + ["--remote-port", str(taken)])
+        deadline = time.monotonic() + 30
+        while not _bound(taken) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert _bound(taken), "the stranger's SUMO never listened"
+    _, args = _sumo_cmd(tmp_path, "ours")
+    conn = session._start_traci(args, "test_port_taken")
+    try:
+        assert conn.simulation.getOption("log") == str(tmp_path / "ours.log")
+        assert conn.simulation.getOption("remote-port") != str(taken)
+        conn.simulationStep()
+        assert conn.simulation.getTime() == 1.0
+    finally:
+        session._close_traci(conn)
+        if blocker is not None:
+            blocker.close()
+        if stranger is not None:
+            stranger.wait(timeout=30)
+    if stranger is not None:  # it took our dropped connection as its client, and ended when it went
+        assert "connection" in (tmp_path / "stranger.log").read_text().lower() or stranger.returncode != 0

@@ -155,11 +155,59 @@ def _start_traci(args: list[str], label: str) -> Any:
     yet when it tries first) and start SUMO again on 60 more ports when SUMO cannot load its files;
     here: tries every 10 ms for up to 60 s while SUMO loads, and one clear error if SUMO exits. The
     connection stays out of traci's module-level default (no switch)."""
-    from sumolib.miscutils import getFreeSocketPort
     cmd = _binary.split("\0")
     cmd[0] = sumo_binary(cmd[0])
-    port = getFreeSocketPort()
-    return _connect(subprocess.Popen(cmd + args + ["--remote-port", str(port)]), port, label)
+    return _launch(cmd + args, args, label)
+
+
+PORT_TRIES = 5  # SUMOs started on another free port when the one given was taken before SUMO bound it
+_PORT_TAKEN = "Address already in use"  # SUMO's log when it cannot listen on its --remote-port
+
+
+def _launch(cmd: list[str], args: list[str], label: str, cwd: Path | None = None) -> Any:
+    """SUMO `cmd` listening on a free TraCI port, connected. A free port is free when the kernel is
+    asked (sumolib's getFreeSocketPort), not when SUMO binds it a moment later, so two processes
+    starting SUMO at once can be given the same one. Then one SUMO cannot listen (its log says
+    'Address already in use') and is started again on another port, up to PORT_TRIES times; and a
+    connection that reached the other process's SUMO on that port (its --log is not this one's) is
+    never driven: dropped, and this SUMO started again too. The other process then fails loudly
+    (its SUMO took a stranger's connection), instead of both running one simulation."""
+    from sumolib.miscutils import getFreeSocketPort
+    log = args[args.index("--log") + 1] if "--log" in args else None
+    for attempt in range(1, PORT_TRIES + 1):
+        port = getFreeSocketPort()
+        proc = subprocess.Popen(cmd + ["--remote-port", str(port)], cwd=cwd)
+        try:
+            conn = _connect(proc, port, label)
+        except (traci.TraCIException, traci.FatalTraCIError):
+            if attempt < PORT_TRIES and log is not None and _PORT_TAKEN in _read(log, cwd):
+                continue
+            raise
+        try:  # SUMO reads its files once connected: one that cannot load them quits at this first command
+            ours = log is None or conn.simulation.getOption("log") == log
+        except (traci.TraCIException, traci.FatalTraCIError):
+            traci.connection._connections.pop(label, None)
+            try:  # let it finish writing the log that says why (the caller reads it)
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+            raise
+        if ours:
+            return conn
+        conn._socket.close()  # another process's SUMO: no close command, which would end its run cleanly
+        traci.connection._connections.pop(label, None)  # the label is free for the next try
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+    raise SimulationError(f"SUMO could not get a TraCI port of its own in {PORT_TRIES} tries: each one it was "
+                          "given was taken by another process's SUMO before it could listen")
+
+
+def _read(path: str, cwd: Path | None) -> str:
+    try:
+        return ((cwd or Path.cwd()) / path).read_text(errors="replace")
+    except OSError:
+        return ""
 
 
 def _connect(proc: subprocess.Popen, port: int, label: str) -> Any:
@@ -189,7 +237,6 @@ def _start_isolated(args: list[str], label: str, workdir: Path) -> Any:
     off, run in the env's workdir with the network and route files under fixed names there, so that
     its memory layout depends on nothing but its inputs (not on where the files are, nor on what the
     driving process did), over a TraCI connection."""
-    from sumolib.miscutils import getFreeSocketPort
     args = list(args)
     for flag, stem in (("-n", "net"), ("-r", "routes")):
         i = args.index(flag) + 1
@@ -201,9 +248,7 @@ def _start_isolated(args: list[str], label: str, workdir: Path) -> Any:
             link.symlink_to(Path(path).resolve())
             names.append(link.name)
         args[i] = ",".join(names)
-    port = getFreeSocketPort()
-    cmd = [sys.executable, "-c", _NO_ASLR, sumo_binary("sumo"), *args, "--remote-port", str(port)]
-    return _connect(subprocess.Popen(cmd, cwd=workdir), port, label)
+    return _launch([sys.executable, "-c", _NO_ASLR, sumo_binary("sumo"), *args], args, label, cwd=workdir)
 
 
 def _sumo_errors(args: list[str]) -> str:
