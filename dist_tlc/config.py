@@ -250,9 +250,10 @@ class WarmStartConfig:
     keep_every: int = doc("learner updates between two imitation steps (keep_weight)", 4)
     keep_updates: int = doc("learner updates after which the imitation weight has decayed to 0", 20000)
     keep_rearm: float = doc("re-arm the imitation when an evaluation comes back more than this fraction worse than "
-                            "the best one so far (0.03: 3%): its weight goes back to keep_weight and decays again over "
-                            "keep_updates. RL is left alone while its evaluations improve and pulled back to the "
-                            "teacher when they swing back (0: off)", 0.0)
+                            "epoch 0's, the warm-started policy's own before any RL (the teacher's level; 0.02: 2%): "
+                            "its weight goes back to keep_weight and decays again over keep_updates. RL is left alone "
+                            "while it does better than its teacher and pulled back when it swings back above it "
+                            "(0: off)", 0.0)
 
     def validate(self) -> None:
         if self.teacher and self.teacher != "best":

@@ -188,7 +188,7 @@ class EvalSchedule:
         self.history: list[dict] = list(history)  # one summary per evaluated epoch, sorted by epoch
         self.skipped: Counter[str] = Counter()  # why -> epochs not evaluated (eval_skipped events)
         self.best = rundir.read_best()  # {"epoch", "metric", "value", ...} of checkpoints/best.pt
-        self.worse_by: float | None = None  # the last answer against the best before it (warm_start.keep_rearm)
+        self.worse_by: float | None = None  # the last answer against epoch 0's (warm_start.keep_rearm)
         every = cfg.train.eval_every_epochs
         if cfg.train.eval_every_episodes and every > 1:
             books.log(f"evaluating epochs {every}, {2 * every}, ... (train.eval_every_epochs = {every}); "
@@ -288,15 +288,17 @@ class EvalSchedule:
         return None
 
     def _worse_by(self, summary: dict[str, Any]) -> float | None:
-        """How much worse than the best evaluation so far `summary` is, as a fraction of the best
-        (negative: better); None for the first, or a figure that is missing."""
+        """How much worse `summary` is than epoch 0's evaluation (a warm-started run's: the cloned
+        policy before any RL, the teacher's level), as a fraction of it (negative: better); None for
+        epoch 0 itself, before its result is in, or for a figure that is missing."""
         metric = self.cfg.train.best_metric
         value = summary.get(metric)
-        if self.best.get("metric") != metric or value in (None, "") or not self.best.get("value"):
+        first = self.history[0] if self.history else {}
+        ref = first.get(metric) if int(first.get("epoch") or 0) == 0 else None
+        if summary.get("epoch") == 0 or value in (None, "") or ref in (None, "") or not float(ref):
             return None
-        best = float(self.best["value"])
-        gap = (best - float(value)) if metric in HIGHER_IS_BETTER else (float(value) - best)
-        return gap / abs(best)
+        gap = (float(ref) - float(value)) if metric in HIGHER_IS_BETTER else (float(value) - float(ref))
+        return gap / abs(float(ref))
 
     def keep_if_best(self, summary: dict[str, Any], n_episodes: int, sent: Message) -> bool:
         """Save the evaluated parameters (`sent`: the request the evaluator ran) as

@@ -177,8 +177,8 @@ class KeepImitating:
     """warm_start.keep_weight: after the warm start, every keep_every learner updates one step of the
     imitation loss on the demonstrations (its own Adam), weighted keep_weight x (1 - updates /
     keep_updates): the policy stays near the teacher while RL moves it where its reward says.
-    With keep_rearm > 0, an evaluation that comes back more than that fraction worse than the best
-    so far (`on_evaluation`) starts the decay again from keep_weight at the current update.
+    With keep_rearm > 0, an evaluation that comes back more than that fraction worse than epoch 0's
+    (the clone's, `on_evaluation`) starts the decay again from keep_weight at the current update.
     Installed around the core's update entry (A3C: each applied gradient; Ape-X: each update)."""
 
     def __init__(self, core: Any, algo: str, demos: Demonstrations, mask: np.ndarray, cfg: Config):
@@ -198,7 +198,7 @@ class KeepImitating:
         return self.ws.keep_weight * max(0.0, 1.0 - (self.core.updates - self.armed_at) / self.ws.keep_updates)
 
     def on_evaluation(self, worse_by: float) -> None:
-        """An evaluation `worse_by` (a fraction) worse than the best before it (negative: better)."""
+        """An evaluation `worse_by` (a fraction) worse than epoch 0's (negative: better)."""
         if self.ws.keep_rearm > 0 and worse_by > self.ws.keep_rearm:
             self.armed_at = self.core.updates
             self.rearms += 1

@@ -108,7 +108,7 @@ def test_keep_imitating_steps_every_k_updates_and_fades_out():
     assert keep.weight() == 0.0 and keep.rearms == 0, "keep_rearm 0: never re-armed"
 
 
-def test_keep_rearm_restarts_the_decay_after_an_evaluation_worse_than_the_best():
+def test_keep_rearm_restarts_the_decay_after_an_evaluation_worse_than_the_clones():
     from types import SimpleNamespace
     cfg = load_config(None, {"warm_start.teacher": "max-pressure", "warm_start.keep_weight": 2.0,
                              "warm_start.keep_updates": 100, "warm_start.keep_rearm": 0.03})
@@ -119,7 +119,7 @@ def test_keep_rearm_restarts_the_decay_after_an_evaluation_worse_than_the_best()
     keep.install()
     core.updates = 150
     assert keep.weight() == 0.0
-    core.on_evaluation(0.02)  # within 3% of the best: left alone
+    core.on_evaluation(0.02)  # within 3% of the clone's evaluation: left alone
     assert keep.weight() == 0.0 and keep.rearms == 0
     core.on_evaluation(0.05)
     assert keep.weight() == 2.0 and keep.rearms == 1
@@ -130,17 +130,20 @@ def test_keep_rearm_restarts_the_decay_after_an_evaluation_worse_than_the_best()
         load_config(None, {"warm_start.keep_rearm": 0.03})
 
 
-@pytest.mark.parametrize("metric, best, value, worse_by", [
+@pytest.mark.parametrize("metric, first, value, worse_by", [
     ("mean_delay", 40.0, 42.0, 0.05), ("mean_delay", 40.0, 38.0, -0.05),
     ("mean_reward", -0.5, -0.6, 0.2), ("mean_reward", -0.5, -0.4, -0.2)])
-def test_an_evaluation_is_measured_against_the_best_before_it(metric, best, value, worse_by):
+def test_an_evaluation_is_measured_against_epoch_0s_the_warm_started_policys(metric, first, value, worse_by):
     from types import SimpleNamespace
 
     from dist_tlc.eval_schedule import EvalSchedule
     cfg = load_config(None, {"train.best_metric": metric})
-    sched = SimpleNamespace(cfg=cfg, best={"metric": metric, "value": best})
-    assert EvalSchedule._worse_by(sched, {metric: value}) == pytest.approx(worse_by)
-    assert EvalSchedule._worse_by(SimpleNamespace(cfg=cfg, best={}), {metric: value}) is None, "no best yet"
+    history = [{"epoch": 0, metric: first}, {"epoch": 3, metric: first * 0.5}]  # a better epoch is not the reference
+    assert EvalSchedule._worse_by(SimpleNamespace(cfg=cfg, history=history), {"epoch": 5, metric: value}) \
+        == pytest.approx(worse_by)
+    assert EvalSchedule._worse_by(SimpleNamespace(cfg=cfg, history=history), {"epoch": 0, metric: first}) is None
+    later_only = [{"epoch": 2, metric: first}]  # epoch 0's result not in yet
+    assert EvalSchedule._worse_by(SimpleNamespace(cfg=cfg, history=later_only), {"epoch": 5, metric: value}) is None
 
 
 @pytest.mark.slow
@@ -149,10 +152,10 @@ def test_a_debug_run_evaluates_the_warm_started_policy_as_epoch_0(tmp_path):
     import json
     from dist_tlc.commands.train import main as train
     run = tmp_path / "run"
-    # a3c.lr 0.05 and short rollouts: the greedy policy changes between evaluations, some get worse
+    # a3c.lr 0.05 and short rollouts: the greedy policy changes between evaluations, the last worse than the clone
     assert train(["--config", "grid2x2_baselines", "--debug", "--max-steps", "260", "--run-dir", str(run),
                   "--set", 'env.observation="traffic"', "--set", 'warm_start.teacher="max-pressure"',
-                  "--set", "warm_start.updates=50", "--set", "warm_start.episodes=1",
+                  "--set", "warm_start.updates=400", "--set", "warm_start.episodes=1",
                   "--set", "train.eval_every_episodes=1", "--set", "train.eval_episodes=1",
                   "--set", "warm_start.keep_weight=1.0", "--set", "warm_start.keep_rearm=1e-9",
                   "--set", "a3c.lr=0.05", "--set", "a3c.rollout_steps=8"]) == 0
@@ -161,11 +164,9 @@ def test_a_debug_run_evaluates_the_warm_started_policy_as_epoch_0(tmp_path):
     assert kinds.index("warm_start") < kinds.index("start"), "the warm start comes before the first parameters"
     evals = [e for e in events if e["event"] == "eval"]
     assert evals and evals[0]["epoch"] == 0 and evals[0]["param_version"] == 0, evals[:1]
-    # keep_rearm: every evaluation worse than the best before it re-armed the imitation, and no other
-    worse, best = 0, None
-    for e in sorted(evals, key=lambda e: e["epoch"]):
-        worse += best is not None and e["mean_delay"] > best * (1 + 1e-9)
-        best = e["mean_delay"] if best is None else min(best, e["mean_delay"])
+    # keep_rearm: every evaluation worse than epoch 0's (the clone's) re-armed the imitation, and no other
+    first = evals[0]["mean_delay"]
+    worse = sum(e["mean_delay"] > first * (1 + 1e-9) for e in evals[1:])
     import csv
     rows = list(csv.DictReader(open(run / "metrics.csv")))
     assert worse >= 1, [e["mean_delay"] for e in evals]
