@@ -481,7 +481,7 @@ def write_configs(name: str, out_root: Path, configs: Path) -> list[Path]:
     for algo, template in (("a3c", "a3c_grid4x4.toml"), ("apex", "apex_grid4x4.toml")):
         _, tables = _sections(configs / template)
         tables["scenario"] = _scenario(name)
-        _city_settings(tables)
+        _city_settings(tables, algo)
         text = (about + f"# {'A3C' if algo == 'a3c' else 'Ape-X DQN'}: the settings of configs/{template} with this "
                 "scenario and the real-city settings\n# (docs/results_cities.md): the traffic observation, a warm "
                 "start from the better of max-pressure\n# and actuated that keeps imitating while it learns, "
@@ -497,15 +497,18 @@ def write_configs(name: str, out_root: Path, configs: Path) -> list[Path]:
 # the held-out ones.
 CITY_ENV = ['observation = "traffic"', "pending_weight = 5.0", 'max_red_by = "lane"', "clearance_hold = 6"]
 CITY_WARM_START = ['teacher = "best"', "episodes = 2", "choose_episodes = 6", "updates = 800", "keep_weight = 1.0"]
+# Ape-X only (tried on drt_district and fkk_in; A3C not tried): the imitation re-armed when an
+# evaluation comes back more than 2% worse than the clone's (docs/results_cities.md, "The anchor")
+CITY_WARM_START_APEX = ["keep_rearm = 0.02"]
 
 
-def _city_settings(tables: dict[str, list[str]]) -> None:
+def _city_settings(tables: dict[str, list[str]], algo: str) -> None:
     keys = {line.split("=")[0].strip() for line in CITY_ENV}
     env = [line for line in tables["env"] if line.split("=")[0].strip() not in keys]
     while env and not env[-1].strip():
         env.pop()
     tables["env"] = env + CITY_ENV
-    tables["warm_start"] = list(CITY_WARM_START)
+    tables["warm_start"] = list(CITY_WARM_START) + (CITY_WARM_START_APEX if algo == "apex" else [])
     tables["train"] = tables.pop("train")  # [train] stays last
 
 
