@@ -233,13 +233,7 @@ class A3CLearnerCore:
             norm = math.sqrt(sum(float(np.dot(g.reshape(-1), g.reshape(-1))) for g in msg.arrays.values()))
         if not norm <= self.cfg.max_grad_norm * 1.01:  # 1%: float32 rounding of two norms, far from an attack
             return "grad_norm"
-        arrays = msg.arrays
-        if weight != 1.0:
-            try:
-                _check_names_shapes("gradients", self._shapes, arrays)
-            except ValueError:
-                return "shape"
-            arrays = {k: v * np.float32(weight) for k, v in arrays.items()}
+        arrays = msg.arrays if weight == 1.0 else {k: v * np.float32(weight) for k, v in msg.arrays.items()}
         if self.cfg.accumulate > 1:
             try:
                 _check_names_shapes("gradients", self._shapes, arrays)

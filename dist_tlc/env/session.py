@@ -153,8 +153,9 @@ def _start_traci(args: list[str], label: str) -> Any:
     """A SUMO child process of its own, over a TraCI connection: an env made while another holds
     libsumo. traci.start would wait 1 s before its second try to connect (SUMO is not listening
     yet when it tries first) and start SUMO again on 60 more ports when SUMO cannot load its files;
-    here: tries every 10 ms for up to 60 s while SUMO loads, and one clear error if SUMO exits. The
-    connection stays out of traci's module-level default (no switch)."""
+    here: tries every 10 ms for up to 60 s while SUMO loads, and one clear error if SUMO exits (a
+    port taken before SUMO could listen: _launch). The connection stays out of traci's module-level
+    default (no switch)."""
     cmd = _binary.split("\0")
     cmd[0] = sumo_binary(cmd[0])
     return _launch(cmd + args, args, label)
@@ -180,18 +181,13 @@ def _launch(cmd: list[str], args: list[str], label: str, cwd: Path | None = None
         try:
             conn = _connect(proc, port, label)
         except (traci.TraCIException, traci.FatalTraCIError):
-            if attempt < PORT_TRIES and log is not None and _PORT_TAKEN in _read(log, cwd):
+            if attempt < PORT_TRIES and _PORT_TAKEN in _sumo_errors(args):
                 continue
             raise
-        try:  # SUMO reads its files once connected: one that cannot load them quits at this first command
+        try:
             ours = log is None or conn.simulation.getOption("log") == log
-        except (traci.TraCIException, traci.FatalTraCIError):
-            traci.connection._connections.pop(label, None)
-            try:  # let it finish writing the log that says why (the caller reads it)
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-            raise
+        except SUMO_ERRORS:  # SUMO reads its files once connected: one that cannot load them quits here,
+            return conn      # and the caller's first command says so, with SUMO's log (Session.load)
         if ours:
             return conn
         conn._socket.close()  # another process's SUMO: no close command, which would end its run cleanly
@@ -201,13 +197,6 @@ def _launch(cmd: list[str], args: list[str], label: str, cwd: Path | None = None
         proc.wait()
     raise SimulationError(f"SUMO could not get a TraCI port of its own in {PORT_TRIES} tries: each one it was "
                           "given was taken by another process's SUMO before it could listen")
-
-
-def _read(path: str, cwd: Path | None) -> str:
-    try:
-        return ((cwd or Path.cwd()) / path).read_text(errors="replace")
-    except OSError:
-        return ""
 
 
 def _connect(proc: subprocess.Popen, port: int, label: str) -> Any:
