@@ -100,18 +100,24 @@ def test_sigkill_of_the_learner_then_resume_rolls_the_csvs_back_and_continues_th
     losing a CSV row (the rows after the checkpoint go to side files)."""
     from dist_tlc.tools.soak import descendants, process_table
     run = tmp_path / "run"
-    sets = [*QUICK, "--set", "train.checkpoint_every=10", "--set", "train.log_every_seconds=0.2"]
+    every = 60  # ~1.5 s of updates between checkpoints here: a kill lands well away from the next one
+    sets = [*QUICK, "--set", f"train.checkpoint_every={every}", "--set", "train.log_every_seconds=0.2"]
     proc = subprocess.Popen([*TRAIN, "--config", str(SMOKE), "--workers", "2", "--max-steps", "100000",
                              "--run-dir", str(run), *sets], cwd=ROOT, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)
 
-    def past_the_checkpoint() -> bool:  # rows the newest checkpoint does not have: what a kill now leaves behind
+    def past_the_checkpoint() -> bool:
+        """Rows of both tables the newest checkpoint does not have (what a kill now leaves behind), and
+        the next checkpoint at least half a period away (so that it is not written before the kill)."""
         try:
             latest = json.loads((run / "checkpoints" / "latest.json").read_text())
-        except (OSError, ValueError):
+            saved = load_checkpoint(run / "checkpoints" / latest["path"])
+        except (OSError, ValueError):  # not written yet, or rotated away since latest.json was read
             return False
-        episodes = len(read_csv(run / "episodes.csv"))
-        return episodes >= load_checkpoint(run / "checkpoints" / latest["path"])["tables"]["episodes"] + 1
+        metrics = read_csv(run / "metrics.csv")
+        return (len(read_csv(run / "episodes.csv")) > saved["tables"]["episodes"]
+                and len(metrics) > saved["tables"]["metrics"]
+                and int(metrics[-1]["train/updates"]) - saved["counters"]["updates"] < every // 2)
 
     try:
         _wait_for(past_the_checkpoint, 120, "episodes past a checkpoint", proc)
