@@ -8,6 +8,8 @@ Every event has "event" (its kind), "wall" (Unix time) and, where the learner kn
     resume      checkpoint, steps, updates, rolled_back {table: rows moved to <table>.rolled_back.csv}
     warm_start  teacher, episodes, seeds, teacher_mean_delay, agreement_held_out, agreement_train, samples,
                 held_out_samples, imitation_loss, value_loss, seconds   (warm_start.teacher: before the first parameters)
+    warm_start_resumed restored, [why ("faded": the anchor could no longer step)], [weight, rearms,
+                same_demonstrations]   (--resume of a run with warm_start.keep_weight: its anchor, re-recorded)
     restart     process, actor_id, why, exit_code, restarts_in_window   (a dead or silent process)
     gave_up     process, actor_id, why, exit_code, restarts_in_window   (left down)
     failed      why, [process, last_error]                               (the run cannot make progress)

@@ -79,6 +79,8 @@ class Learner:
         # gradient an actor computed against the dead learner's parameters can carry a version the
         # new learner also reaches. The token tells them apart; such gradients are dropped.
         self.incarnation = uuid.uuid4().hex[:12]
+        # the checkpoint's imitation anchor (warmstart.KeepImitating), which wiring re-installs on a resume
+        self.restored_anchor: dict[str, Any] | None = resume.get("keep_imitating") if resume is not None else None
         if resume is not None:
             try:
                 elapsed_before, restored_history = self._restore(resume)

@@ -21,6 +21,7 @@ frame and re-stacked when sampled, so an hour of a 16-signal grid is ~180 MB, no
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
@@ -179,9 +180,13 @@ class KeepImitating:
     keep_updates): the policy stays near the teacher while RL moves it where its reward says.
     With keep_rearm > 0, an evaluation that comes back more than that fraction worse than epoch 0's
     (the clone's, `on_evaluation`) starts the decay again from keep_weight at the current update.
-    Installed around the core's update entry (A3C: each applied gradient; Ape-X: each update)."""
+    Installed around the core's update entry (A3C: each applied gradient; Ape-X: each update).
+    Its state goes into the core's checkpoints ("keep_imitating", state_dict): which teacher episodes
+    it learns from and where its decay, optimizer and sampling stream stand, so that a resumed run
+    (resume_anchor) re-records those episodes and goes on as the run would have."""
 
-    def __init__(self, core: Any, algo: str, demos: Demonstrations, mask: np.ndarray, cfg: Config):
+    def __init__(self, core: Any, algo: str, demos: Demonstrations, mask: np.ndarray, cfg: Config,
+                 teacher: str = "", seeds: tuple[int, ...] = ()):
         from .models import takes_agent
         self.core, self.algo, self.demos, self.ws = core, algo, demos, cfg.warm_start
         self.mask = torch.from_numpy(np.asarray(mask, bool))
@@ -193,6 +198,21 @@ class KeepImitating:
         self._seen = core.updates
         self.armed_at = 0  # the update the decay counts from: 0, or the last re-arm
         self.rearms = 0
+        self.teacher, self.seeds = teacher, tuple(int(x) for x in seeds)
+        self.digest = actions_digest(demos.episodes)
+
+    def state_dict(self) -> dict[str, Any]:
+        """Plain values, tensors and JSON text (a weights_only checkpoint holds nothing else)."""
+        return {"teacher": self.teacher, "seeds": list(self.seeds), "actions_digest": self.digest,
+                "armed_at": self.armed_at, "rearms": self.rearms, "steps": self.steps, "seen": self._seen,
+                "last_loss": self.last_loss, "optimizer": self.opt.state_dict(),
+                "gen": json.dumps(self.gen.bit_generator.state)}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.armed_at, self.rearms, self.steps = int(state["armed_at"]), int(state["rearms"]), int(state["steps"])
+        self._seen, self.last_loss = int(state["seen"]), float(state["last_loss"])
+        self.opt.load_state_dict(state["optimizer"])
+        self.gen.bit_generator.state = json.loads(state["gen"])
 
     def weight(self) -> float:
         return self.ws.keep_weight * max(0.0, 1.0 - (self.core.updates - self.armed_at) / self.ws.keep_updates)
@@ -253,6 +273,57 @@ class KeepImitating:
             return out
         core.metrics = metrics
         core.on_evaluation = self.on_evaluation
+        inner_state = core.state_dict
+
+        def state_dict():
+            return {**inner_state(), "keep_imitating": self.state_dict()}
+        core.state_dict = state_dict
+
+
+def actions_digest(episodes: list[Episode]) -> str:
+    """The teacher's greens of `episodes`, hashed: a re-recording that differs is another demonstration."""
+    import hashlib
+    h = hashlib.sha256()
+    for e in episodes:
+        h.update(f"{e.teacher}/{e.seed}/{e.actions.shape}".encode())
+        h.update(np.ascontiguousarray(e.actions, np.int64).tobytes())
+    return h.hexdigest()[:16]
+
+
+def anchor_can_act(cfg: Config, updates: int, saved: dict[str, Any]) -> bool:
+    """Whether the anchor saved at `updates` would still step: a weight left, or keep_rearm to restart it."""
+    ws = cfg.warm_start
+    return ws.keep_weight > 0 and (ws.keep_rearm > 0 or updates - int(saved["armed_at"]) < ws.keep_updates)
+
+
+def resume_anchor(cfg: Config, core: Any, algo: str, action_mask: np.ndarray, observation: Any,
+                  record_fn: Callable[[list[tuple[str, int, bool]]], list[Episode]], saved: dict[str, Any],
+                  progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """A resumed run's imitation anchor (warm_start.keep_weight), as its checkpoint left it: the
+    teacher's demonstration episodes recorded again (same files, config and seeds: the same
+    episodes, checked by their digest), the decay, its optimizer and sampling stream restored.
+    Returns what the run's event records; the anchor is not installed when it could no longer step."""
+    say = progress or (lambda line: None)
+    if not anchor_can_act(cfg, core.updates, saved):
+        say("resume: the imitation anchor had faded by the checkpoint (and keep_rearm is 0): none to restore")
+        return {"restored": False, "why": "faded"}
+    seeds = [int(x) for x in saved["seeds"]]
+    say(f"resume: recording {saved['teacher']}'s {len(seeds)} demonstration episode(s) again for the imitation "
+        "anchor (warm_start.keep_weight)")
+    episodes = record_fn([(saved["teacher"], seed, True) for seed in seeds])
+    gamma = cfg.a3c.gamma if algo == "a3c" else cfg.apex.gamma
+    demos = Demonstrations(episodes, observation.stack, observation.stacked, gamma, cfg.warm_start.holdout)
+    keep = KeepImitating(core, algo, demos, action_mask, cfg, saved["teacher"], seeds)
+    keep.load_state_dict(saved)
+    same = keep.digest == saved["actions_digest"]
+    if not same:
+        say(f"resume: WARNING the re-recorded demonstrations differ from the run's (digest {keep.digest}, was "
+            f"{saved['actions_digest']}): the simulation changed since (SUMO's version?); the anchor goes on "
+            "with the new recording")
+    keep.install()
+    say(f"resume: imitation anchor restored (weight {keep.weight():.3f} at update {core.updates}, "
+        f"{keep.rearms} re-arm(s) so far)")
+    return {"restored": True, "weight": round(keep.weight(), 4), "rearms": keep.rearms, "same_demonstrations": same}
 
 
 def _scores(model: nn.Module, obs: torch.Tensor, agents: torch.Tensor, takes_agent: bool):
@@ -366,7 +437,7 @@ def warm_start(cfg: Config, core: Any, algo: str, observation: Any, action_mask:
     if hasattr(core, "target"):
         core.target.load_state_dict(core.model.state_dict())
     if cfg.warm_start.keep_weight > 0:
-        KeepImitating(core, algo, demos, action_mask, cfg).install()
+        KeepImitating(core, algo, demos, action_mask, cfg, teacher, tuple(e.seed for e in episodes)).install()
     teacher_delay = float(np.mean([e.metrics["mean_delay"] for e in episodes]))
     out = {"teacher": teacher, "episodes": len(episodes), "seeds": [e.seed for e in episodes],
            "teacher_mean_delay": round(teacher_delay, 4), **figures}
@@ -378,4 +449,5 @@ def warm_start(cfg: Config, core: Any, algo: str, observation: Any, action_mask:
 
 
 __all__ = ["Episode", "Demonstrations", "record", "choose_and_record", "pretrain", "agreement", "warm_start",
-           "record_in_this_process", "record_in_processes", "demo_seeds", "discounted", "CANDIDATES"]
+           "record_in_this_process", "record_in_processes", "demo_seeds", "discounted", "CANDIDATES", "KeepImitating",
+           "resume_anchor", "anchor_can_act", "actions_digest"]

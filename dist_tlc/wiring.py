@@ -184,14 +184,23 @@ def _warm_start(cfg: Config, learner: Learner, rundir: RunDir, resume: Resume | 
                 echo: bool) -> bool:
     """warm_start.teacher on a fresh run: record the teacher (in `workers` processes; 0: in this one,
     before any other simulation of the process) and train the learner's network on it before its
-    first parameters go out (dist_tlc/warmstart.py). A resumed run continues from its checkpoint."""
-    if not cfg.warm_start.teacher or resume is not None:
+    first parameters go out (dist_tlc/warmstart.py). A resumed run continues from its checkpoint, and
+    its imitation anchor (warm_start.keep_weight) from the checkpoint's state: the teacher's episodes
+    are recorded again (warmstart.resume_anchor). True when a fresh warm start ran (its epoch 0 is due)."""
+    if not cfg.warm_start.teacher:
+        return False
+    if resume is not None and learner.restored_anchor is None:
         return False
     from . import warmstart
     say = lambda line: rundir.log(line, echo=echo)  # noqa: E731
     record = (warmstart.record_in_this_process(cfg, say) if workers == 0
               else warmstart.record_in_processes(cfg, workers, say))
     observation, mask = network_spec(cfg)
+    if resume is not None:  # the anchor as the checkpoint left it; the clone itself is in the checkpoint
+        figures = warmstart.resume_anchor(cfg, learner.core, cfg.train.algo, mask, observation, record,
+                                          learner.restored_anchor, say)
+        rundir.event("warm_start_resumed", time_s=round(learner.elapsed, 2), **figures)
+        return False
     say(f"warm start: teacher {cfg.warm_start.teacher!r}, {cfg.warm_start.episodes} episode(s), "
         f"{cfg.warm_start.updates} updates (before the first parameters go out; counts in the run's time)")
     figures = warmstart.warm_start(cfg, learner.core, cfg.train.algo, observation, mask, record, say)

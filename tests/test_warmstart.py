@@ -112,7 +112,8 @@ def test_keep_rearm_restarts_the_decay_after_an_evaluation_worse_than_the_clones
     from types import SimpleNamespace
     cfg = load_config(None, {"warm_start.teacher": "max-pressure", "warm_start.keep_weight": 2.0,
                              "warm_start.keep_updates": 100, "warm_start.keep_rearm": 0.03})
-    core = SimpleNamespace(updates=0, model=torch.nn.Linear(2, 2), metrics=lambda: {}, update=lambda: True)
+    core = SimpleNamespace(updates=0, model=torch.nn.Linear(2, 2), metrics=lambda: {}, update=lambda: True,
+                           state_dict=lambda: {})
     demos = ws.Demonstrations([ws.Episode("t", 0, np.zeros((4, 1, 2), np.float32), np.zeros((4, 1), np.int64),
                                           np.zeros((4, 1)))], 1, False, 0.9, 0.0)
     keep = ws.KeepImitating(core, "apex", demos, np.ones((1, 2), bool), cfg)
@@ -128,6 +129,68 @@ def test_keep_rearm_restarts_the_decay_after_an_evaluation_worse_than_the_clones
     assert core.metrics()["warm_start/rearms"] == 1.0
     with pytest.raises(ConfigError, match="keep_weight"):
         load_config(None, {"warm_start.keep_rearm": 0.03})
+
+
+def test_the_anchors_checkpointed_state_continues_as_the_uninterrupted_run():
+    """KeepImitating's state in the core's checkpoint (decay, re-arms, its Adam and sampling stream):
+    a new anchor on the checkpoint's network with that state takes the same steps as the one that
+    went on, to the bit; one without it (what a resumed run had before) does not."""
+    import io
+
+    from dist_tlc.algos.core import SignalSpecs as Sig
+    cfg = load_config(None, {"env.observation": "vector", "warm_start.teacher": "max-pressure",
+                             "warm_start.keep_weight": 2.0, "warm_start.keep_every": 2, "warm_start.keep_rearm": 0.02,
+                             "warm_start.keep_updates": 300, "warm_start.batch_size": 16, "warm_start.lr": 0.02})
+    observation, mask = network_spec(cfg)
+    rng = np.random.default_rng(0)
+    frames = rng.random((100, 1, *observation.shape)).astype(np.float32)
+    actions = (frames[:, :, 0] > frames[:, :, 1]).astype(np.int64)
+    episodes = [ws.Episode("max-pressure", 7, frames, actions, np.zeros((100, 1)))]
+
+    def anchored():
+        torch.manual_seed(0)
+        model = build_policy(cfg, observation.shape, mask.shape[1], mask.shape[0])
+        core = get_algo("a3c").make_learner_core(cfg, model, Sig(observation, mask), torch.device("cpu"))
+        keep = ws.KeepImitating(core, "a3c", ws.Demonstrations(episodes, 1, False, 0.9, 0.0), mask, cfg,
+                                "max-pressure", (7,))
+        keep.install()
+        return core, keep
+
+    def updates(core, keep, first, last):
+        for u in range(first, last):
+            core.updates = u
+            keep.after_update()
+
+    core, keep = anchored()
+    updates(core, keep, 1, 40)
+    keep.on_evaluation(0.05)  # a re-arm before the checkpoint
+    buffer = io.BytesIO()
+    torch.save(core.state_dict(), buffer)
+    buffer.seek(0)
+    saved = torch.load(buffer, weights_only=True)  # what a checkpoint holds, read as --resume reads it
+    assert saved["keep_imitating"]["teacher"] == "max-pressure" and saved["keep_imitating"]["seeds"] == [7]
+    assert saved["keep_imitating"]["armed_at"] == 39 and saved["keep_imitating"]["rearms"] == 1
+    updates(core, keep, 40, 80)
+    went_on = [p.detach().clone() for p in core.model.parameters()]
+
+    def resumed(restore: bool):
+        core2, keep2 = anchored()
+        core2.load_state_dict(saved)
+        if restore:
+            keep2.load_state_dict(saved["keep_imitating"])
+        assert keep2.digest == saved["keep_imitating"]["actions_digest"]
+        updates(core2, keep2, 40, 80)
+        return keep2, [p.detach() for p in core2.model.parameters()]
+
+    keep2, params = resumed(True)
+    assert keep2.steps == keep.steps and keep2.rearms == 1 and keep2.weight() == keep.weight()
+    assert all(torch.equal(a, b) for a, b in zip(went_on, params))
+    _, fresh = resumed(False)
+    assert not all(torch.equal(a, b) for a, b in zip(went_on, fresh)), "the test must see a lost state"
+    assert ws.anchor_can_act(cfg, 10_000, saved["keep_imitating"])  # keep_rearm can restart it
+    faded = load_config(None, {"warm_start.teacher": "max-pressure", "warm_start.keep_weight": 2.0,
+                               "warm_start.keep_updates": 300})
+    assert ws.anchor_can_act(faded, 338, saved["keep_imitating"]) and not ws.anchor_can_act(faded, 339, saved["keep_imitating"])
 
 
 @pytest.mark.parametrize("metric, first, value, worse_by", [
@@ -171,6 +234,19 @@ def test_a_debug_run_evaluates_the_warm_started_policy_as_epoch_0(tmp_path):
     rows = list(csv.DictReader(open(run / "metrics.csv")))
     assert worse >= 1, [e["mean_delay"] for e in evals]
     assert float(rows[-1]["warm_start/rearms"]) == worse, (worse, [e["mean_delay"] for e in evals])
+    # --resume: the anchor goes on from the checkpoint's state (its teacher episode recorded again,
+    # the same one), not from nothing as before
+    assert train(["--resume", str(run), "--debug", "--max-steps", "340"]) == 0
+    events = [json.loads(line) for line in (run / "events.jsonl").read_text().splitlines()]
+    resumed = [e for e in events if e["event"] == "warm_start_resumed"]
+    assert len(resumed) == 1 and resumed[0]["restored"] and resumed[0]["same_demonstrations"], resumed
+    assert resumed[0]["rearms"] == worse
+    assert [e["event"] for e in events].count("warm_start") == 1, "the clone is not trained again"
+    later = list(csv.DictReader(open(run / "metrics.csv")))[len(rows):]
+    assert later and float(later[-1]["warm_start/keep_steps"]) > float(rows[-1]["warm_start/keep_steps"]), \
+        "the anchor's steps go on from the checkpoint's count"
+    assert float(later[-1]["warm_start/rearms"]) >= worse
+    assert "imitation anchor restored" in (run / "log.txt").read_text()
 
 
 def test_teacher_best_is_chosen_on_every_demonstration_seed_not_the_first():
