@@ -99,6 +99,8 @@ class SumTree:
         if first < n:
             self._update_run(0, pri[first:])
 
+    SCALAR_NODES = 4  # a level with this few changed nodes is summed node by node (a numpy call costs more)
+
     def _update_run(self, start: int, pri: np.ndarray) -> None:
         tree = self._tree
         lo = start + self._size
@@ -106,7 +108,15 @@ class SumTree:
         tree[lo:hi] = pri
         for _ in range(self._depth):
             lo, hi = lo >> 1, ((hi - 1) >> 1) + 1
+            if hi - lo <= self.SCALAR_NODES:  # near the root: the same sums, as Python floats
+                break
             np.add(tree[2 * lo : 2 * hi : 2], tree[2 * lo + 1 : 2 * hi + 1 : 2], out=tree[lo:hi])
+        else:
+            return
+        while lo >= 1:  # the last few nodes of each level up to the root (float64 adds, as np.add's)
+            for node in range(lo, hi):
+                tree[node] = tree.item(2 * node) + tree.item(2 * node + 1)
+            lo, hi = lo >> 1, ((hi - 1) >> 1) + 1
 
     def find_prefix(self, values: np.ndarray) -> np.ndarray:
         """For each v in [0, total), the leaf i with cumsum[i-1] <= v < cumsum[i] (vectorized)."""
