@@ -254,6 +254,11 @@ class WarmStartConfig:
                             "its weight goes back to keep_weight and decays again over keep_updates. RL is left alone "
                             "while it does better than its teacher and pulled back when it swings back above it "
                             "(0: off)", 0.0)
+    keep_rearm_evals: int = doc("keep_rearm compares the median of the last this many evaluations after epoch 0 with "
+                                "epoch 0's, and waits until there are that many: one evaluation that swings (a "
+                                "gridlocked episode, or the epoch-to-epoch noise of a policy at its teacher's level) "
+                                "does not re-arm, a drift does (1: each evaluation alone; the default, as configs written before it "
+                                "mean; the real-city configs use 3)", 1)
 
     def validate(self) -> None:
         if self.teacher and self.teacher != "best":
@@ -273,6 +278,7 @@ class WarmStartConfig:
         _positive("warm_start.keep_every", self.keep_every)
         _positive("warm_start.keep_updates", self.keep_updates)
         _range("warm_start.keep_rearm", self.keep_rearm, 0.0, 10.0)
+        _positive("warm_start.keep_rearm_evals", self.keep_rearm_evals)
         if self.keep_rearm > 0 and self.keep_weight <= 0:
             raise ConfigError(f"warm_start.keep_rearm = {self.keep_rearm} re-arms the imitation weight keep_weight, "
                               "which is 0: set warm_start.keep_weight > 0 (or keep_rearm = 0)")

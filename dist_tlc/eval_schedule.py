@@ -288,16 +288,23 @@ class EvalSchedule:
         return None
 
     def _worse_by(self, summary: dict[str, Any]) -> float | None:
-        """How much worse `summary` is than epoch 0's evaluation (a warm-started run's: the cloned
-        policy before any RL, the teacher's level), as a fraction of it (negative: better); None for
-        epoch 0 itself, before its result is in, or for a figure that is missing."""
-        metric = self.cfg.train.best_metric
-        value = summary.get(metric)
+        """How much worse the evaluations up to `summary` are than epoch 0's (a warm-started run's:
+        the cloned policy before any RL, the teacher's level), as a fraction of it (negative:
+        better): the median of the last warm_start.keep_rearm_evals evaluations after epoch 0, up to
+        and with `summary`. None for epoch 0 itself, before its result is in, before there are that
+        many, or for a figure that is missing."""
+        metric, n = self.cfg.train.best_metric, self.cfg.warm_start.keep_rearm_evals
+        epoch = int(summary.get("epoch") or 0)
         first = self.history[0] if self.history else {}
         ref = first.get(metric) if int(first.get("epoch") or 0) == 0 else None
-        if summary.get("epoch") == 0 or value in (None, "") or ref in (None, "") or not float(ref):
+        if epoch == 0 or ref in (None, "") or not float(ref):
             return None
-        gap = (float(ref) - float(value)) if metric in HIGHER_IS_BETTER else (float(value) - float(ref))
+        earlier = [h for h in self.history if 0 < int(h.get("epoch") or 0) < epoch]  # the history is sorted by epoch
+        values = [h.get(metric) for h in [*earlier, summary][-n:]]
+        if len(values) < n or any(v in (None, "") for v in values):
+            return None
+        value = float(np.median([float(v) for v in values]))
+        gap = (float(ref) - value) if metric in HIGHER_IS_BETTER else (value - float(ref))
         return gap / abs(float(ref))
 
     def keep_if_best(self, summary: dict[str, Any], n_episodes: int, sent: Message) -> bool:

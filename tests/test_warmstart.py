@@ -200,13 +200,40 @@ def test_an_evaluation_is_measured_against_epoch_0s_the_warm_started_policys(met
     from types import SimpleNamespace
 
     from dist_tlc.eval_schedule import EvalSchedule
-    cfg = load_config(None, {"train.best_metric": metric})
+    cfg = load_config(None, {"train.best_metric": metric})  # warm_start.keep_rearm_evals 1: each evaluation alone
     history = [{"epoch": 0, metric: first}, {"epoch": 3, metric: first * 0.5}]  # a better epoch is not the reference
     assert EvalSchedule._worse_by(SimpleNamespace(cfg=cfg, history=history), {"epoch": 5, metric: value}) \
         == pytest.approx(worse_by)
     assert EvalSchedule._worse_by(SimpleNamespace(cfg=cfg, history=history), {"epoch": 0, metric: first}) is None
     later_only = [{"epoch": 2, metric: first}]  # epoch 0's result not in yet
     assert EvalSchedule._worse_by(SimpleNamespace(cfg=cfg, history=later_only), {"epoch": 5, metric: value}) is None
+
+
+def test_keep_rearm_evals_takes_the_median_of_the_last_evaluations():
+    """keep_rearm_evals = 3: the median of the last 3 evaluations after epoch 0 against epoch 0's,
+    none before there are 3: a gridlocked evaluation or a noisy one alone does not re-arm, a drift
+    does (evaluations may arrive out of epoch order: the window is by epoch, up to the answer's)."""
+    from types import SimpleNamespace
+
+    from dist_tlc.eval_schedule import EvalSchedule
+    cfg = load_config(None, {"warm_start.teacher": "max-pressure", "warm_start.keep_weight": 1.0,
+                             "warm_start.keep_rearm": 0.02, "warm_start.keep_rearm_evals": 3})
+
+    def worse_by(delays: dict[int, float], epoch: int) -> float | None:
+        history = [{"epoch": e, "mean_delay": d} for e, d in sorted(delays.items())]
+        return EvalSchedule._worse_by(SimpleNamespace(cfg=cfg, history=history),
+                                      {"epoch": epoch, "mean_delay": delays[epoch]})
+
+    assert worse_by({0: 11.0, 1: 11.5, 2: 11.6}, 2) is None  # two evaluations after the clone: not yet
+    assert worse_by({0: 11.0, 1: 11.0, 2: 264.0, 3: 11.1}, 3) == pytest.approx(0.1 / 11.0)  # a gridlock alone
+    assert worse_by({0: 11.0, 1: 10.9, 2: 11.5, 3: 11.0, 4: 11.6}, 4) == pytest.approx(0.5 / 11.0)
+    assert worse_by({0: 50.0, 1: 47.0, 2: 53.0, 3: 55.0, 4: 54.0}, 4) == pytest.approx(0.08)  # a drift
+    assert worse_by({0: 50.0, 1: 47.0, 2: 53.0, 3: 55.0, 4: 54.0}, 3) == pytest.approx(0.06)  # epochs 1-3, not 4
+    one = load_config(None, {"warm_start.keep_rearm_evals": 1})
+    assert EvalSchedule._worse_by(SimpleNamespace(cfg=one, history=[{"epoch": 0, "mean_delay": 11.0}]),
+                                  {"epoch": 2, "mean_delay": 264.0}) == pytest.approx(23.0)
+    with pytest.raises(ConfigError, match="keep_rearm_evals"):
+        load_config(None, {"warm_start.keep_rearm_evals": 0})
 
 
 @pytest.mark.slow
@@ -221,6 +248,7 @@ def test_a_debug_run_evaluates_the_warm_started_policy_as_epoch_0(tmp_path):
                   "--set", "warm_start.updates=400", "--set", "warm_start.episodes=1",
                   "--set", "train.eval_every_episodes=1", "--set", "train.eval_episodes=1",
                   "--set", "warm_start.keep_weight=1.0", "--set", "warm_start.keep_rearm=1e-9",
+                  "--set", "warm_start.keep_rearm_evals=1",
                   "--set", "a3c.lr=0.05", "--set", "a3c.rollout_steps=8"]) == 0
     events = [json.loads(line) for line in (run / "events.jsonl").read_text().splitlines()]
     kinds = [e["event"] for e in events]
