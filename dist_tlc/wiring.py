@@ -190,6 +190,9 @@ def _warm_start(cfg: Config, learner: Learner, rundir: RunDir, resume: Resume | 
     if not cfg.warm_start.teacher:
         return False
     if resume is not None and learner.restored_anchor is None:
+        if cfg.warm_start.keep_weight > 0:
+            rundir.log("resume: the checkpoint holds no imitation anchor (written before its state was kept): the run "
+                       "goes on without warm_start.keep_weight's imitation", echo=echo)
         return False
     from . import warmstart
     say = lambda line: rundir.log(line, echo=echo)  # noqa: E731
