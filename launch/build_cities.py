@@ -497,9 +497,10 @@ def write_configs(name: str, out_root: Path, configs: Path) -> list[Path]:
 # the held-out ones.
 CITY_ENV = ['observation = "traffic"', "pending_weight = 5.0", 'max_red_by = "lane"', "clearance_hold = 6"]
 CITY_WARM_START = ['teacher = "best"', "episodes = 2", "choose_episodes = 6", "updates = 800", "keep_weight = 1.0"]
-# Ape-X only (tried on drt_district and fkk_in; A3C not tried): the imitation re-armed when an
-# evaluation comes back more than 2% worse than the clone's (docs/results_cities.md, "The anchor")
-CITY_WARM_START_APEX = ["keep_rearm = 0.02"]
+# Ape-X's configs had keep_rearm = 0.02 from the fifth session of 2026-12-24; taken out in the
+# sixth: on fokr_bs it re-armed on noise (30 times, and 29 with keep_rearm_evals = 3) and one run
+# gridlocked a seed; elsewhere no gain beyond run-to-run spread (docs/results_cities.md, "The re-arm")
+CITY_WARM_START_APEX: list[str] = []
 
 
 def _city_settings(tables: dict[str, list[str]], algo: str) -> None:

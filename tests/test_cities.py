@@ -64,7 +64,7 @@ def test_every_city_config_starts_and_steps_one_decision(config: str) -> None:
     if "baselines" not in config:
         assert cfg.env.max_red_by == "lane" and cfg.env.pending_weight > 0
         assert cfg.warm_start.teacher == "best" and cfg.warm_start.keep_weight > 0
-        assert (cfg.warm_start.keep_rearm > 0) == config.startswith("apex"), "Ape-X re-arms its anchor (CITY_WARM_START_APEX)"
+        assert cfg.warm_start.keep_rearm == 0, "no city config re-arms its anchor (docs/results_cities.md, 'The re-arm')"
     with make_network_env(cfg) as env:
         assert env.n_agents == SIGNALS[name]
         assert env.begin == begin
