@@ -189,6 +189,10 @@ class ApexConfig:
     n_step: int = doc("n of the n-step return (1 reproduces the paper)", 1)
     batch_size: int = doc("minibatch size of a learner update", 32)
     capacity: int = doc("replay capacity in transitions (checked against free memory at start)", 50000)
+    prefault: bool = doc("fault in the replay's frame ring at start, in a background thread (Linux: madvise "
+                         "MADV_POPULATE_WRITE; elsewhere nothing): its whole memory is resident from the start, and "
+                         "while the replay fills each batch no longer waits ~0.6-0.8 ms for fresh pages "
+                         "(docs/benchmarks.md). A learner setting: --resume may change it", False)
     min_replay: int = doc("updates start once replay holds this many transitions", 500)
     target_sync_every: int = doc("the target network copies the online network every this many updates", 1000)
     double: bool = doc("double-DQN targets (argmax from the online network)", False)
@@ -390,11 +394,12 @@ class TransportConfig:
 # what actors, evaluator and learner of one run must agree on
 IDENTITY = ("scenario", "env", "model", "a3c", "apex", "train.algo")
 # keys of those sections that only the learner reads, left out of the fingerprint
-LEARNER_ONLY = ("apex.prefetch",)
+LEARNER_ONLY = ("apex.prefetch", "apex.prefault")
 # what may differ between a run and its --resume: budgets, actor count, intervals, device, transport
 RESUMABLE = ("train.max_steps", "train.max_minutes", "train.workers", "train.log_every_seconds", "train.tensorboard",
              "train.best_metric", "train.evaluators",
-             "train.checkpoint_every", "train.publish_every", "train.device", "apex.prefetch", "transport.*")
+             "train.checkpoint_every", "train.publish_every", "train.device", "apex.prefetch", "apex.prefault",
+             "transport.*")
 
 
 @dataclass

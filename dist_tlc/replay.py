@@ -34,6 +34,30 @@ def _check_priorities(pri: np.ndarray) -> None:
         raise ValueError("priorities must be finite and >= 0")
 
 
+MADV_POPULATE_WRITE = 23  # Linux 5.14+: fault pages in for writing, keeping their contents
+
+
+def populate(array: np.ndarray) -> bool:
+    """Fault in every whole page of `array` for writing (madvise MADV_POPULATE_WRITE): its contents
+    stay, its memory becomes resident, and a later first write no longer waits for the kernel to
+    zero a fresh page. Releases the GIL while the kernel works. False where the platform or kernel
+    does not have it (the array is then untouched)."""
+    import ctypes
+    import mmap
+    import sys
+    if not sys.platform.startswith("linux") or array.nbytes == 0:
+        return False
+    page = mmap.PAGESIZE
+    start, end = array.ctypes.data, array.ctypes.data + array.nbytes
+    lo = -(-start // page) * page  # the first whole page (the bytes before it: a partial page)
+    length = (end - lo) // page * page
+    if length <= 0:
+        return True
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.madvise.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int]
+    return libc.madvise(lo, length, MADV_POPULATE_WRITE) == 0
+
+
 class SumTree:
     """Array-based binary sum tree over `capacity` non-negative priorities.
 
@@ -287,6 +311,7 @@ class PrioritizedReplay(_ReplayState):
         seed: int = 0,
         frames_per_transition: float = 1.05,
         ref_window: int = 256,
+        prefault: bool = False,
     ) -> None:
         if capacity < 1:
             raise ValueError(f"capacity must be >= 1, got {capacity}")
@@ -307,6 +332,15 @@ class PrioritizedReplay(_ReplayState):
         self._rng = np.random.default_rng(seed)
 
         self._frames = np.zeros((self.frame_capacity, *self.frame_shape), dtype=self.frame_dtype)
+        # prefault: the frame ring's pages faulted in by a thread (contents kept), so that the first
+        # minutes' writes do not each wait for the kernel to zero a fresh page (apex.prefault)
+        self.prefaulted = threading.Event()
+        self.prefault_ok: bool | None = None
+        if prefault:
+            def run() -> None:
+                self.prefault_ok = populate(self._frames)
+                self.prefaulted.set()
+            threading.Thread(target=run, name="replay-prefault", daemon=True).start()
         self._frame_count = 0  # global frames ever added; next frame gets g = _frame_count
         c = self.capacity
         self._refs = np.full((c, 2 * self.stack), -1, dtype=np.int64)  # g of obs then next_obs

@@ -1,3 +1,5 @@
+import sys
+
 import numpy as np
 import pytest
 
@@ -393,3 +395,33 @@ def test_every_transition_of_a_16_signal_actor_is_kept():
         assert core.on_message(Message("transitions", "r", 0, 0, arrays=arrays, meta=meta)) is None
     assert specs.n_agents == 16 and sent == 16 * 80
     assert core.replay.skipped == 0 and core.inserted == sent
+
+
+def _resident_bytes() -> int:
+    import mmap
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * mmap.PAGESIZE
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="madvise(MADV_POPULATE_WRITE) is Linux's")
+def test_prefault_makes_the_frame_ring_resident_and_changes_nothing_else():
+    """apex.prefault: a thread faults the ring's pages in (their memory becomes resident at once,
+    not as frames arrive), and the replay stores and samples exactly what one without it does,
+    frames written while the thread runs included."""
+    from dist_tlc.replay import populate
+    ring = 6000 * 64 * 64  # ~25 MB of frames: far above what the test's own allocations move
+    before = _resident_bytes()
+    big = PrioritizedReplay(6000, (64, 64), stack=STACK, seed=3, frames_per_transition=1.0, prefault=True)
+    assert big.prefaulted.wait(30) and big.prefault_ok is True
+    assert _resident_bytes() - before > 0.9 * ring, "the ring's pages are resident after the prefault"
+    assert not big._frames.any()  # contents kept (zeros)
+    assert populate(np.zeros(0, np.uint8)) is False
+    batches = _filled()
+    a = PrioritizedReplay(60, (8, 8), stack=STACK, seed=11, prefault=True)  # adds race the thread
+    b = PrioritizedReplay(60, (8, 8), stack=STACK, seed=11)
+    for bt in batches:
+        assert a.add(**bt) == b.add(**bt)
+    assert a.prefaulted.wait(30)
+    assert np.array_equal(a._frames, b._frames)
+    sa, sb = a.sample(32), b.sample(32)
+    assert all(np.array_equal(sa[k], sb[k]) for k in sa)

@@ -166,7 +166,7 @@ def replay_for(cfg: "Config", specs: SignalSpecs) -> PrioritizedReplay:
     a, o = cfg.apex, specs.observation
     return PrioritizedReplay(a.capacity, o.frame_shape, o.dtype, stack=o.stack, alpha=a.priority_alpha,
                              beta=a.priority_beta, seed=cfg.train.seed,
-                             ref_window=REF_WINDOW_PER_SIGNAL * max(1, specs.n_agents))
+                             ref_window=REF_WINDOW_PER_SIGNAL * max(1, specs.n_agents), prefault=a.prefault)
 
 
 def replay_bytes(cfg: "Config", specs: SignalSpecs) -> int:

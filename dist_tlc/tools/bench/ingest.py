@@ -39,7 +39,7 @@ def _timed(totals: Counter, name: str, fn: Callable) -> Callable:
     return wrapper
 
 
-def measure_ingest(capacity: int, full: bool, batches: int, seed: int = 0) -> dict[str, Any]:
+def measure_ingest(capacity: int, full: bool, batches: int, seed: int = 0, prefault: bool = False) -> dict[str, Any]:
     import torch
     import zmq
 
@@ -52,7 +52,7 @@ def measure_ingest(capacity: int, full: bool, batches: int, seed: int = 0) -> di
     torch.set_num_threads(1)  # as the learner process
     wiring._keep_freed_memory()
     with tempfile.TemporaryDirectory(prefix="dist_tlc_bench_ingest_") as tmp:
-        cfg = sweep_config("apex", None, seed, tmp, {"apex.capacity": capacity})
+        cfg = sweep_config("apex", None, seed, tmp, {"apex.capacity": capacity, "apex.prefault": prefault})
         canned, _ = build_canned(cfg, seed)
         rd = RunDir(Path(tmp) / "run")
         rd.write_config(cfg)
@@ -61,6 +61,8 @@ def measure_ingest(capacity: int, full: bool, batches: int, seed: int = 0) -> di
         try:
             learner = wiring.make_learner(cfg, endpoint, rd, "ingest", echo=False)
             core, replay = learner.core, learner.core.replay
+            if prefault:  # measured once the ring is resident, as a run's ingest is a few seconds after start
+                replay.prefaulted.wait()
             _prefill(core, cfg, canned, "ingest", full)
             push.set_hwm(0)  # every batch queued up front; the zero-copy sends keep `frames` alive
             push.connect(endpoint.data_address)
@@ -99,7 +101,7 @@ def measure_ingest(capacity: int, full: bool, batches: int, seed: int = 0) -> di
             endpoint.close()
     ms = 1e3 * (recv + handle) / max(got, 1)
     rate = default_rate(cfg)
-    return {"capacity": capacity, "full": full, "batches": got, "accepted": sum(learner.contributions.values()),
+    return {"capacity": capacity, "full": full, "prefault": replay.prefault_ok if prefault else False, "batches": got, "accepted": sum(learner.contributions.values()),
             "dropped": dict(learner.dropped), "replay_skipped": replay.skipped,
             "ingest_ms_per_batch": ms, "recv_ms": 1e3 * recv / max(got, 1), "handle_ms": 1e3 * handle / max(got, 1),
             **{f"{k}_ms": 1e3 * v / max(got, 1) for k, v in parts.items()},
@@ -112,8 +114,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--capacity", type=int, default=100_000, help="apex.capacity (default that of apex_tuned)")
     p.add_argument("--full", action="store_true", help="fill the replay's frame ring once before measuring")
     p.add_argument("--batches", type=int, default=2000, help="batches timed (default 2000)")
+    p.add_argument("--prefault", action="store_true", help="apex.prefault: the frame ring faulted in first")
     args = p.parse_args(argv)
-    print(json.dumps(measure_ingest(args.capacity, args.full, args.batches)))
+    print(json.dumps(measure_ingest(args.capacity, args.full, args.batches, prefault=args.prefault)))
     return 0
 
 
