@@ -261,8 +261,8 @@ class WarmStartConfig:
     keep_rearm_evals: int = doc("keep_rearm compares the median of the last this many evaluations after epoch 0 with "
                                 "epoch 0's, and waits until there are that many: one evaluation that swings (a "
                                 "gridlocked episode, or the epoch-to-epoch noise of a policy at its teacher's level) "
-                                "does not re-arm, a drift does (1: each evaluation alone; the default, as configs written before it "
-                                "mean; the real-city configs use 3)", 1)
+                                "does not re-arm, a drift does (1: each evaluation alone; the default, what configs written "
+                                "before it mean)", 1)
 
     def validate(self) -> None:
         if self.teacher and self.teacher != "best":

@@ -157,6 +157,12 @@ class Demonstrations:
                 torch.tensor(rets, dtype=torch.float32))
 
 
+def demonstrations(cfg: Config, algo: str, observation: Any, episodes: list[Episode]) -> Demonstrations:
+    """The run's teacher episodes as samples, with the returns of the algorithm's discount."""
+    gamma = cfg.a3c.gamma if algo == "a3c" else cfg.apex.gamma
+    return Demonstrations(episodes, observation.stack, observation.stacked, gamma, cfg.warm_start.holdout)
+
+
 def losses(model: nn.Module, algo: str, batch: tuple, mask: torch.Tensor, takes_agent: bool,
            margin: float) -> tuple[torch.Tensor, torch.Tensor]:
     """(imitation, value) losses of a demonstration batch: A3C, the policy's cross-entropy on the
@@ -185,8 +191,7 @@ class KeepImitating:
     it learns from and where its decay, optimizer and sampling stream stand, so that a resumed run
     (resume_anchor) re-records those episodes and goes on as the run would have."""
 
-    def __init__(self, core: Any, algo: str, demos: Demonstrations, mask: np.ndarray, cfg: Config,
-                 teacher: str = "", seeds: tuple[int, ...] = ()):
+    def __init__(self, core: Any, algo: str, demos: Demonstrations, mask: np.ndarray, cfg: Config):
         from .models import takes_agent
         self.core, self.algo, self.demos, self.ws = core, algo, demos, cfg.warm_start
         self.mask = torch.from_numpy(np.asarray(mask, bool))
@@ -198,7 +203,8 @@ class KeepImitating:
         self._seen = core.updates
         self.armed_at = 0  # the update the decay counts from: 0, or the last re-arm
         self.rearms = 0
-        self.teacher, self.seeds = teacher, tuple(int(x) for x in seeds)
+        self.teacher = demos.episodes[0].teacher if demos.episodes else ""  # what resume_anchor records again
+        self.seeds = tuple(int(e.seed) for e in demos.episodes)
         self.digest = actions_digest(demos.episodes)
 
     def state_dict(self) -> dict[str, Any]:
@@ -310,10 +316,8 @@ def resume_anchor(cfg: Config, core: Any, algo: str, action_mask: np.ndarray, ob
     seeds = [int(x) for x in saved["seeds"]]
     say(f"resume: recording {saved['teacher']}'s {len(seeds)} demonstration episode(s) again for the imitation "
         "anchor (warm_start.keep_weight)")
-    episodes = record_fn([(saved["teacher"], seed, True) for seed in seeds])
-    gamma = cfg.a3c.gamma if algo == "a3c" else cfg.apex.gamma
-    demos = Demonstrations(episodes, observation.stack, observation.stacked, gamma, cfg.warm_start.holdout)
-    keep = KeepImitating(core, algo, demos, action_mask, cfg, saved["teacher"], seeds)
+    demos = demonstrations(cfg, algo, observation, record_fn([(saved["teacher"], seed, True) for seed in seeds]))
+    keep = KeepImitating(core, algo, demos, action_mask, cfg)
     keep.load_state_dict(saved)
     same = keep.digest == saved["actions_digest"]
     if not same:
@@ -428,8 +432,7 @@ def warm_start(cfg: Config, core: Any, algo: str, observation: Any, action_mask:
     """Choose the teacher, record its episodes, train the core's network on them, give the core a
     fresh optimizer (and Ape-X a synced target). Returns what the run's event records."""
     teacher, episodes = choose_and_record(cfg, record_fn, progress)
-    gamma = cfg.a3c.gamma if algo == "a3c" else cfg.apex.gamma
-    demos = Demonstrations(episodes, observation.stack, observation.stacked, gamma, cfg.warm_start.holdout)
+    demos = demonstrations(cfg, algo, observation, episodes)
     figures = pretrain(core.model, algo, demos, action_mask, cfg, progress)
     from .algos.core import make_adam
     lr = cfg.a3c.lr if algo == "a3c" else cfg.apex.lr
@@ -437,7 +440,7 @@ def warm_start(cfg: Config, core: Any, algo: str, observation: Any, action_mask:
     if hasattr(core, "target"):
         core.target.load_state_dict(core.model.state_dict())
     if cfg.warm_start.keep_weight > 0:
-        KeepImitating(core, algo, demos, action_mask, cfg, teacher, tuple(e.seed for e in episodes)).install()
+        KeepImitating(core, algo, demos, action_mask, cfg).install()
     teacher_delay = float(np.mean([e.metrics["mean_delay"] for e in episodes]))
     out = {"teacher": teacher, "episodes": len(episodes), "seeds": [e.seed for e in episodes],
            "teacher_mean_delay": round(teacher_delay, 4), **figures}
@@ -450,4 +453,4 @@ def warm_start(cfg: Config, core: Any, algo: str, observation: Any, action_mask:
 
 __all__ = ["Episode", "Demonstrations", "record", "choose_and_record", "pretrain", "agreement", "warm_start",
            "record_in_this_process", "record_in_processes", "demo_seeds", "discounted", "CANDIDATES", "KeepImitating",
-           "resume_anchor", "anchor_can_act", "actions_digest"]
+           "resume_anchor", "anchor_can_act", "actions_digest", "demonstrations"]

@@ -481,7 +481,7 @@ def write_configs(name: str, out_root: Path, configs: Path) -> list[Path]:
     for algo, template in (("a3c", "a3c_grid4x4.toml"), ("apex", "apex_grid4x4.toml")):
         _, tables = _sections(configs / template)
         tables["scenario"] = _scenario(name)
-        _city_settings(tables, algo)
+        _city_settings(tables)
         text = (about + f"# {'A3C' if algo == 'a3c' else 'Ape-X DQN'}: the settings of configs/{template} with this "
                 "scenario and the real-city settings\n# (docs/results_cities.md): the traffic observation, a warm "
                 "start from the better of max-pressure\n# and actuated that keeps imitating while it learns, "
@@ -497,19 +497,18 @@ def write_configs(name: str, out_root: Path, configs: Path) -> list[Path]:
 # the held-out ones.
 CITY_ENV = ['observation = "traffic"', "pending_weight = 5.0", 'max_red_by = "lane"', "clearance_hold = 6"]
 CITY_WARM_START = ['teacher = "best"', "episodes = 2", "choose_episodes = 6", "updates = 800", "keep_weight = 1.0"]
-# Ape-X's configs had keep_rearm = 0.02 from the fifth session of 2026-12-24; taken out in the
-# sixth: on fokr_bs it re-armed on noise (30 times, and 29 with keep_rearm_evals = 3) and one run
-# gridlocked a seed; elsewhere no gain beyond run-to-run spread (docs/results_cities.md, "The re-arm")
-CITY_WARM_START_APEX: list[str] = []
+# No warm_start.keep_rearm: Ape-X's configs had 0.02 in the fifth session of 2026-12-24, taken out
+# in the sixth: on fokr_bs it re-armed on noise (30 times, and 29 with keep_rearm_evals = 3) and one
+# run gridlocked a seed; elsewhere no gain beyond run-to-run spread (docs/results_cities.md, "The re-arm")
 
 
-def _city_settings(tables: dict[str, list[str]], algo: str) -> None:
+def _city_settings(tables: dict[str, list[str]]) -> None:
     keys = {line.split("=")[0].strip() for line in CITY_ENV}
     env = [line for line in tables["env"] if line.split("=")[0].strip() not in keys]
     while env and not env[-1].strip():
         env.pop()
     tables["env"] = env + CITY_ENV
-    tables["warm_start"] = list(CITY_WARM_START) + (CITY_WARM_START_APEX if algo == "apex" else [])
+    tables["warm_start"] = list(CITY_WARM_START)
     tables["train"] = tables.pop("train")  # [train] stays last
 
 

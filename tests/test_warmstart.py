@@ -151,8 +151,7 @@ def test_the_anchors_checkpointed_state_continues_as_the_uninterrupted_run():
         torch.manual_seed(0)
         model = build_policy(cfg, observation.shape, mask.shape[1], mask.shape[0])
         core = get_algo("a3c").make_learner_core(cfg, model, Sig(observation, mask), torch.device("cpu"))
-        keep = ws.KeepImitating(core, "a3c", ws.Demonstrations(episodes, 1, False, 0.9, 0.0), mask, cfg,
-                                "max-pressure", (7,))
+        keep = ws.KeepImitating(core, "a3c", ws.Demonstrations(episodes, 1, False, 0.9, 0.0), mask, cfg)
         keep.install()
         return core, keep
 
