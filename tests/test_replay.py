@@ -409,9 +409,11 @@ def test_prefault_makes_the_frame_ring_resident_and_changes_nothing_else():
     not as frames arrive), and the replay stores and samples exactly what one without it does,
     frames written while the thread runs included."""
     from dist_tlc.replay import populate
-    ring = 6000 * 64 * 64  # ~25 MB of frames: far above what the test's own allocations move
+    # ~315 MB of frames: over the 256 MiB mmap threshold a run's processes set (wiring._keep_freed_memory),
+    # so the ring is always fresh pages of its own, not heap memory an earlier test left resident
+    ring = 4800 * 256 * 256
     before = _resident_bytes()
-    big = PrioritizedReplay(6000, (64, 64), stack=STACK, seed=3, frames_per_transition=1.0, prefault=True)
+    big = PrioritizedReplay(4800, (256, 256), stack=STACK, seed=3, frames_per_transition=1.0, prefault=True)
     assert big.prefaulted.wait(30) and big.prefault_ok is True
     assert _resident_bytes() - before > 0.9 * ring, "the ring's pages are resident after the prefault"
     assert not big._frames.any()  # contents kept (zeros)
